@@ -1,0 +1,121 @@
+"""Control valve (DN50 equal-percentage, fail-open) and bypass valve; water properties.
+
+Spec: core-actuator.md §4.8 (control valve, faults f2, f3, f6), §4.9 (f5), blocks.md §6
+(ByVal).  Floating-point order as in core-actuator.md §6.8.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dablib_fmi import fdlibm
+from dablib_fmi._jit import njit
+from dablib_fmi.blockmath import clip, lookup
+
+__all__ = ["vapour_pressure", "water_density", "control_valve", "bypass_valve", "LN10"]
+
+#: ln(10) with fdlibm's log, as the vapour-pressure block forms it (§6.8 rule 1).
+LN10 = fdlibm.log(10.0)
+#: exp(5): the denominator of the equal-percentage characteristic ('Valve Kv exponent' 5).
+_EXP5 = fdlibm.exp(5.0)
+#: Plug force (u1-u2)*pi*D*D/4e6 with D = 50 mm, left to right as the Fcn block writes it (§4.8).
+_PI = math.pi
+#: Stroke [m] and its reciprocal gain (§6.8 rule 3).
+STROKE = 0.0381
+INV_STROKE = 1.0 / 0.0381
+
+# Recovery coefficient Km over 100*X (§4.8 'Km').
+_KM_X = np.array([0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 99.0, 100.0])
+_KM_Y = np.array([1.00, 0.95, 0.90, 0.85, 0.785, 0.725, 0.67, 0.61, 0.555, 0.5, 0.45, 0.40])
+# Critical pressure ratio rc over P1e [Pa] (0..3000 psi breakpoints).
+_RC_X = np.array([0.0, 1723763.0, 3447527.0, 6895055.0, 13790111.0, 17237639.0, 20685166.0])
+_RC_Y = np.array([0.94, 0.87, 0.84, 0.79, 0.75, 0.725, 0.685])
+# Water compressibility C [1/Pa] over temperature [degC].
+_C_X = np.array([0.0, 10.0, 20.0, 50.0, 110.0])
+_C_Y = np.array([5.26e-10, 5.02e-10, 4.81e-10, 4.69e-10, 4.42e-10])
+# ByVal tables over 100*Xb (blocks.md §6).
+_BV_X = np.array([0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0])
+_BV_KM = np.array([0.45, 0.5, 0.555, 0.61, 0.67, 0.725, 0.785, 0.85, 0.90, 0.95, 1.00])
+_BV_KVR = np.array([1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.0])
+
+
+@njit(inline="always")
+def vapour_pressure(T1: float) -> float:
+    """Water vapour pressure pv [Pa] at T1 [degC]: exp(ln10*(-2141/(T1+273.15) + 10.7167))."""
+    return fdlibm.exp(LN10 * (-2141.0 / (T1 + 273.15) + 10.7167))
+
+
+@njit(inline="always")
+def water_density(T1: float, P: float) -> float:
+    """Water density rho [kg/m^3] at T1 [degC] and pressure P [Pa] (§4.8 'water specific gravity')."""
+    Tc = clip(T1, 0.0, 110.0)
+    d = Tc - 4.0
+    if Tc >= 30.0:
+        rhoT = 1000.0 - d * d / 466700.0 * (Tc + 273.0) * 1000.0 * (350.0 - Tc) / (
+            (Tc + 67.0) * (365.0 - Tc)
+        )
+    else:
+        rhoT = 1000.0 - d * d / 503570.0 * (Tc + 283.0) * 1000.0 / (Tc + 67.2)
+    C = lookup(Tc, _C_X, _C_Y)
+    return rhoT / (1.0 - C * P)
+
+
+@njit(inline="always")
+def control_valve(
+    X: float, P1: float, P2: float, T1: float, f2: float, f3: float, f5: float, f6: float
+) -> tuple[float, float]:
+    """Control valve: plug force Fvc [N] and flow Fv [t/h] (§4.8, §4.9).
+
+    X is the true rod position [m] (0 = fully open); P1, P2 [Pa] absolute; T1 [degC];
+    f2, f3, f5, f6 the fault strengths (clipped here).
+    """
+    Xv = X * INV_STROKE
+    f2c = clip(f2, 0.0, 1.0)
+    f3c = clip(f3, 0.0, 1.0)
+    Xa = clip(Xv + 0.20 * f2c, 0.0, 1.0)
+    Xb = clip(Xa - 0.10 * f3c, 0.0, 1.0)
+    Xs1 = clip(Xb, 0.0, 1.0)
+    Xe = clip(Xs1, 0.0, 0.975)
+    Xl2 = clip(Xs1, 0.975, 1.0)
+    Keq = fdlibm.exp(5.0 * (1.0 - Xe)) / _EXP5
+    above = 1.0 if Xl2 > 0.975 else 0.0
+    Kvr0 = Keq - above * (Xl2 - 0.975) * (Keq / (1.0 - 0.975))
+    K1 = clip(Kvr0 * (1.0 - 0.20 * f2c), 0.0, 1.0)
+    K2 = clip(K1 * (1.0 + 0.10 * f3c), 0.0, 1.0)
+    Kvrf = K2 + 0.10 * clip(f6, 0.0, 1.0)
+    Kv = 120.0 * Kvrf
+    Km = lookup(100.0 * Xb, _KM_X, _KM_Y)
+    pv = vapour_pressure(T1)
+    P1e = P1 if P1 >= pv else pv
+    dp = P1e - P2
+    rc = lookup(P1e, _RC_X, _RC_Y)
+    dpal = Km * (P1e - rc * pv)
+    if not dpal > 0.0:
+        dpal = 0.0
+    rho = water_density(T1, P1e)
+    dpe = dp if dpal > dp else dpal
+    Q = Kv * 100.0 * math.sqrt(abs(dpe * 1e-6 / rho))
+    Fv0 = Q * (rho * (1.0 / 1000.0))
+    pvc = P1e - dp / Km
+    Fvc = (P1e - pvc) * _PI * 50.0 * 50.0 / 4000000.0
+    Fv = Fv0 * (1.0 - 0.05 * clip(f5, 0.0, 1.0))
+    return Fvc, Fv
+
+
+@njit(inline="always")
+def bypass_valve(Xb: float, P1: float, P2: float, T1: float) -> float:
+    """ByVal: bypass flow Fv3 [m^3/h] for relative closing Xb (1 = closed) (blocks.md §6)."""
+    x = 100.0 * Xb
+    Km = lookup(x, _BV_X, _BV_KM)
+    Kv = 19.75 * lookup(x, _BV_X, _BV_KVR)
+    pv = vapour_pressure(T1)
+    rc = lookup(P1, _RC_X, _RC_Y)
+    dPc = Km * (P1 - rc * pv)
+    if not dPc > 0.0:
+        dPc = 0.0
+    dP = P1 - P2
+    s = 1.0 if dPc > dP else 0.0
+    dPeff = s * dP + (1.0 - s) * dPc
+    return Kv * 100.0 * math.sqrt(abs(dPeff * 1e-6 / 1000.0))
