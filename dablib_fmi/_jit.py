@@ -25,7 +25,7 @@ if JIT:
 
 
 def _package_digest() -> str:
-    """SHA-256 over every module of the package: the numba cache key of all its kernels."""
+    """SHA-256 over the package modules that hold compiled code: the cache key of all kernels."""
     import hashlib
 
     here = os.path.dirname(os.path.abspath(__file__))
@@ -33,7 +33,9 @@ def _package_digest() -> str:
     for name in sorted(os.listdir(here)):
         if name.endswith(".py"):
             with open(os.path.join(here, name), "rb") as fh:
-                h.update(name.encode() + b"\0" + fh.read())
+                text = fh.read()
+            if name == "_jit.py" or b"dablib_fmi._jit" in text:
+                h.update(name.encode() + b"\0" + text)
     return h.hexdigest()[:20]
 
 

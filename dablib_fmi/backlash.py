@@ -15,7 +15,9 @@ import numpy as np
 
 from dablib_fmi._jit import njit
 
-__all__ = ["BACKLASH_STATE", "backlash_init", "backlash_major", "backlash_output", "backlash_commit"]
+__all__ = [
+    "BACKLASH_STATE", "backlash_init", "backlash_major", "backlash_output", "backlash_commit",
+]
 
 BACKLASH_STATE = 11
 _HIST, _SPREV, _Q, _RISE, _FALL = 0, 1, 2, 3, 7
@@ -91,7 +93,7 @@ def backlash_major(st, o: int, s: float) -> None:
 
 @njit(inline="always")
 def backlash_output(st, o: int, s: float, w: float) -> float:
-    """Backlash output for input ``s`` [m] and total width ``w`` [m] with the held q, hist (§4.11 step 4)."""
+    """Backlash output for input ``s`` [m], width ``w`` [m], held q and hist (§4.11 step 4)."""
     if st[o + _Q] >= 0.5:
         a = s - 0.5 * w
         h = st[o + _HIST]

@@ -6,9 +6,11 @@ signed zero it returns), so that the model is bit-identical to DABLib.
 
 from __future__ import annotations
 
+import numpy as np
+
 from dablib_fmi._jit import njit
 
-__all__ = ["clip", "sgn", "lookup", "gate"]
+__all__ = ["clip", "sgn", "table", "lookup", "gate"]
 
 
 @njit(inline="always")
@@ -31,24 +33,40 @@ def sgn(u: float) -> float:
     return 0.0
 
 
+def table(xs, ys) -> np.ndarray:
+    """A Look-Up Table as a (3, n) array: breakpoints, values and segment slopes.
+
+    The slopes m_i = (y_{i+1} - y_i)/(x_{i+1} - x_i) are computed here once, with the same
+    IEEE operations the block performs, so :func:`lookup` gives the same bits without a
+    division per call.
+    """
+    x = np.asarray(xs, dtype=np.float64)
+    y = np.asarray(ys, dtype=np.float64)
+    if x.ndim != 1 or x.shape != y.shape or x.size < 2 or np.any(np.diff(x) <= 0):
+        raise ValueError("a lookup table needs >= 2 strictly increasing breakpoints")
+    m = np.zeros_like(x)
+    m[:-1] = (y[1:] - y[:-1]) / (x[1:] - x[:-1])
+    return np.ascontiguousarray(np.stack([x, y, m]))
+
+
 @njit(inline="always")
-def lookup(u: float, xs, ys) -> float:
+def lookup(u: float, tab) -> float:
     """1-D Look-Up Table block with linear interpolation and extrapolation.
 
     Segment choice and arithmetic of core-actuator.md §6.8 rule 6: segment i with
     x_i < u <= x_{i+1} for u >= 0 and x_i <= u < x_{i+1} for u < 0, the first or last
     segment at and beyond the ends; y = y_i + m*(u - x_i), m = (y_{i+1}-y_i)/(x_{i+1}-x_i).
+    ``tab`` is made by :func:`table`.
     """
-    last = xs.shape[0] - 2
+    last = tab.shape[1] - 2
     i = 0
     if u >= 0.0:
-        while i < last and u > xs[i + 1]:
+        while i < last and u > tab[0, i + 1]:
             i += 1
     else:
-        while i < last and u >= xs[i + 1]:
+        while i < last and u >= tab[0, i + 1]:
             i += 1
-    m = (ys[i + 1] - ys[i]) / (xs[i + 1] - xs[i])
-    return ys[i] + m * (u - xs[i])
+    return tab[1, i] + tab[2, i] * (u - tab[0, i])
 
 
 @njit(inline="always")

@@ -63,7 +63,9 @@ class Inputs:
             a = np.asarray(v, dtype=np.float64)
             a = np.full(tt.shape, float(a)) if a.ndim == 0 else a
             if a.shape != tt.shape:
-                raise ValueError(f"input {name} must be a scalar or have the length of t ({tt.size})")
+                raise ValueError(
+                    f"input {name} must be a scalar or have the length of t ({tt.size})"
+                )
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"input {name} contains NaN or inf")
             cols.append(a)

@@ -433,7 +433,7 @@ def kernel_rem_pio2(
         for i in range(1, jz + 1):
             fw += fq[i]
         y1 = fw if ih == 0 else -fw
-    return n & 7, float(y0), float(y1)
+    return int(n & 7), float(y0), float(y1)
 
 
 @njit

@@ -38,9 +38,10 @@ from dablib_fmi.noise import NOISE_GAIN, SINE_AMPLITUDE, SINE_OMEGA, draw_unifor
 from dablib_fmi.positioner import (
     FILTER_A,
     FILTER_C,
+    angle_to_pv,
     controller,
     ep_transducer,
-    feedback_pv,
+    feedback_angle,
     rod_sensor,
 )
 from dablib_fmi.servomotor import (
@@ -58,7 +59,7 @@ from dablib_fmi.servomotor import (
     travel_bound,
 )
 from dablib_fmi.transducer import tranducer
-from dablib_fmi.valve import bypass_valve, control_valve
+from dablib_fmi.valve import CACHE_SIZE, bypass_flow, valve_flow
 
 # ---- discrete state layout (ds) -----------------------------------------------------------
 ZOH = 0  # P-controller ZOH output c (CVI in -1..1)
@@ -149,6 +150,14 @@ def _accept_pair(state: int) -> tuple[float, float, int]:
 
 
 @njit(inline="always")
+def _mains(t: float, en: bool) -> float:
+    """The ADist 50 Hz sine at t, or 0 without disturbances (blocks.md §2)."""
+    if en:
+        return SINE_AMPLITUDE * fdlibm.sin(SINE_OMEGA * t)
+    return 0.0
+
+
+@njit(inline="always")
 def _noise_value(v1: float, w: float) -> float:
     """Band-limited white-noise value n = z*sqrt(Cov)/sqrt(Ts) of an accepted pair."""
     return v1 * math.sqrt((-2.0 * fdlibm.log(w)) / w) * NOISE_GAIN
@@ -186,11 +195,23 @@ def _sources(t, cfg, ist, u_held, src_t, src_u, out5):
                 out5[j] = src_u[i, j] + lam * (src_u[i + 1, j] - src_u[i, j])
 
 
+#: Memo slots (exact-argument caches of elementary functions; they change no bit).
+MEMO_YP = CACHE_SIZE
+MEMO_PV = CACHE_SIZE + 1
+MEMO_SIZE = CACHE_SIZE + 2
+
+
+@njit(inline="always")
+def _new_memo():
+    memo = np.empty(MEMO_SIZE)
+    for j in range(MEMO_SIZE):
+        memo[j] = np.nan
+    return memo
+
+
 @njit(inline="always")
 def _faults(t, cfg, par, f_ext, fv):
-    """Fault vector at time t: external inputs plus the scheduled FGen fault; returns its value."""
-    for j in range(19):
-        fv[j] = f_ext[j]
+    """Set the scheduled FGen fault at time t into ``fv`` (which holds ``f_ext``); its value."""
     idx = cfg[C_FAULT]
     if idx < 0:
         return 0.0
@@ -200,11 +221,12 @@ def _faults(t, cfg, par, f_ext, fv):
 
 
 @njit
-def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, dx, y):
+def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, y):
     """One evaluation of the block at stage time t (core-actuator.md §6.1).
 
     ``major`` selects the major-step rules (noise draw, HitCross/flip-flop, velocity reset,
-    ZOH).  ``xs`` is the (stage) state; the limited states are clamped in place.  Writes the
+    ZOH).  ``sine`` is the 50 Hz disturbance at t (0 without noise), ``memo`` the memo array.
+    ``xs`` is the (stage) state; the limited states are clamped in place.  Writes the
     derivatives to ``dx``; at a major step also the signals needed for the outputs to ``y``.
     """
     block = cfg[C_BLOCK]
@@ -232,12 +254,10 @@ def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, dx, y):
         T1f = T1
         Pzf = Pz
         CVn = CV
-        sine = 0.0
     else:
         P1f, P2f = pressure_change_f17(P1, P2, fv[16])
         T1f = evaporation_f7(T1, fv[6])
         Pzf = supply_drop_f16(Pz, fv[15])
-        sine = SINE_AMPLITUDE * fdlibm.sin(SINE_OMEGA * t) if en else 0.0
         CVn = tranducer(CV, 1.0, 0.0, en, sine, ds[NOISE_CV])
     # ---- limited integrators: clamp the state (§6.4) ----
     p = clip(xs[2], 0.0, P_HI)
@@ -272,7 +292,10 @@ def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, dx, y):
     if major:
         backlash_major(ds, BL_FEEDBACK, xh)
     yp = backlash_output(ds, BL_FEEDBACK, xh, Df)
-    PV = feedback_pv(yp)
+    if yp != memo[MEMO_YP]:
+        memo[MEMO_YP] = yp
+        memo[MEMO_PV] = angle_to_pv(feedback_angle(yp))
+    PV = memo[MEMO_PV]
     z2 = xs[1]
     SP = clip(FILTER_C * z2, -128.0, 127.0)
     if major and k % 14 == 0:
@@ -281,7 +304,7 @@ def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, dx, y):
     # ---- E/P transducer, diaphragm, valve, chamber, forces (§4.6-§4.12) ----
     CVP = ep_transducer(CVI, fv[11])
     Aef = diaphragm_area(fv[9])
-    Fvc, Fv = control_valve(X, P1f, P2f, T1f, fv[1], fv[2], fv[4], fv[5])
+    Fvc, Fv = valve_flow(X, P1f, P2f, T1f, fv[1], fv[2], fv[4], fv[5], memo)
     mdot, dpdt = chamber(p, m, Pzf, CVP, Ps_mem, Aef, X, v_out, fv[8], fv[9])
     Ps = p - P_ATM
     Fnet = net_force(Ps, Aef, Fvc, X_mem, v, fv[10], lb, hb)
@@ -318,7 +341,7 @@ def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, dx, y):
         if block == BLOCK_PROCACT:
             y[O_F] = Fv
         else:
-            Fv3 = bypass_valve(bypass_opening_f18(fv[17]), P1f, P2f, T1f)
+            Fv3 = bypass_flow(bypass_opening_f18(fv[17]), P1f, P2f, T1f, memo)
             y[O_F] = Fv + Fv3
 
 
@@ -393,14 +416,25 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
             ha5[j, i] = h * _A5[j, i]
     h2 = 0.5 * h
     h6 = h / 6.0
+    en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
+    memo = _new_memo()
+    for j in range(19):
+        fv[j] = f_ext[j]
+    # The last stage of step k is at t_{k+1} = (k+1)*h, the time of the next major step:
+    # its inputs (fv, u5, sine) are reused there instead of being evaluated twice.
+    have_next = False
+    fval = 0.0
+    sine = 0.0
     for _ in range(n_steps):
         k = ist[K]
         tk = k * h
         t_next = (k + 1) * h
         # ---- major evaluation ----
-        fval = _faults(tk, cfg, par, f_ext, fv)
-        _sources(tk, cfg, ist, u_held, src_t, src_u, u5)
-        _evaluate(True, k, tk, xc, ds, ist, cfg, fv, u5, f[0], y)
+        if not have_next:
+            fval = _faults(tk, cfg, par, f_ext, fv)
+            _sources(tk, cfg, ist, u_held, src_t, src_u, u5)
+            sine = _mains(tk, en)
+        _evaluate(True, k, tk, xc, ds, ist, cfg, fv, u5, sine, memo, f[0], y)
         if rec_every > 0 and k % rec_every == 0:
             y[O_FV_SCHED] = fval
             _measure(cfg, ds, fv, y)
@@ -414,15 +448,17 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
             tm = tk + h2
             _faults(tm, cfg, par, f_ext, fv)
             _sources(tm, cfg, ist, u_held, src_t, src_u, u5)
-            _evaluate(False, k, tm, xs, ds, ist, cfg, fv, u5, f[1], dummy)
+            sine = _mains(tm, en)
+            _evaluate(False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f[1], dummy)
             for j in range(6):
                 xs[j] = xc[j] + h2 * f[1, j]
-            _evaluate(False, k, tm, xs, ds, ist, cfg, fv, u5, f[2], dummy)
+            _evaluate(False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f[2], dummy)
             for j in range(6):
                 xs[j] = xc[j] + h * f[2, j]
-            _faults(t_next, cfg, par, f_ext, fv)
+            fval = _faults(t_next, cfg, par, f_ext, fv)
             _sources(t_next, cfg, ist, u_held, src_t, src_u, u5)
-            _evaluate(False, k, t_next, xs, ds, ist, cfg, fv, u5, f[3], dummy)
+            sine = _mains(t_next, en)
+            _evaluate(False, k, t_next, xs, ds, ist, cfg, fv, u5, sine, memo, f[3], dummy)
             for j in range(6):
                 xc[j] = xc[j] + h6 * (f[0, j] + 2.0 * f[1, j] + 2.0 * f[2, j] + f[3, j])
         else:
@@ -433,9 +469,10 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
                         acc = acc + f[i, j] * ha5[st, i]
                     xs[j] = xc[j] + acc
                 ts = t_next if st == 5 else tk + h * _C5[st]
-                _faults(ts, cfg, par, f_ext, fv)
+                fval = _faults(ts, cfg, par, f_ext, fv)
                 _sources(ts, cfg, ist, u_held, src_t, src_u, u5)
-                _evaluate(False, k, ts, xs, ds, ist, cfg, fv, u5, f[st], dummy)
+                sine = _mains(ts, en)
+                _evaluate(False, k, ts, xs, ds, ist, cfg, fv, u5, sine, memo, f[st], dummy)
             for j in range(6):
                 acc = f[0, j] * hb5[0]
                 for i in range(1, 6):
@@ -443,6 +480,7 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
                 xc[j] = xc[j] + acc
         _commit(ds)
         ist[K] = k + 1
+        have_next = True
     return row
 
 
@@ -452,7 +490,7 @@ def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
     xs = xc.copy()
     d2 = ds.copy()
     i2 = ist.copy()
-    fv = np.empty(19)
+    fv = f_ext.copy()
     u5 = np.empty(5)
     y = np.empty(N_OUT)
     dx = np.empty(6)
@@ -460,7 +498,8 @@ def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
     tk = k * par[P_H]
     fval = _faults(tk, cfg, par, f_ext, fv)
     _sources(tk, cfg, i2, u_held, src_t, src_u, u5)
-    _evaluate(True, k, tk, xs, d2, i2, cfg, fv, u5, dx, y)
+    en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
+    _evaluate(True, k, tk, xs, d2, i2, cfg, fv, u5, _mains(tk, en), _new_memo(), dx, y)
     y[O_FV_SCHED] = fval
     _measure(cfg, d2, fv, y)
     for j in range(N_OUT):

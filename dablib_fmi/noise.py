@@ -26,7 +26,7 @@ __all__ = [
 NOISE_COV = 0.0025 * 2 / 1000000
 #: Band-limited white-noise sample time Ts [s] (hard-wired 0.0025 in every Tranducer).
 NOISE_TS = 0.0025
-#: BLWN gain sqrt(Cov)/sqrt(Ts) applied to the unit normal (blocks.md §3.3 step 4); sigma ~ 1.414e-3.
+#: BLWN gain sqrt(Cov)/sqrt(Ts) on the unit normal (blocks.md §3.3 step 4); sigma ~ 1.414e-3.
 NOISE_GAIN = math.sqrt(NOISE_COV) / math.sqrt(NOISE_TS)
 #: Mains sine amplitude [1] and angular frequency (2*pi)*50 [rad/s] (blocks.md §2).
 SINE_AMPLITUDE = 0.0025

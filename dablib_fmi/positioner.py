@@ -7,16 +7,16 @@ feedback backlash state live in the solver (core-actuator.md §6).
 
 from __future__ import annotations
 
-import numpy as np
-
 from dablib_fmi import fdlibm
 from dablib_fmi._jit import njit
-from dablib_fmi.blockmath import clip, lookup
+from dablib_fmi.blockmath import clip, lookup, table
 
 __all__ = [
     "FILTER_A",
     "FILTER_C",
     "rod_sensor",
+    "feedback_angle",
+    "angle_to_pv",
     "feedback_pv",
     "controller",
     "ep_transducer",
@@ -30,9 +30,8 @@ INV_STROKE = 1.0 / 0.0381
 _SENSOR_LO = -0.25 * 0.0381
 _SENSOR_HI = 1.25 * 0.0381
 _PI_DABLIB = 3.1415926  # the constant of the feedback angle block (not pi)
-_ID_X = np.array([-2.0, 2.0])
-_EP_X = np.array([-1.00, -0.94, -0.54, 0.46, 0.86, 1.00])
-_EP_Y = np.array([-0.55, -0.55, -0.02, 0.02, 1.00, 1.00])
+_IDENTITY = table([-2.0, 2.0], [-2.0, 2.0])
+_EP = table([-1.00, -0.94, -0.54, 0.46, 0.86, 1.00], [-0.55, -0.55, -0.02, 0.02, 1.00, 1.00])
 
 
 @njit(inline="always")
@@ -46,12 +45,23 @@ def rod_sensor(X: float, f13: float) -> tuple[float, float]:
 
 
 @njit(inline="always")
+def feedback_angle(yp: float) -> float:
+    """Potentiometer angle phi [deg] = asin((1/0.0381)*(yp - 0.01905))*180/3.1415926 (§4.4)."""
+    a = INV_STROKE * (yp - 0.01905)
+    return fdlibm.asin(a) * 180.0 / _PI_DABLIB
+
+
+@njit(inline="always")
+def angle_to_pv(phi: float) -> float:
+    """PV [1] from the angle phi [deg]: the 1/60 gain, +0.5, the identity table, clips (§4.4)."""
+    u = clip(phi * (1.0 / 60.0) + 0.5, -2.0, 2.0)
+    return clip(lookup(u, _IDENTITY) * 1.0, -128.0, 127.0)
+
+
+@njit(inline="always")
 def feedback_pv(yp: float) -> float:
     """Positioner feedback PV [1] from the lever position yp [m] after the f15 backlash (§4.4)."""
-    a = INV_STROKE * (yp - 0.01905)
-    phi = fdlibm.asin(a) * 180.0 / _PI_DABLIB
-    u = clip(phi * (1.0 / 60.0) + 0.5, -2.0, 2.0)
-    return clip(lookup(u, _ID_X, _ID_X) * 1.0, -128.0, 127.0)
+    return angle_to_pv(feedback_angle(yp))
 
 
 @njit(inline="always")
@@ -63,5 +73,5 @@ def controller(SP: float, PV: float) -> float:
 @njit(inline="always")
 def ep_transducer(CVI: float, f12: float) -> float:
     """E/P transducer: pneumatic control signal CVP in [-0.55, 1] with f12 (§4.6)."""
-    Lep = lookup(clip(CVI, -1.0, 1.0), _EP_X, _EP_Y)
+    Lep = lookup(clip(CVI, -1.0, 1.0), _EP)
     return clip(clip(Lep * (1.0 - 1.0 * clip(f12, -1.0, 1.0)), -1.0, 1.0), -1.0, 1.0)

@@ -6,7 +6,9 @@ from dataclasses import dataclass
 
 from dablib_fmi.faults import FaultSchedule
 
-__all__ = ["MODES", "Scenario", "scenario", "valid_modes", "all_scenarios", "parse_fault", "parse_mode"]
+__all__ = [
+    "MODES", "Scenario", "scenario", "valid_modes", "all_scenarios", "parse_fault", "parse_mode",
+]
 
 #: Failure modes in DGen's popup order (FType 1..4).
 MODES = ("abrupt-small", "abrupt-medium", "abrupt-large", "incipient")

@@ -52,7 +52,7 @@ def travel_bound(f1: float, f2: float, f3: float) -> float:
 
 @njit(inline="always")
 def dead_band(f4: float, f8: float, X_mem: float) -> float:
-    """Total backlash width Dbf [m] on the rod with f4, f8; X_mem [m] is the held position (§4.2)."""
+    """Total backlash width Dbf [m] on the rod with f4, f8; X_mem [m] the held position (§4.2)."""
     Db = clip(STROKE * (0.01 + clip(f4, -1.0, 1.0)), 0.0, STROKE)
     Xr = INV_STROKE * X_mem
     return clip(Db * (1.0 + 0.5 * clip(f8, 0.0, 1.0) * (1.0 - Xr)), 0.0, STROKE)

@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dablib_fmi import kernel as K
+from dablib_fmi.backlash import backlash_init
 from dablib_fmi.faults import N_FAULTS, FaultSchedule
 from dablib_fmi.noise import seed_state
-from dablib_fmi.backlash import backlash_init
 from dablib_fmi.servomotor import M0, P_ATM
 
 __all__ = ["SOLVERS", "DEFAULT_SEEDS", "Engine", "Result", "channel_seeds", "check_step"]
@@ -58,7 +58,9 @@ def channel_seeds(noise_seed: int = 0, seeds: dict[str, int] | None = None) -> d
     return out
 
 
-def check_step(step_size: float, interval: float | None = None, what: str = "output_interval") -> int:
+def check_step(
+    step_size: float, interval: float | None = None, what: str = "output_interval"
+) -> int:
     """Validate the solver step [s]; return interval/step (interval must be a multiple)."""
     h = float(step_size)
     if not (math.isfinite(h) and 0.0 < h <= 1.0):

@@ -12,9 +12,12 @@ import numpy as np
 
 from dablib_fmi import fdlibm
 from dablib_fmi._jit import njit
-from dablib_fmi.blockmath import clip, lookup
+from dablib_fmi.blockmath import clip, lookup, table
 
-__all__ = ["vapour_pressure", "water_density", "control_valve", "bypass_valve", "LN10"]
+__all__ = [
+    "LN10", "vapour_pressure", "water_density", "valve_flow", "control_valve", "bypass_flow",
+    "bypass_valve", "new_cache",
+]
 
 #: ln(10) with fdlibm's log, as the vapour-pressure block forms it (§6.8 rule 1).
 LN10 = fdlibm.log(10.0)
@@ -27,18 +30,18 @@ STROKE = 0.0381
 INV_STROKE = 1.0 / 0.0381
 
 # Recovery coefficient Km over 100*X (§4.8 'Km').
-_KM_X = np.array([0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 99.0, 100.0])
-_KM_Y = np.array([1.00, 0.95, 0.90, 0.85, 0.785, 0.725, 0.67, 0.61, 0.555, 0.5, 0.45, 0.40])
+_KM = table([0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 99.0, 100.0],
+            [1.00, 0.95, 0.90, 0.85, 0.785, 0.725, 0.67, 0.61, 0.555, 0.5, 0.45, 0.40])
 # Critical pressure ratio rc over P1e [Pa] (0..3000 psi breakpoints).
-_RC_X = np.array([0.0, 1723763.0, 3447527.0, 6895055.0, 13790111.0, 17237639.0, 20685166.0])
-_RC_Y = np.array([0.94, 0.87, 0.84, 0.79, 0.75, 0.725, 0.685])
+_RC = table([0.0, 1723763.0, 3447527.0, 6895055.0, 13790111.0, 17237639.0, 20685166.0],
+            [0.94, 0.87, 0.84, 0.79, 0.75, 0.725, 0.685])
 # Water compressibility C [1/Pa] over temperature [degC].
-_C_X = np.array([0.0, 10.0, 20.0, 50.0, 110.0])
-_C_Y = np.array([5.26e-10, 5.02e-10, 4.81e-10, 4.69e-10, 4.42e-10])
+_COMPRESSIBILITY = table([0.0, 10.0, 20.0, 50.0, 110.0],
+                        [5.26e-10, 5.02e-10, 4.81e-10, 4.69e-10, 4.42e-10])
 # ByVal tables over 100*Xb (blocks.md §6).
-_BV_X = np.array([0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0])
-_BV_KM = np.array([0.45, 0.5, 0.555, 0.61, 0.67, 0.725, 0.785, 0.85, 0.90, 0.95, 1.00])
-_BV_KVR = np.array([1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.0])
+_BV_X = [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0]
+_BV_KM = table(_BV_X, [0.45, 0.5, 0.555, 0.61, 0.67, 0.725, 0.785, 0.85, 0.90, 0.95, 1.00])
+_BV_KVR = table(_BV_X, [1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.0])
 
 
 @njit(inline="always")
@@ -48,8 +51,8 @@ def vapour_pressure(T1: float) -> float:
 
 
 @njit(inline="always")
-def water_density(T1: float, P: float) -> float:
-    """Water density rho [kg/m^3] at T1 [degC] and pressure P [Pa] (§4.8 'water specific gravity')."""
+def density_coefficients(T1: float) -> tuple[float, float]:
+    """rho(T) [kg/m^3] and compressibility C(T) [1/Pa] at T1 [degC] (§4.8 'specific gravity')."""
     Tc = clip(T1, 0.0, 110.0)
     d = Tc - 4.0
     if Tc >= 30.0:
@@ -58,18 +61,46 @@ def water_density(T1: float, P: float) -> float:
         )
     else:
         rhoT = 1000.0 - d * d / 503570.0 * (Tc + 283.0) * 1000.0 / (Tc + 67.2)
-    C = lookup(Tc, _C_X, _C_Y)
-    return rhoT / (1.0 - C * P)
+    return rhoT, lookup(Tc, _COMPRESSIBILITY)
 
 
 @njit(inline="always")
-def control_valve(
-    X: float, P1: float, P2: float, T1: float, f2: float, f3: float, f5: float, f6: float
+def water_density(T1: float, P: float) -> float:
+    """Water density rho [kg/m^3] = rho(T)/(1 - C(T)*P) at T1 [degC], pressure P [Pa] (§4.8)."""
+    rhoT, C = density_coefficients(T1)
+    return rhoT / (1.0 - C * P)
+
+
+#: Slots of the memo array of :func:`valve_flow` (exact-argument caches of exp()).
+CACHE_SIZE = 6
+_C_T1, _C_PV, _C_XE, _C_KEQ, _C_RHOT, _C_COMP = 0, 1, 2, 3, 4, 5
+
+
+def new_cache() -> np.ndarray:
+    """An empty memo array for :func:`valve_flow`."""
+    return np.full(CACHE_SIZE, np.nan)
+
+
+@njit(inline="always")
+def cached_vapour_pressure(T1: float, cache) -> float:
+    """:func:`vapour_pressure` memoised on the exact value of T1 (same bits, fewer exp calls)."""
+    if T1 != cache[_C_T1]:
+        cache[_C_T1] = T1
+        cache[_C_PV] = vapour_pressure(T1)
+        cache[_C_RHOT], cache[_C_COMP] = density_coefficients(T1)
+    return cache[_C_PV]
+
+
+@njit(inline="always")
+def valve_flow(
+    X: float, P1: float, P2: float, T1: float, f2: float, f3: float, f5: float, f6: float, cache
 ) -> tuple[float, float]:
     """Control valve: plug force Fvc [N] and flow Fv [t/h] (§4.8, §4.9).
 
     X is the true rod position [m] (0 = fully open); P1, P2 [Pa] absolute; T1 [degC];
-    f2, f3, f5, f6 the fault strengths (clipped here).
+    f2, f3, f5, f6 the fault strengths (clipped here).  ``cache`` (see :func:`new_cache`)
+    memoises exp() and the temperature terms on their exact arguments, which changes no bit
+    of the result.
     """
     Xv = X * INV_STROKE
     f2c = clip(f2, 0.0, 1.0)
@@ -79,22 +110,25 @@ def control_valve(
     Xs1 = clip(Xb, 0.0, 1.0)
     Xe = clip(Xs1, 0.0, 0.975)
     Xl2 = clip(Xs1, 0.975, 1.0)
-    Keq = fdlibm.exp(5.0 * (1.0 - Xe)) / _EXP5
+    if Xe != cache[_C_XE]:
+        cache[_C_XE] = Xe
+        cache[_C_KEQ] = fdlibm.exp(5.0 * (1.0 - Xe)) / _EXP5
+    Keq = cache[_C_KEQ]
     above = 1.0 if Xl2 > 0.975 else 0.0
     Kvr0 = Keq - above * (Xl2 - 0.975) * (Keq / (1.0 - 0.975))
     K1 = clip(Kvr0 * (1.0 - 0.20 * f2c), 0.0, 1.0)
     K2 = clip(K1 * (1.0 + 0.10 * f3c), 0.0, 1.0)
     Kvrf = K2 + 0.10 * clip(f6, 0.0, 1.0)
     Kv = 120.0 * Kvrf
-    Km = lookup(100.0 * Xb, _KM_X, _KM_Y)
-    pv = vapour_pressure(T1)
+    Km = lookup(100.0 * Xb, _KM)
+    pv = cached_vapour_pressure(T1, cache)
     P1e = P1 if P1 >= pv else pv
     dp = P1e - P2
-    rc = lookup(P1e, _RC_X, _RC_Y)
+    rc = lookup(P1e, _RC)
     dpal = Km * (P1e - rc * pv)
     if not dpal > 0.0:
         dpal = 0.0
-    rho = water_density(T1, P1e)
+    rho = cache[_C_RHOT] / (1.0 - cache[_C_COMP] * P1e)
     dpe = dp if dpal > dp else dpal
     Q = Kv * 100.0 * math.sqrt(abs(dpe * 1e-6 / rho))
     Fv0 = Q * (rho * (1.0 / 1000.0))
@@ -104,14 +138,25 @@ def control_valve(
     return Fvc, Fv
 
 
+@njit
+def control_valve(
+    X: float, P1: float, P2: float, T1: float, f2: float, f3: float, f5: float, f6: float
+) -> tuple[float, float]:
+    """:func:`valve_flow` without a memo: plug force Fvc [N] and flow Fv [t/h]."""
+    return valve_flow(X, P1, P2, T1, f2, f3, f5, f6, np.full(CACHE_SIZE, np.nan))
+
+
 @njit(inline="always")
-def bypass_valve(Xb: float, P1: float, P2: float, T1: float) -> float:
-    """ByVal: bypass flow Fv3 [m^3/h] for relative closing Xb (1 = closed) (blocks.md §6)."""
+def bypass_flow(Xb: float, P1: float, P2: float, T1: float, cache) -> float:
+    """ByVal: bypass flow Fv3 [m^3/h] for relative closing Xb (1 = closed) (blocks.md §6).
+
+    ``cache`` is the memo array shared with :func:`valve_flow` (vapour pressure).
+    """
     x = 100.0 * Xb
-    Km = lookup(x, _BV_X, _BV_KM)
-    Kv = 19.75 * lookup(x, _BV_X, _BV_KVR)
-    pv = vapour_pressure(T1)
-    rc = lookup(P1, _RC_X, _RC_Y)
+    Km = lookup(x, _BV_KM)
+    Kv = 19.75 * lookup(x, _BV_KVR)
+    pv = cached_vapour_pressure(T1, cache)
+    rc = lookup(P1, _RC)
     dPc = Km * (P1 - rc * pv)
     if not dPc > 0.0:
         dPc = 0.0
@@ -119,3 +164,9 @@ def bypass_valve(Xb: float, P1: float, P2: float, T1: float) -> float:
     s = 1.0 if dPc > dP else 0.0
     dPeff = s * dP + (1.0 - s) * dPc
     return Kv * 100.0 * math.sqrt(abs(dPeff * 1e-6 / 1000.0))
+
+
+@njit
+def bypass_valve(Xb: float, P1: float, P2: float, T1: float) -> float:
+    """ByVal: bypass flow Fv3 [m^3/h] for relative closing Xb (1 = closed) (blocks.md §6)."""
+    return bypass_flow(Xb, P1, P2, T1, np.full(CACHE_SIZE, np.nan))

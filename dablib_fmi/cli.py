@@ -1,0 +1,126 @@
+"""Command line: ``dablib-fmi dgen | plot | build`` (interface.md §1).
+
+Errors in the arguments exit with code 2 and a message naming the parameter; nothing is
+written then.  The sub-commands mirror the Python API (:func:`dablib_fmi.blocks.dgen`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+def _dgen(args: argparse.Namespace) -> int:
+    from dablib_fmi.blocks import dgen
+    from dablib_fmi.io import write_table
+    from dablib_fmi.scenarios import scenario
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".csv", ".parquet"):
+        raise ValueError(f"--out must end in .csv or .parquet, got {args.out!r}")
+    if not out.parent.exists():
+        raise ValueError(f"--out: directory {str(out.parent)!r} does not exist")
+    sc = scenario(args.fault, args.mode)  # refuses invalid pairs before any work
+    t_stop = sc.horizon if args.t_stop is None else args.t_stop
+    if args.engine == "fmu":
+        from dablib_fmi.fmu_engine import run_dgen_fmu
+
+        data = run_dgen_fmu(sc.fault, sc.mode, t_stop, solver=args.solver,
+                            step_size=args.step_size, noise_seed=args.noise_seed)
+        units = None
+    else:
+        res = dgen(sc.fault, sc.mode, t_stop, solver=args.solver, step_size=args.step_size,
+                   noise_seed=args.noise_seed)
+        data, units = res.data, res.units
+    write_table(out, data, units)
+    print(f"{sc.name}: {len(data)} rows, t = 0..{t_stop:g} s -> {out}")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from dablib_fmi.plot import plot_run
+
+    png = plot_run(args.run, args.out)
+    print(f"wrote {png}")
+    return 0
+
+
+def _build(args: argparse.Namespace) -> int:
+    from dablib_fmi.fmu_build import build_all
+
+    for path in build_all(args.out):
+        print(f"built {path}")
+    return 0
+
+
+def _float(name: str):
+    def conv(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        return value
+
+    return conv
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for documentation and tests)."""
+    p = argparse.ArgumentParser(prog="dablib-fmi", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    d = sub.add_parser("dgen", help="run the DGen benchmark data generator for one scenario")
+    d.add_argument("--fault", required=True, help="1..19, f1..f19 or none")
+    d.add_argument("--mode", required=True,
+                   help="abrupt-small, abrupt-medium, abrupt-large or incipient")
+    d.add_argument("--t-stop", type=_float("--t-stop"), default=None,
+                   help="stop time [s] (default: the scenario's Step I horizon)")
+    d.add_argument("--solver", choices=("ode4", "ode5"), default="ode4")
+    d.add_argument("--engine", choices=("core", "fmu"), default="core")
+    d.add_argument("--noise-seed", type=_nonneg_int, default=0,
+                   help="0 = DABLib's channel seeds; other values derive all channel seeds")
+    d.add_argument("--step-size", type=_float("--step-size"), default=0.0025,
+                   help="solver step [s], must divide 1 s (default 0.0025)")
+    d.add_argument("--out", required=True, help="output file (.csv or .parquet)")
+    d.set_defaults(func=_dgen)
+
+    pl = sub.add_parser("plot", help="plot a dgen run (CSV) in the manner of the manual's Fig. 31")
+    pl.add_argument("run", help="CSV file written by 'dablib-fmi dgen'")
+    pl.add_argument("--out", default=None, help="PNG file (default: RUN with .png)")
+    pl.set_defaults(func=_plot)
+
+    b = sub.add_parser("build", help="build the FMUs (ACT, ExtAct, ProcAct, DGen)")
+    b.add_argument("--out", default="dist", help="output directory (default dist/)")
+    b.set_defaults(func=_build)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``dablib-fmi`` console script; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f"dablib-fmi {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("dablib-fmi: interrupted; no partial output was kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

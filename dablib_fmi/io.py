@@ -1,0 +1,75 @@
+"""Result files: CSV with repr-exact floats (interface.md §1), optional Parquet; atomic writes.
+
+A file is written to a temporary name beside its target and renamed only when complete,
+so an interrupted or failed run never leaves a partial file behind.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["atomic_path", "write_csv", "read_csv", "write_table"]
+
+
+@contextmanager
+def atomic_path(target: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside ``target``; rename it to ``target`` on success."""
+    target = Path(target)
+    if target.parent and not target.parent.exists():
+        raise ValueError(f"output directory {str(target.parent)!r} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, target)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+
+
+def write_csv(path: str | os.PathLike, data: np.ndarray) -> None:
+    """Write a structured array as CSV: a header of field names, values as ``repr(float)``."""
+    names = data.dtype.names
+    cols = [data[n].tolist() for n in names]
+    with atomic_path(path) as tmp, open(tmp, "w", newline="\n") as fh:
+        fh.write(",".join(names) + "\n")
+        for row in zip(*cols):
+            fh.write(",".join(map(repr, row)) + "\n")
+
+
+def read_csv(path: str | os.PathLike) -> np.ndarray:
+    """Read a CSV written by :func:`write_csv` back into a structured float array (exact)."""
+    with open(path) as fh:
+        names = fh.readline().strip().split(",")
+        rows = [tuple(float(v) for v in line.split(",")) for line in fh if line.strip()]
+    return np.array(rows, dtype=[(n, np.float64) for n in names])
+
+
+def write_table(
+    path: str | os.PathLike, data: np.ndarray, units: dict[str, str] | None = None
+) -> None:
+    """Write ``.csv`` or ``.parquet`` (needs pyarrow; units stored as field metadata)."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        write_csv(path, data)
+    elif suffix == ".parquet":
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ValueError("writing .parquet needs pyarrow (pip install pyarrow)") from exc
+        fields = [pa.field(n, pa.float64(), metadata={"unit": (units or {}).get(n, "")})
+                  for n in data.dtype.names]
+        table = pa.Table.from_arrays([pa.array(data[n]) for n in data.dtype.names],
+                                     schema=pa.schema(fields))
+        with atomic_path(path) as tmp:
+            pq.write_table(table, tmp)
+    else:
+        raise ValueError(f"output file must end in .csv or .parquet, got {str(path)!r}")
