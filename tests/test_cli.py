@@ -1,0 +1,64 @@
+"""The command line (interface.md §1): output format, exit codes, nothing written on error."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from dablib_fmi import dgen
+from dablib_fmi.cli import main
+from dablib_fmi.io import read_csv
+
+
+def test_dgen_csv_is_repr_exact(tmp_path):
+    out = tmp_path / "f13.csv"
+    assert main(["dgen", "--fault", "f13", "--mode", "incipient", "--t-stop", "30",
+                 "--out", str(out)]) == 0
+    header = out.read_text().splitlines()[0]
+    assert header == "t,CV,P1_meas,P2_meas,X_meas,F_meas,T1_meas,f"
+    got = read_csv(out)
+    ref = dgen(13, "incipient", t_stop=30.0).data
+    assert got.tobytes() == ref.tobytes()
+    assert len(got) == 31
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--fault", "1", "--mode", "incipient"], "allowed modes for f1: abrupt-small, abrupt-medium, abrupt-large"),
+    (["--fault", "3", "--mode", "abrupt-large"], "allowed modes for f3: incipient"),
+    (["--fault", "20", "--mode", "incipient"], "fault must be 1..19"),
+    (["--fault", "f2", "--mode", "sudden"], "mode must be one of"),
+    (["--fault", "2", "--mode", "incipient", "--t-stop", "-5"], "t_stop must be"),
+    (["--fault", "2", "--mode", "incipient", "--t-stop", "nan"], "t_stop must be"),
+    (["--fault", "2", "--mode", "incipient", "--step-size", "0.003"], "not an integer multiple"),
+    (["--fault", "2", "--mode", "incipient", "--step-size", "-1"], "step_size must be"),
+])
+def test_bad_input_exit_2_and_no_file(tmp_path, capsys, args, message):
+    out = tmp_path / "x.csv"
+    assert main(["dgen", *args, "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_output_suffix(tmp_path, capsys):
+    assert main(["dgen", "--fault", "1", "--mode", "abrupt-small", "--out",
+                 str(tmp_path / "x.txt")]) == 2
+    assert ".csv or .parquet" in capsys.readouterr().err
+
+
+def test_console_script_argparse_errors_exit_2(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "dablib_fmi", "dgen", "--fault", "1"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "--mode" in r.stderr
+
+
+def test_plot_writes_png(tmp_path):
+    csv = tmp_path / "run.csv"
+    assert main(["dgen", "--fault", "none", "--mode", "abrupt-small", "--t-stop", "5",
+                 "--out", str(csv)]) == 0
+    assert main(["plot", str(csv)]) == 0
+    png = tmp_path / "run.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert np.isfinite(read_csv(csv)["X_meas"]).all()
