@@ -26,7 +26,8 @@ def test_dgen_csv_is_repr_exact(tmp_path):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--fault", "1", "--mode", "incipient"], "allowed modes for f1: abrupt-small, abrupt-medium, abrupt-large"),
+    (["--fault", "1", "--mode", "incipient"],
+     "allowed modes for f1: abrupt-small, abrupt-medium, abrupt-large"),
     (["--fault", "3", "--mode", "abrupt-large"], "allowed modes for f3: incipient"),
     (["--fault", "20", "--mode", "incipient"], "fault must be 1..19"),
     (["--fault", "f2", "--mode", "sudden"], "mode must be one of"),
