@@ -105,6 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("build", help="build the FMUs (ACT, ExtAct, ProcAct, DGen)")
     b.add_argument("--out", default="dist", help="output directory (default dist/)")
     b.set_defaults(func=_build)
+
+    from dablib_fmi import workbench
+
+    workbench.add_subcommands(sub)
     return p
 
 
