@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from dablib_fmi._jit import njit
+from dablib_fmi.blockmath import sgn
 
 __all__ = [
     "BACKLASH_STATE", "backlash_init", "backlash_major", "backlash_output", "backlash_commit",
@@ -33,19 +34,10 @@ def backlash_init() -> np.ndarray:
 
 
 @njit(inline="always")
-def _sign(d: float) -> float:
-    if d > 0.0:
-        return 1.0
-    if d < 0.0:
-        return -1.0
-    return 0.0
-
-
-@njit(inline="always")
 def _hitcross(st, o: int, d: float, rising: bool) -> float:
     """One Hit-Crossing detector (offset 0) at a major step; returns its output 0/1."""
     sigma = st[o]
-    s = _sign(d)
+    s = sgn(d)
     event = 0.0
     if sigma != _UNKNOWN and s != sigma:
         if rising:

@@ -34,7 +34,7 @@ from dablib_fmi.faults import (
     pressure_change_f17,
     supply_drop_f16,
 )
-from dablib_fmi.noise import NOISE_GAIN, SINE_AMPLITUDE, SINE_OMEGA, draw_uniform
+from dablib_fmi.noise import NOISE_GAIN, SINE_AMPLITUDE, SINE_OMEGA, accept_pair, polar_normal
 from dablib_fmi.positioner import (
     FILTER_A,
     FILTER_C,
@@ -137,19 +137,6 @@ _B5 = np.array([35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784
 
 
 @njit(inline="always")
-def _accept_pair(state: int) -> tuple[float, float, int]:
-    """Advance one generator to its next accepted polar pair: (v1, w, state) (blocks.md §3.3)."""
-    while True:
-        u, state = draw_uniform(state)
-        v1 = 2.0 * u - 1.0
-        u, state = draw_uniform(state)
-        v2 = 2.0 * u - 1.0
-        w = v1 * v1 + v2 * v2
-        if w <= 1.0:
-            return v1, w, state
-
-
-@njit(inline="always")
 def _mains(t: float, en: bool) -> float:
     """The ADist 50 Hz sine at t, or 0 without disturbances (blocks.md §2)."""
     if en:
@@ -160,7 +147,7 @@ def _mains(t: float, en: bool) -> float:
 @njit(inline="always")
 def _noise_value(v1: float, w: float) -> float:
     """Band-limited white-noise value n = z*sqrt(Cov)/sqrt(Ts) of an accepted pair."""
-    return v1 * math.sqrt((-2.0 * fdlibm.log(w)) / w) * NOISE_GAIN
+    return polar_normal(v1, w) * NOISE_GAIN
 
 
 @njit(inline="always")
@@ -241,7 +228,7 @@ def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, y):
         if block == BLOCK_PROCACT:
             nch = 0
         for c in range(nch):
-            v1, w, st = _accept_pair(ist[GEN + c])
+            v1, w, st = accept_pair(ist[GEN + c])
             ist[GEN + c] = st
             ds[NOISE_V1 + c] = v1
             ds[NOISE_W + c] = w

@@ -18,6 +18,8 @@ __all__ = [
     "SINE_OMEGA",
     "seed_state",
     "draw_uniform",
+    "accept_pair",
+    "polar_normal",
     "draw_normal",
     "mains_sine",
 ]
@@ -60,9 +62,12 @@ def draw_uniform(state: int) -> tuple[float, int]:
     return state * _UNIT, state
 
 
-@njit
-def draw_normal(state: int) -> tuple[float, int]:
-    """One standard normal by the polar method and the new state (blocks.md §3.3 step 3)."""
+@njit(inline="always")
+def accept_pair(state: int) -> tuple[float, float, int]:
+    """Advance to the next accepted polar pair: (v1, w = v1^2 + v2^2, state) (§3.3 step 3).
+
+    Rejected pairs (w > 1) consume their two uniforms.
+    """
     while True:
         u, state = draw_uniform(state)
         v1 = 2.0 * u - 1.0
@@ -70,8 +75,20 @@ def draw_normal(state: int) -> tuple[float, int]:
         v2 = 2.0 * u - 1.0
         w = v1 * v1 + v2 * v2
         if w <= 1.0:
-            break
-    return v1 * math.sqrt((-2.0 * fdlibm.log(w)) / w), state
+            return v1, w, state
+
+
+@njit(inline="always")
+def polar_normal(v1: float, w: float) -> float:
+    """The standard normal z = v1*sqrt(-2*ln(w)/w) of an accepted pair (fdlibm's log)."""
+    return v1 * math.sqrt((-2.0 * fdlibm.log(w)) / w)
+
+
+@njit
+def draw_normal(state: int) -> tuple[float, int]:
+    """One standard normal by the polar method and the new state (blocks.md §3.3 step 3)."""
+    v1, w, state = accept_pair(state)
+    return polar_normal(v1, w), state
 
 
 @njit(inline="always")
