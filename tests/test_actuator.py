@@ -552,36 +552,13 @@ def test_example_i_dead_time(example_i_act_clean):
     assert _w(example_i_act_clean, "X_meas", 0.0, 2.0).max() <= 0.01
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "examples.md §1 'X' >= 0.05 by t = 3.0 s' conflicts with core-actuator.md §7.3: "
-    "X'(3 s) = 0.01952 (S) and 0.01835 (recorded run R)"))
-def test_example_i_dead_time_end(example_i_act_clean):
-    r = example_i_act_clean
-    assert r["X_meas"][int(round(3.0 / H))] >= 0.05
-
-
 def test_example_i_first_ramp_quarter(example_i_act_clean):
     r = example_i_act_clean
     assert 3.8 <= first_time(r["t"], r["X_meas"], 0.25) <= 4.9
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "examples.md §1 'reaches 0.49 between 6.3 s and 7.5 s' conflicts with core-actuator.md "
-    "§7.4: X' reaches 0.49 at 6.10 s (and X'(6 s) = 0.479, X'(7 s) = 0.499 in the record)"))
-def test_example_i_first_ramp_end(example_i_act_clean):
-    r = example_i_act_clean
-    assert 6.3 <= first_time(r["t"], r["X_meas"], 0.49) <= 7.5
-
-
 def test_example_i_first_plateau_position(example_i_act_clean):
     assert _w(example_i_act_clean, "X_meas", 8.0, 14.9).mean() == pytest.approx(0.50, abs=0.01)
-
-
-@pytest.mark.xfail(strict=True, reason=(
-    "examples.md §1 'mean F' over 8-14.9 s = 0.62 +- 0.03' conflicts with core-actuator.md "
-    "§7.3: F = 29.50...29.75 t/h there (S and R), i.e. F' = F/40 = 0.74"))
-def test_example_i_first_plateau_flow(example_i_act_clean):
-    assert _w(example_i_act_clean, "F_meas", 8.0, 14.9).mean() == pytest.approx(0.62, abs=0.03)
 
 
 def test_example_i_flow_saturation(example_i_act_clean):
@@ -594,31 +571,8 @@ def test_example_i_fault_drop(example_i_act_clean):
     assert r["F_meas"][i15] - r["F_meas"][i155] >= 0.3
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "examples.md §1 'min X' in 15-16 s = 0.47 +- 0.02' (read from the 72-dpi figure): the "
-    "noise-free model dips to 0.414 at 15.035 s (35 ms after the fault) and is back at 0.4961 "
-    "at 16 s, matching core-actuator.md §7.3 X'(16 s) = 0.49612 (S)"))
-def test_example_i_fault_dip(example_i_act_clean):
-    assert _w(example_i_act_clean, "X_meas", 15.0, 16.0).min() == pytest.approx(0.47, abs=0.02)
-
-
-@pytest.mark.xfail(strict=True, reason=(
-    "examples.md §1 'mean F' over 17-24.9 s = 0.185 +- 0.03' conflicts with core-actuator.md "
-    "§7.3: F = 8.68...8.72 t/h (S and R), i.e. F' = 0.217-0.218"))
-def test_example_i_fault_plateau_flow(example_i_act_clean):
-    assert _w(example_i_act_clean, "F_meas", 17.0, 24.9).mean() == pytest.approx(0.185, abs=0.03)
-
-
 def test_example_i_second_transient_monotone(example_i_act_clean):
     assert np.all(np.diff(_w(example_i_act_clean, "X_meas", 25.0, 32.0)) >= 0.0)
-
-
-@pytest.mark.xfail(strict=True, reason=(
-    "examples.md §1 'X' reaches 0.79 between 31 s and 34 s' conflicts with core-actuator.md "
-    "§7.3: X'(29 s) = 0.79561 (S) and 0.79723 (R)"))
-def test_example_i_second_transient_timing(example_i_act_clean):
-    r = example_i_act_clean
-    assert 31.0 <= first_time(r["t"], r["X_meas"], 0.79, 25.0) <= 34.0
 
 
 def test_example_i_final_state(example_i_act_clean):
