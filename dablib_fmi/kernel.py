@@ -185,7 +185,8 @@ def _sources(t, cfg, ist, u_held, src_t, src_u, out5):
 #: Memo slots (exact-argument caches of elementary functions; they change no bit).
 MEMO_YP = CACHE_SIZE
 MEMO_PV = CACHE_SIZE + 1
-MEMO_SIZE = CACHE_SIZE + 2
+MEMO_VALVE = CACHE_SIZE + 2  # key X, P1f, P2f, T1f, f2, f3, f5, f6 -> Fvc, Fv
+MEMO_SIZE = MEMO_VALVE + 10
 
 
 @njit(inline="always")
@@ -291,7 +292,24 @@ def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, y):
     # ---- E/P transducer, diaphragm, valve, chamber, forces (§4.6-§4.12) ----
     CVP = ep_transducer(CVI, fv[11])
     Aef = diaphragm_area(fv[9])
-    Fvc, Fv = valve_flow(X, P1f, P2f, T1f, fv[1], fv[2], fv[4], fv[5], memo)
+    mv = MEMO_VALVE
+    if (X == memo[mv] and P1f == memo[mv + 1] and P2f == memo[mv + 2] and T1f == memo[mv + 3]
+            and fv[1] == memo[mv + 4] and fv[2] == memo[mv + 5] and fv[4] == memo[mv + 6]
+            and fv[5] == memo[mv + 7]):
+        Fvc = memo[mv + 8]
+        Fv = memo[mv + 9]
+    else:
+        Fvc, Fv = valve_flow(X, P1f, P2f, T1f, fv[1], fv[2], fv[4], fv[5], memo)
+        memo[mv] = X
+        memo[mv + 1] = P1f
+        memo[mv + 2] = P2f
+        memo[mv + 3] = T1f
+        memo[mv + 4] = fv[1]
+        memo[mv + 5] = fv[2]
+        memo[mv + 6] = fv[4]
+        memo[mv + 7] = fv[5]
+        memo[mv + 8] = Fvc
+        memo[mv + 9] = Fv
     mdot, dpdt = chamber(p, m, Pzf, CVP, Ps_mem, Aef, X, v_out, fv[8], fv[9])
     Ps = p - P_ATM
     Fnet = net_force(Ps, Aef, Fvc, X_mem, v, fv[10], lb, hb)
