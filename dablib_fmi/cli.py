@@ -121,6 +121,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"dablib-fmi {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # e.g. an FMU that failed (its log is in the message)
+        print(f"dablib-fmi {args.command}: failed: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("dablib-fmi: interrupted; no partial output was kept", file=sys.stderr)
         return 130

@@ -1,0 +1,140 @@
+"""ACT.fmu through FMPy against the core on a long scenario; instantiation time and memory.
+
+    python benchmarks/bench_fmu.py [--t-stop 85500] [--fmu dist/ACT.fmu]
+
+Prints (all measured in this run):
+
+* the wall time of the scenario (constant inputs, scheduled incipient fault f2 from 900 s,
+  noise on, 1 s communication/output interval) through ACT.fmu with ``fmpy.simulate_fmu``
+  and on the core (``Engine`` held-input mode, ``Engine.run``), their ratio, and whether the
+  two results are bit-identical;
+* the time to instantiate and initialise ACT.fmu in a fresh process (cold: imports dablib_fmi,
+  numba and the cached kernel) and a second instance in the same process (warm);
+* the resident memory of a process with one instance, and per further instance.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+INPUTS = {"CV": 0.6, "P1": 3.5e6, "P2": 2.6e6, "T1": 20.0}
+FAULT = {"fault": 2, "fault_strength": 1.0, "fault_start": 900.0,
+         "fault_development_time": 86400.0}
+
+_PROBE = r"""
+import json, resource, sys, time
+t0 = time.perf_counter()
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+path, n = sys.argv[1], int(sys.argv[2])
+md = read_model_description(path)
+d = extract(path)
+def rss():
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+base = rss()
+times, mem, fmus = [], [], []
+for i in range(n):
+    t = time.perf_counter()
+    f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="ACT", instanceName=f"i{i}")
+    f.instantiate()
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    f.doStep(0.0, 1.0)
+    times.append(time.perf_counter() - t)
+    mem.append(rss())
+    fmus.append(f)
+print(json.dumps({"times": times, "rss": mem, "base": base,
+                  "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+                  "process": time.perf_counter() - t0}))
+"""
+
+
+def _fmu(path: str | None) -> Path:
+    if path:
+        return Path(path)
+    from dablib_fmi.fmu_build import build_all
+
+    out = Path(tempfile.mkdtemp(prefix="bench_fmu_"))
+    return build_all(out, ("ACT",))[0]
+
+
+def run_fmu(fmu: Path, t_stop: float) -> tuple[float, np.ndarray]:
+    """Wall time [s] and the outputs of ACT.fmu through fmpy.simulate_fmu."""
+    from fmpy import simulate_fmu
+
+    t = time.perf_counter()
+    res = simulate_fmu(str(fmu), stop_time=t_stop, output_interval=1.0,
+                       start_values={**INPUTS, **FAULT})
+    return time.perf_counter() - t, res
+
+
+def run_core(t_stop: float) -> tuple[float, np.ndarray]:
+    """Wall time [s] and the outputs of the core (held inputs, 1 s rows)."""
+    from dablib_fmi.faults import FaultSchedule
+    from dablib_fmi.simulation import Engine
+
+    t = time.perf_counter()
+    eng = Engine("Act", schedule=FaultSchedule(2, 1.0, 900.0, development_time=86400.0))
+    eng.set_inputs(**INPUTS)
+    rows = eng.run(t_stop, 1.0)
+    return time.perf_counter() - t, rows
+
+
+def probe(fmu: Path, n: int) -> dict:
+    """Instantiate ``n`` ACT instances in a fresh process; times [s] and RSS [MiB]."""
+    out = subprocess.run([sys.executable, "-c", _PROBE, str(fmu), str(n)], check=True,
+                         capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--t-stop", type=float, default=85500.0, help="scenario length [s]")
+    ap.add_argument("--fmu", help="ACT.fmu to use (default: build one into a temp folder)")
+    ap.add_argument("--instances", type=int, default=4, help="instances for the memory probe")
+    args = ap.parse_args(argv)
+    fmu = _fmu(args.fmu)
+    from dablib_fmi import kernel as K
+
+    run_core(1.0)  # load the compiled kernel once, outside the timings
+    t_core, rows = run_core(args.t_stop)
+    t_fmu, res = run_fmu(fmu, args.t_stop)
+    names = [n for n in res.dtype.names if n != "time"]
+    idx = [K.OUT_NAMES.index(n) for n in names]
+    same = all(np.array_equal(res[n].view(np.int64), rows[:, i].copy().view(np.int64))
+               for n, i in zip(names, idx))
+    print(f"scenario: {args.t_stop:g} s, ACT, f2 incipient from 900 s, 1 s steps, noise on")
+    print(f"  core (Engine.run, held inputs): {t_core:8.2f} s")
+    print(f"  ACT.fmu via fmpy.simulate_fmu:   {t_fmu:8.2f} s")
+    print(f"  FMU/core time ratio:             {t_fmu / t_core:8.3f}")
+    print(f"  outputs bit-identical:           {same}")
+    p = probe(fmu, args.instances)
+    print("instantiate + initialise + first 1 s step:")
+    print(f"  cold (first instance in a fresh process): {p['times'][0]:.3f} s "
+          f"(process start to that point {p['process'] - sum(p['times'][1:]):.3f} s)")
+    print(f"  warm (further instances, mean):           "
+          f"{np.mean(p['times'][1:]):.3f} s")
+    per = (p["rss"][-1] - p["rss"][0]) / max(1, len(p["rss"]) - 1)
+    print("memory (resident):")
+    print(f"  process before the first instance: {p['base']:7.1f} MiB")
+    print(f"  with one instance:                 {p['rss'][0]:7.1f} MiB "
+          f"(+{p['rss'][0] - p['base']:.1f} MiB: dablib_fmi, numba, kernel)")
+    print(f"  per further instance:              {per:7.2f} MiB")
+    print(f"  peak of the process ({len(p['rss'])} instances):   {p['peak']:7.1f} MiB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
