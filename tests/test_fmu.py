@@ -446,9 +446,9 @@ def test_slave_module_dict_keeps_its_references(fmus):
     assert sys.getrefcount(d) - 1 > len(referrers)
 
 
-# ---- command lines (docs/fmu.md) ----
+# ---- command lines (docs/fmu.md and the README's FMU section) ----
 def _doc_blocks(kind: str) -> list[str]:
-    text = (ROOT / "docs" / "fmu.md").read_text()
+    text = (ROOT / "docs" / "fmu.md").read_text() + (ROOT / "README.md").read_text()
     return re.findall(rf"```{kind}\n(.*?)```", text, flags=re.S)
 
 
