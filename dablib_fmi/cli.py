@@ -28,8 +28,13 @@ def _dgen(args: argparse.Namespace) -> int:
     if args.engine == "fmu":
         from dablib_fmi.fmu_engine import run_dgen_fmu
 
+        fmu = args.fmu
+        if fmu is None and Path("dist/DGen.fmu").exists():
+            fmu = "dist/DGen.fmu"  # what `dablib-fmi build` made here
+        elif fmu is not None and not Path(fmu).exists():
+            raise ValueError(f"--fmu: file {fmu!r} does not exist")
         data = run_dgen_fmu(sc.fault, sc.mode, t_stop, solver=args.solver,
-                            step_size=args.step_size, noise_seed=args.noise_seed)
+                            step_size=args.step_size, noise_seed=args.noise_seed, fmu_path=fmu)
         units = None
     else:
         res = dgen(sc.fault, sc.mode, t_stop, solver=args.solver, step_size=args.step_size,
@@ -94,6 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="0 = DABLib's channel seeds; other values derive all channel seeds")
     d.add_argument("--step-size", type=_float("--step-size"), default=0.0025,
                    help="solver step [s], must divide 1 s (default 0.0025)")
+    d.add_argument("--fmu", default=None,
+                   help="DGen.fmu for --engine fmu (default: dist/DGen.fmu if present, else "
+                        "one built from the installed sources into ~/.cache/dablib-fmi/fmu)")
     d.add_argument("--out", required=True, help="output file (.csv or .parquet)")
     d.set_defaults(func=_dgen)
 

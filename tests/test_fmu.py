@@ -620,3 +620,14 @@ def test_third_party_importer_agrees_with_fmpy(fmus, importer, script, first):
     got = np.array(json.loads(line[5:]))
     ref = _fmpy_reference(fmus["ACT"])[first:]
     np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_cli_engine_fmu_file_equals_engine_core(fmus, tmp_path):
+    """interface.md §1: `dablib-fmi dgen --engine fmu` and `--engine core` write identical files."""
+    from dablib_fmi.cli import main
+
+    core, fmu = tmp_path / "core.csv", tmp_path / "fmu.csv"
+    common = ["dgen", "--fault", "f19", "--mode", "abrupt-medium", "--t-stop", "905"]
+    assert main(common + ["--out", str(core)]) == 0
+    assert main(common + ["--engine", "fmu", "--fmu", str(fmus["DGen"]), "--out", str(fmu)]) == 0
+    assert fmu.read_bytes() == core.read_bytes()
