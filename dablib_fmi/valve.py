@@ -19,10 +19,11 @@ __all__ = [
     "bypass_valve", "new_cache",
 ]
 
-#: ln(10) with fdlibm's log, as the vapour-pressure block forms it (§6.8 rule 1).
-LN10 = fdlibm.log(10.0)
-#: exp(5): the denominator of the equal-percentage characteristic ('Valve Kv exponent' 5).
-_EXP5 = fdlibm.exp(5.0)
+#: ln(10) with fdlibm's log, as the vapour-pressure block forms it (§6.8 rule 1); the literal
+#: is fdlibm.log(10.0) (tests/test_components.py checks it), kept literal to keep imports fast.
+LN10 = 2.302585092994046
+#: exp(5) = fdlibm.exp(5.0): the denominator of the equal-percentage characteristic.
+_EXP5 = 148.4131591025766
 #: Plug force (u1-u2)*pi*D*D/4e6 with D = 50 mm, left to right as the Fcn block writes it (§4.8).
 _PI = math.pi
 #: Stroke [m] and its reciprocal gain (§6.8 rule 3).

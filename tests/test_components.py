@@ -639,3 +639,11 @@ def test_act_noise_disabled_and_cv_clamped():
     e = extact(Inputs(t=[0.0], CV=0.5), 5.0, output_interval=0.1)
     assert np.all(e["Pz_meas"] == 0.6)
     assert np.all(e["P1_meas"] == 0.875)
+
+
+def test_valve_constants_are_fdlibm_values():
+    """valve.LN10 and exp(5) are literals; they must be fdlibm's log(10) and exp(5) bit for bit."""
+    from dablib_fmi import fdlibm, valve
+
+    assert valve.LN10 == fdlibm.log(10.0)
+    assert valve._EXP5 == fdlibm.exp(5.0)
