@@ -1,4 +1,4 @@
-"""Build the dablib-fmi FMUs (ACT, ExtAct, ProcAct, DGen) with pythonfmu 0.7.0.
+"""Build the dablib-fmi FMUs (ACT, ExtAct, ProcAct, DGen, the Example IV plant) with pythonfmu.
 
 ``build_all(out_dir)`` (also ``dablib-fmi build`` and ``python build_fmu.py``) builds each
 slave of ``fmu_src/`` with pythonfmu and then rewrites the FMU:
@@ -52,6 +52,9 @@ _UNITS = {
     "Pa": {"kg": "1", "m": "-1", "s": "-2"},
     "degC": {"K": "1", "offset": "273.15"},
     "t/h": {"kg": "1", "s": "-1", "factor": repr(1000.0 / 3600.0)},
+    "m": {"m": "1"},
+    "m2": {"m": "2"},
+    "m3/h": {"m": "3", "s": "-1", "factor": repr(1.0 / 3600.0)},
 }
 _DISPLAY_UNITS = {"Pa": (("kPa", "0.001"), ("MPa", "1e-06"), ("bar", "1e-05"))}
 _LOG_CATEGORIES = (
@@ -156,7 +159,13 @@ def _doc_html(spec: FmuSpec) -> str:
         rows.append(f"<tr><td><code>{e(v.name)}</code></td><td>{v.causality}</td>"
                     f"<td>{v.type}</td><td>{e(v.unit or '')}</td><td>{e(start)}</td>"
                     f"<td>{e(rng)}</td><td>{e(v.description)}</td></tr>")
-    if spec.block == "DGen":
+    if spec.block.startswith("plant:"):
+        example = f"fmpy simulate {spec.name}.fmu --stop-time 10 --output-interval 0.01"
+        what = ("An Example IV plant block (docs/example4.md). Inputs are held over each "
+                "communication step; the outputs are evaluated in fmi2DoStep from them (no "
+                "direct feed-through). Every communication step must be a multiple of the "
+                "parameter step_size. The system is dist/Example4.ssp.")
+    elif spec.block == "DGen":
         example = (f"fmpy simulate {spec.name}.fmu --start-values fault 13 mode 4 "
                    "--stop-time 1500 --output-interval 1 --output-file dgen.csv")
         what = ("DGen has no inputs. It drives the Act block with DGen's sine sources "
@@ -302,10 +311,12 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
 
 def build_all(out_dir: str | os.PathLike = "dist", names: tuple[str, ...] | None = None, *,
               validate: bool = True) -> list[Path]:
-    """Build the FMUs ``names`` (default all: ACT, ExtAct, ProcAct, DGen) into ``out_dir``.
+    """Build the FMUs ``names`` (default all) into ``out_dir``.
 
-    Returns the paths of the .fmu files.  Raises ``RuntimeError`` if a step fails or
-    ``fmpy validate`` reports a problem, ``ValueError`` for an unknown FMU name.
+    Returns the paths of the .fmu files, followed by ``Example4.ssp`` (:mod:`dablib_fmi.ssp`)
+    when all the FMUs of the Example IV system were among ``names``.  Raises
+    ``RuntimeError`` if a step fails or ``fmpy validate`` reports a problem, ``ValueError``
+    for an unknown FMU name.
     """
     names = FMU_NAMES if names is None else tuple(names)
     for n in names:
@@ -318,7 +329,12 @@ def build_all(out_dir: str | os.PathLike = "dist", names: tuple[str, ...] | None
     with tempfile.TemporaryDirectory(prefix="dablib_fmi_build_") as tmp:
         work = Path(tmp)
         shim = _compile_shim(work)
-        return [build_fmu(FMUS[n], out, shim, work, validate=validate) for n in names]
+        paths = [build_fmu(FMUS[n], out, shim, work, validate=validate) for n in names]
+    from dablib_fmi.ssp import SSP_FMUS, write_example4_ssp
+
+    if set(SSP_FMUS) <= set(names):  # every FMU of the Example IV system was built
+        paths.append(write_example4_ssp(out / "Example4.ssp", out))
+    return paths
 
 
 def main(argv: list[str] | None = None) -> int:

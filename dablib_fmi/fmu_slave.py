@@ -1,11 +1,12 @@
 """The FMI side of dablib-fmi: FMU variable tables and the pythonfmu slave base class.
 
-Spec: interface.md §2.  :data:`FMUS` lists, per FMU (``ACT``, ``ExtAct``, ``ProcAct``, ``DGen``),
-every variable with its causality, type, unit, range, start value and description; the
-build (:mod:`dablib_fmi.fmu_build`) writes the modelDescription.xml from it, and
+Spec: interface.md §2.  :data:`FMUS` lists, per FMU (``ACT``, ``ExtAct``, ``ProcAct``, ``DGen``
+and the Example IV plant FMUs of :data:`PLANT_FMUS`, docs/example4.md), every variable with
+its causality, type, unit, range, start value and description; the build
+(:mod:`dablib_fmi.fmu_build`) writes the modelDescription.xml from it, and
 :class:`FmuSlave` registers the same variables in the same order (so the value references
 agree).  The slaves in ``fmu_src/`` are one-line subclasses; all the model is in
-:class:`dablib_fmi.simulation.Engine`.
+:class:`dablib_fmi.simulation.Engine` (plant FMUs: :mod:`dablib_fmi.fmu_plant`).
 
 Robustness rules of the slave (pythonfmu 0.7.0 turns every Python exception into fmi2Fatal
 and, on that path, releases its instance twice):
@@ -38,7 +39,8 @@ from dablib_fmi.faults import N_FAULTS, FaultSchedule
 from dablib_fmi.scenarios import MODES, scenario
 from dablib_fmi.simulation import DEFAULT_SEEDS, Engine, check_step
 
-__all__ = ["Var", "FmuSpec", "FMUS", "BUILD_INFO", "FmuSlave", "pin_module", "source_digest"]
+__all__ = ["Var", "FmuSpec", "FMUS", "PLANT_FMUS", "BUILD_INFO", "FmuSlave", "pin_module",
+           "source_digest"]
 
 #: Build information file in every FMU's resources/ (written by dablib_fmi.fmu_build).
 BUILD_INFO = "dablib_fmi_build.json"
@@ -249,6 +251,103 @@ FMUS: dict[str, FmuSpec] = {
         ),
     ),
 }
+
+
+# ---- Example IV plant FMUs (docs/example4.md); their models are dablib_fmi.fmu_plant ----
+def _r(name: str, causality: str, start, description: str, unit: str | None = None,
+       lo=None, hi=None, nominal=None) -> Var:
+    return Var(name, "Real", causality, start, description, unit, lo, hi, nominal)
+
+
+def _f_inputs() -> list[Var]:
+    return [_r(f"f[{i}]", "input", 0.0, f"fault vector element f{i}, -1..1", "1", -1.0, 1.0)
+            for i in range(1, N_FAULTS + 1)]
+
+
+_STEP = Var("step_size", "Real", "parameter", 0.0025,
+            "internal step; every communication step must be a multiple of it", "s", 0.0, 1.0)
+
+PLANT_FMUS: dict[str, FmuSpec] = {
+    "ProcBV": FmuSpec(
+        "ProcBV", "plant:ProcBV", "dablib_fmi_procbv_slave",
+        "DABLib ProcBV: bypass valve flow for the relative closing Xb (1 = closed)",
+        (_r("Xb", "input", 1.0, "relative bypass closing, 1 = closed (Proc_f18)", "1", 0.0, 1.0),
+         _r("P1", "input", 3.5e6, "valve inlet pressure", "Pa", 0.0, None, 1e6),
+         _r("P2", "input", 2.6e6, "valve outlet pressure", "Pa", 0.0, None, 1e6),
+         _r("T1", "input", 20.0, "medium temperature", "degC", nominal=100.0),
+         _r("Fv3", "output", None, "bypass flow", "m3/h", nominal=10.0), _STEP),
+    ),
+    "ProcTran": FmuSpec(
+        "ProcTran", "plant:ProcTran", "dablib_fmi_proctran_slave",
+        "DABLib ProcTran: measurement transducer x/scale with sensor fault f[fault], 50 Hz sine "
+        "and white noise (sampled every 0.0025 s), clipped to 0..1",
+        (_r("x", "input", 0.0, "physical value, in the unit of the span 'scale' (no unit "
+            "declared: one FMU serves every measured quantity)"),
+         *_f_inputs(),
+         _r("y", "output", None, "measurement, normalised 0..1", "1", 0.0, 1.0),
+         _r("scale", "parameter", 1.0, "ScFact: the span, in the physical unit of x", None, 0.0),
+         Var("seed", "Integer", "parameter", _signed32(546547567568),
+             "noise seed Sd (mod 2^32 as signed 32-bit)"),
+         Var("EN", "Integer", "parameter", 1, "Enable disturbances: 1 = on, 0 = off", min=0,
+             max=1),
+         Var("fault", "Integer", "parameter", 0,
+             "fault selector: element of f used as sensor fault, 0 = NO FAULT", min=0,
+             max=N_FAULTS),
+         _STEP),
+    ),
+    "ProcFaults": FmuSpec(
+        "ProcFaults", "plant:ProcFaults", "dablib_fmi_procfaults_slave",
+        "DABLib Proc_f7, Proc_f16 and Proc_f18: medium temperature, air supply and bypass "
+        "closing after the external faults f7, f16, f18",
+        (*_f_inputs(),
+         _r("T1f", "output", None, "medium temperature after Proc_f7", "degC", nominal=100.0),
+         _r("Pzf", "output", None, "air supply pressure after Proc_f16", "Pa", 0.0, None, 1e6),
+         _r("Xb", "output", None, "relative bypass closing after Proc_f18 (1 = closed)", "1",
+            0.0, 1.0),
+         _r("T1", "parameter", 43.0, "water temperature before Proc_f7", "degC", nominal=100.0),
+         _r("Pz", "parameter", 600000.0, "air supply pressure before Proc_f16", "Pa", 0.0,
+            None, 1e6),
+         _STEP),
+    ),
+    "Tank": FmuSpec(
+        "Tank", "plant:Tank", "dablib_fmi_tank_slave",
+        "Example IV water tank: inflow Fv + Fv3, gravity outflow c*sqrt(2 g h), level 0..h_max",
+        (_r("Fv", "input", 0.0, "control valve flow (ProcAct Fv)", "t/h", nominal=10.0),
+         _r("Fv3", "input", 0.0, "bypass flow (ProcBV Fv3; 1 m3 of water = 1 t)", "m3/h",
+            nominal=10.0),
+         _r("h", "output", None, "tank level", "m", 0.0, None),
+         _r("F", "output", None, "total inflow Fv + Fv3 held over the last step", "t/h",
+            nominal=10.0),
+         _r("area", "parameter", 20.0, "tank cross-section", "m2", 0.0),
+         _r("h0", "parameter", 0.9, "initial level", "m", 0.0),
+         _r("outflow_coefficient", "parameter", 0.0013,
+            "outflow orifice coefficient c in q = c*sqrt(2 g h) [m3/s]", "m2", 0.0),
+         _r("h_max", "parameter", 2.0, "upper level limit", "m", 0.0),
+         _STEP),
+    ),
+    "Pipes": FmuSpec(
+        "Pipes", "plant:Pipes", "dablib_fmi_pipes_slave",
+        "Example IV pump and installations: P1 = P0 - 1000 F, P2 = 2.2 MPa + 10000 (h + 5) + "
+        "100 F [Pa], F in t/h",
+        (_r("F", "input", 0.0, "total flow", "t/h", nominal=10.0),
+         _r("h", "input", 0.9, "tank level", "m", 0.0, None),
+         _r("P1", "output", None, "valve inlet pressure", "Pa", nominal=1e6),
+         _r("P2", "output", None, "valve outlet pressure", "Pa", nominal=1e6),
+         _r("P0", "parameter", 3.5e6, "pump pressure", "Pa", 0.0, None, 1e6),
+         _STEP),
+    ),
+    "Controller": FmuSpec(
+        "Controller", "plant:Controller", "dablib_fmi_controller_slave",
+        "Example IV P level controller: e = PV - SP, lag 1/(T s + 1), gain, output 0..1",
+        (_r("PV", "input", 0.0, "measured level PV' (normalised)", "1", 0.0, 1.0),
+         _r("CV", "output", None, "control value", "1", 0.0, 1.0),
+         _r("SP", "parameter", 0.5, "set point (normalised level)", "1", 0.0, 1.0),
+         _r("gain", "parameter", 100.0, "proportional gain P", "1"),
+         _r("time_constant", "parameter", 0.5, "error filter time constant T", "s", 0.0),
+         _STEP),
+    ),
+}
+FMUS.update(PLANT_FMUS)
 
 
 def _pythonfmu_var(v: Var, getter, setter):

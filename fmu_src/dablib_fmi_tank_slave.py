@@ -1,0 +1,17 @@
+"""Slave of Tank.fmu, an Example IV plant FMU (docs/example4.md).
+
+A thin adapter: the variables and the model live in the installed dablib_fmi package
+(dablib_fmi.fmu_slave.PLANT_FMUS, dablib_fmi.fmu_plant), which the FMU imports from the host's
+Python.  Build with `dablib-fmi build`.
+"""
+
+from dablib_fmi.fmu_plant import PlantSlave
+from dablib_fmi.fmu_slave import pin_module
+
+pin_module(globals())  # works around pythonfmu 0.7.0's exit crash, see pin_module
+
+
+class Tank(PlantSlave):
+    """FMI 2.0 co-simulation slave Tank (docs/example4.md)."""
+
+    model = "Tank"
