@@ -22,7 +22,8 @@ from dablib_fmi.io import read_csv
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples"
 DATA = Path(os.environ.get("DABLIB_SHARED_DATA", REPO.parent / "shared" / "data"))
-NAMES = ("example1_act", "example2_validation", "example3_dgen", "example5_picalc")
+NAMES = ("example1_act", "example2_validation", "example3_dgen", "example4_plant",
+         "example5_picalc")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
