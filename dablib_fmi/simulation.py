@@ -162,13 +162,7 @@ class Engine:
             raise ValueError(f"solver must be one of ode4, ode5, got {solver!r}")
         check_step(step_size)
         schedule = schedule or FaultSchedule()
-        if block == "ProcAct" and schedule.fault in (7, 16, 17, 18, 19):
-            raise ValueError(
-                f"fault f{schedule.fault} is not modelled by ProcAct (use Proc_f7/Proc_f16/"
-                "Proc_f18/ProcTran); ProcAct accepts faults 1-6 and 8-15"
-            )
         self.block = block
-        self.schedule = schedule
         self.solver = solver
         self.step_size = float(step_size)
         self.seeds = channel_seeds(noise_seed, seeds)
@@ -184,9 +178,9 @@ class Engine:
         if interpolation not in ("linear", "previous"):
             raise ValueError(f"interpolation must be 'linear' or 'previous', got {interpolation!r}")
         self.cfg[K.C_INTERP] = 1 if interpolation == "linear" else 0
-        idx, t_from, t_to, mfs, fds, fsd = schedule.params()
-        self.cfg[K.C_FAULT] = idx
-        self.par = np.array([self.step_size, t_from, t_to, mfs, fds, fsd], dtype=np.float64)
+        self.par = np.zeros(K.PAR_SIZE, dtype=np.float64)
+        self.par[K.P_H] = self.step_size
+        self.set_schedule(schedule)
         if table is None:
             self.src_t = np.zeros(1)
             self.src_u = np.zeros((1, 5))
@@ -196,6 +190,18 @@ class Engine:
         self.u_held = np.array([0.0, 0.0, 0.0, 0.0, K.PZ_ACT])
         self.f_ext = np.zeros(N_FAULTS)
         self.reset()
+
+    def set_schedule(self, schedule: FaultSchedule) -> None:
+        """Replace the scheduled fault (FGen + FSel) from the next step on; state is kept."""
+        if self.block == "ProcAct" and schedule.fault in (7, 16, 17, 18, 19):
+            raise ValueError(
+                f"fault f{schedule.fault} is not modelled by ProcAct (use Proc_f7/Proc_f16/"
+                "Proc_f18/ProcTran); ProcAct accepts faults 1-6 and 8-15"
+            )
+        idx, t_from, t_to, mfs, fds, fsd = schedule.params()
+        self.schedule = schedule
+        self.cfg[K.C_FAULT] = idx
+        self.par[K.P_FROM:K.P_FSD + 1] = (t_from, t_to, mfs, fds, fsd)
 
     def reset(self) -> None:
         """Return to the initial state (model at rest, t = 0, noise generators reseeded)."""
