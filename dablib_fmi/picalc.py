@@ -703,3 +703,26 @@ def compute_indexes(
         t, fs, DD, PID, CID, FFID, f,
         benchmark=benchmark, fault=fault, mode=mode, t_on=t_on, t_hor=t_hor,
     ).final  # fmt: skip
+
+
+def example_v_signals() -> dict[str, np.ndarray]:
+    """The exemplary FDI decision signals of DABLib's Example V (examples.md §5, spec §6.2).
+
+    Sampled at 0.1 s over 0..100 s (1001 samples): ``t`` [s], the fault strength ``fs``
+    (0 up to 25 s, a ramp to 1 at 50 s, 1 up to 75 s, then 0), ``DD``, ``PID``, ``CID``,
+    ``FFID`` [1] and the isolation vector ``f`` (1001 x 19) [1].  Abrupt pulses are 1 for
+    From < t < To, as FGen with FDT = 0 gives them.
+    """
+    k = np.arange(1001)
+
+    def pulse(a: float, b: float) -> np.ndarray:
+        return ((10 * a < k) & (k < 10 * b)).astype(float)
+
+    fs = np.select([k <= 250, k < 500, k < 750], [0.0, (k - 250) / 250, 1.0], 0.0)
+    dd = pulse(35, 45) + pulse(50, 80) + pulse(90, 95)
+    pid = pulse(45, 50)
+    dgn1, dgn3 = pulse(25, 35), pulse(30, 40)
+    cid = dgn1 + dgn3
+    ffid = ((pid == 0) & (cid == 0)).astype(float)
+    f = np.column_stack([ffid] * 3 + [dgn1] * 4 + [pid] * 7 + [dgn3] * 5)
+    return {"t": k * 0.1, "fs": fs, "DD": dd, "PID": pid, "CID": cid, "FFID": ffid, "f": f}

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi.picalc import INDEX_NAMES, PICalcTrace, picalc_trace
+from dablib_fmi.picalc import INDEX_NAMES, PICalcTrace, example_v_signals, picalc_trace
 
 H = 0.1  # PICalc sample time of the example model [s]
 K = np.arange(1001)  # samples k, t = k*H = 0..100 s
@@ -41,21 +41,9 @@ DACC_COURSE = ((0, 25, 0.25), (25, 30, 0.25), (30, 35, 1 / 9), (35, 40, 0.2), (4
                (45, 50, 1 / 7), (50, 100, 0.25))
 
 
-def pulse(a: float, b: float) -> np.ndarray:
-    """Abrupt FGen pulse From a To b [s] on the grid: 1 for a < t < b, else 0."""
-    return ((10 * a < K) & (K < 10 * b)).astype(float)
-
-
 def signals() -> dict[str, np.ndarray]:
     """The inputs of PICalc: t [s], fs, DD, PID, CID, FFID [1] and f (1001 x 19) [1]."""
-    fs = np.select([K <= 250, K < 500, K < 750], [0.0, (K - 250) / 250, 1.0], 0.0)
-    dd = pulse(35, 45) + pulse(50, 80) + pulse(90, 95)
-    pid = pulse(45, 50)
-    dgn1, dgn3 = pulse(25, 35), pulse(30, 40)
-    cid = dgn1 + dgn3
-    ffid = ((pid == 0) & (cid == 0)).astype(float)
-    f = np.column_stack([ffid] * 3 + [dgn1] * 4 + [pid] * 7 + [dgn3] * 5)
-    return {"t": K * H, "fs": fs, "DD": dd, "PID": pid, "CID": cid, "FFID": ffid, "f": f}
+    return example_v_signals()
 
 
 def run(sig: dict[str, np.ndarray]) -> PICalcTrace:

@@ -419,13 +419,12 @@ def pulse(a, b):
 
 
 def test_score_example_i(tmp_path):
-    dd = pulse(35, 45) + pulse(50, 80) + pulse(90, 95)
-    pid = pulse(45, 50)
-    dgn1, dgn3 = pulse(25, 35), pulse(30, 40)
-    cid = dgn1 + dgn3
-    ffid = ((pid == 0) & (cid == 0)).astype(float)
-    f = np.column_stack([ffid] * 3 + [dgn1] * 4 + [pid] * 7 + [dgn3] * 5)
-    got = score_files(tmp_path, T01, FS_EXV, decisions_for(T01, dd, pid, cid, ffid, f),
+    from dablib_fmi.picalc import example_v_signals
+
+    s = example_v_signals()
+    assert np.array_equal(s["fs"], FS_EXV) and np.array_equal(s["t"], T01)
+    got = score_files(tmp_path, T01, FS_EXV,
+                      decisions_for(T01, s["DD"], s["PID"], s["CID"], s["FFID"], s["f"]),
                       "--t-on", "0", "--t-hor", "100")
     check(got, {"t_dt": 25, "t_drt": 20, "r_fd": 0.198, "r_td": 0.697395, "fs_d": 1,
                 "t_it": 20, "t_irt": -1, "r_fi": 0, "r_ti": 0.0981964, "r_mi": 0.198198,
