@@ -174,6 +174,8 @@ TWO_OVER_PI = np.array(
     ],
     dtype=np.int64,
 )  # fmt: skip
+#: The same 24-bit pieces as doubles (exact conversions), read without int->float conversion.
+TWO_OVER_PI_F = TWO_OVER_PI.astype(np.float64)
 
 #: High words of n*pi/2, n = 1..32.
 NPIO2_HW = np.array(
@@ -291,7 +293,7 @@ def kernel_rem_pio2(
     ``x`` holds the ``nx`` 24-bit pieces of the argument scaled by 2**-e0.
     Returns ``(n & 7, y[0], y[1])`` (``y[1]`` is 0 for ``prec == 0``).
     """
-    ipio2 = TWO_OVER_PI
+    ipio2 = TWO_OVER_PI_F
     # iq[20], f[20], fq[20], q[20]: on the stack when compiled (no heap allocation)
     iq = _work_i64()
     f = _work_f64()
@@ -310,7 +312,7 @@ def kernel_rem_pio2(
     j = jv - jx
     m = jx + jk
     for i in range(m + 1):
-        f[i] = 0.0 if j < 0 else float(ipio2[j])
+        f[i] = 0.0 if j < 0 else ipio2[j]
         j += 1
 
     # compute q[0], q[1], ... q[jk]
@@ -380,7 +382,7 @@ def kernel_rem_pio2(
                 while iq[jk - k] == 0:  # k = no. of terms needed
                     k += 1
                 for i in range(jz + 1, jz + k + 1):  # add q[jz+1] to q[jz+k]
-                    f[jx + i] = float(ipio2[jv + i])
+                    f[jx + i] = ipio2[jv + i]
                     fw = 0.0
                     for j in range(jx + 1):
                         fw += x[j] * f[jx + i - j]

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from dablib_fmi import fdlibm
-from dablib_fmi._jit import njit
+from dablib_fmi._jit import f2i, njit
 from dablib_fmi.backlash import (
     BACKLASH_STATE,
     backlash_major,
@@ -50,8 +50,9 @@ from dablib_fmi.servomotor import (
     P_HI,
     X_HI,
     X_LO,
-    chamber,
+    chamber_mass_rate,
     chamber_measurement,
+    chamber_pressure_rate,
     dead_band,
     diaphragm_area,
     net_force,
@@ -186,7 +187,8 @@ def _sources(t, cfg, ist, u_held, src_t, src_u, out5):
 MEMO_YP = CACHE_SIZE
 MEMO_PV = CACHE_SIZE + 1
 MEMO_VALVE = CACHE_SIZE + 2  # key X, P1f, P2f, T1f, f2, f3, f5, f6 -> Fvc, Fv
-MEMO_SIZE = MEMO_VALVE + 10
+MEMO_MDOT = MEMO_VALVE + 10  # key Pzf, CVI, Ps_mem, f9, f10, f12 -> mdot
+MEMO_SIZE = MEMO_MDOT + 7
 
 
 @njit(inline="always")
@@ -209,13 +211,14 @@ def _faults(t, cfg, par, f_ext, fv):
 
 
 @njit
-def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, y):
+def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, y):
     """One evaluation of the block at stage time t (core-actuator.md §6.1).
 
     ``major`` selects the major-step rules (noise draw, HitCross/flip-flop, velocity reset,
     ZOH).  ``sine`` is the 50 Hz disturbance at t (0 without noise), ``memo`` the memo array.
     ``xs`` is the (stage) state; the limited states are clamped in place.  Writes the
-    derivatives to ``dx``; at a major step also the signals needed for the outputs to ``y``.
+    derivatives to ``dx``; at a major step with ``rec`` also the signals needed for the
+    outputs to ``y`` (``y`` is read only for recorded steps, so it is skipped otherwise).
     """
     block = cfg[C_BLOCK]
     en = cfg[C_NOISE] == 1
@@ -290,7 +293,6 @@ def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, y):
         ds[ZOH] = controller(SP, PV)
     CVI = ds[ZOH]
     # ---- E/P transducer, diaphragm, valve, chamber, forces (§4.6-§4.12) ----
-    CVP = ep_transducer(CVI, fv[11])
     Aef = diaphragm_area(fv[9])
     mv = MEMO_VALVE
     if (X == memo[mv] and P1f == memo[mv + 1] and P2f == memo[mv + 2] and T1f == memo[mv + 3]
@@ -310,7 +312,24 @@ def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, y):
         memo[mv + 7] = fv[5]
         memo[mv + 8] = Fvc
         memo[mv + 9] = Fv
-    mdot, dpdt = chamber(p, m, Pzf, CVP, Ps_mem, Aef, X, v_out, fv[8], fv[9])
+    mm = MEMO_MDOT
+    # keys compared bit for bit (so -0.0 and 0.0 are different keys); CVP is a function of
+    # CVI and f12 and used only here
+    if (f2i(Pzf) == f2i(memo[mm]) and f2i(CVI) == f2i(memo[mm + 1])
+            and f2i(Ps_mem) == f2i(memo[mm + 2]) and f2i(fv[8]) == f2i(memo[mm + 3])
+            and f2i(fv[9]) == f2i(memo[mm + 4]) and f2i(fv[11]) == f2i(memo[mm + 5])):
+        mdot = memo[mm + 6]
+    else:
+        CVP = ep_transducer(CVI, fv[11])
+        mdot = chamber_mass_rate(Pzf, CVP, Ps_mem, fv[8], fv[9])
+        memo[mm] = Pzf
+        memo[mm + 1] = CVI
+        memo[mm + 2] = Ps_mem
+        memo[mm + 3] = fv[8]
+        memo[mm + 4] = fv[9]
+        memo[mm + 5] = fv[11]
+        memo[mm + 6] = mdot
+    dpdt = chamber_pressure_rate(p, m, mdot, Aef, X, v_out)
     Ps = p - P_ATM
     Fnet = net_force(Ps, Aef, Fvc, X_mem, v, fv[10], lb, hb)
     z1 = xs[0]
@@ -328,6 +347,7 @@ def _evaluate(major, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, y):
         ds[BLS_S_NEXT] = x
         ds[BLF_Y_NEXT] = yp
         ds[BLF_S_NEXT] = xh
+    if major and rec:
         y[O_T] = t
         y[O_CV] = CV
         y[O_P1] = P1f
@@ -430,6 +450,8 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
     have_next = False
     fval = 0.0
     sine = 0.0
+    # phase = k % rec_every of the current step, counted up instead of divided each step
+    phase = ist[K] % rec_every if rec_every > 0 else 0
     for _ in range(n_steps):
         k = ist[K]
         tk = k * h
@@ -439,8 +461,9 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
             fval = _faults(tk, cfg, par, f_ext, fv)
             _sources(tk, cfg, ist, u_held, src_t, src_u, u5)
             sine = _mains(tk, en)
-        _evaluate(True, k, tk, xc, ds, ist, cfg, fv, u5, sine, memo, f[0], y)
-        if rec_every > 0 and k % rec_every == 0:
+        rec = rec_every > 0 and phase == 0
+        _evaluate(True, rec, k, tk, xc, ds, ist, cfg, fv, u5, sine, memo, f[0], y)
+        if rec:
             y[O_FV_SCHED] = fval
             _measure(cfg, ds, fv, y)
             for j in range(N_OUT):
@@ -454,16 +477,16 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
             _faults(tm, cfg, par, f_ext, fv)
             _sources(tm, cfg, ist, u_held, src_t, src_u, u5)
             sine = _mains(tm, en)
-            _evaluate(False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f[1], dummy)
+            _evaluate(False, False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f[1], dummy)
             for j in range(6):
                 xs[j] = xc[j] + h2 * f[1, j]
-            _evaluate(False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f[2], dummy)
+            _evaluate(False, False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f[2], dummy)
             for j in range(6):
                 xs[j] = xc[j] + h * f[2, j]
             fval = _faults(t_next, cfg, par, f_ext, fv)
             _sources(t_next, cfg, ist, u_held, src_t, src_u, u5)
             sine = _mains(t_next, en)
-            _evaluate(False, k, t_next, xs, ds, ist, cfg, fv, u5, sine, memo, f[3], dummy)
+            _evaluate(False, False, k, t_next, xs, ds, ist, cfg, fv, u5, sine, memo, f[3], dummy)
             for j in range(6):
                 xc[j] = xc[j] + h6 * (f[0, j] + 2.0 * f[1, j] + 2.0 * f[2, j] + f[3, j])
         else:
@@ -477,7 +500,7 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
                 fval = _faults(ts, cfg, par, f_ext, fv)
                 _sources(ts, cfg, ist, u_held, src_t, src_u, u5)
                 sine = _mains(ts, en)
-                _evaluate(False, k, ts, xs, ds, ist, cfg, fv, u5, sine, memo, f[st], dummy)
+                _evaluate(False, False, k, ts, xs, ds, ist, cfg, fv, u5, sine, memo, f[st], dummy)
             for j in range(6):
                 acc = f[0, j] * hb5[0]
                 for i in range(1, 6):
@@ -486,6 +509,9 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
         _commit(ds)
         ist[K] = k + 1
         have_next = True
+        phase += 1
+        if phase == rec_every:
+            phase = 0
     return row
 
 
@@ -504,7 +530,7 @@ def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
     fval = _faults(tk, cfg, par, f_ext, fv)
     _sources(tk, cfg, i2, u_held, src_t, src_u, u5)
     en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
-    _evaluate(True, k, tk, xs, d2, i2, cfg, fv, u5, _mains(tk, en), _new_memo(), dx, y)
+    _evaluate(True, True, k, tk, xs, d2, i2, cfg, fv, u5, _mains(tk, en), _new_memo(), dx, y)
     y[O_FV_SCHED] = fval
     _measure(cfg, d2, fv, y)
     for j in range(N_OUT):

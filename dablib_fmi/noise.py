@@ -58,7 +58,11 @@ def seed_state(seed: int) -> int:
 @njit(inline="always")
 def draw_uniform(state: int) -> tuple[float, int]:
     """One uniform in (0, 1) and the new state (blocks.md §3.3 step 2)."""
-    state = (16807 * state) % _MODULUS
+    # p mod (2^31 - 1) by folding the high bits (exact: 0 < p < 2^46, a Mersenne modulus)
+    p = 16807 * state
+    state = (p & _MODULUS) + (p >> 31)
+    if state >= _MODULUS:
+        state -= _MODULUS
     return state * _UNIT, state
 
 

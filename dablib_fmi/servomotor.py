@@ -70,6 +70,13 @@ def chamber(
     v_out: float, f9: float, f10: float,
 ) -> tuple[float, float]:
     """Chamber air-mass rate dm/dt [kg/s] and pressure rate dp/dt [Pa/s] (§4.10, §6.8 rule 4)."""
+    mdot = chamber_mass_rate(Pz, CVP, Ps_mem, f9, f10)
+    return mdot, chamber_pressure_rate(p, m, mdot, Aef, X, v_out)
+
+
+@njit(inline="always")
+def chamber_mass_rate(Pz: float, CVP: float, Ps_mem: float, f9: float, f10: float) -> float:
+    """Chamber air-mass rate dm/dt [kg/s] (first part of :func:`chamber`)."""
     Psrc = 0.0
     if CVP > 0.0 and Pz >= 120000.0:
         Psrc = Pz
@@ -78,10 +85,16 @@ def chamber(
     mdot_lk = (0.1 * clip(f9, 0.0, 1.0) + 0.1 * clip(f10, 0.0, 1.0)) * 2e-6 * math.sqrt(
         abs(Ps_mem)
     )
-    mdot = mdot_in - mdot_lk
+    return mdot_in - mdot_lk
+
+
+@njit(inline="always")
+def chamber_pressure_rate(
+    p: float, m: float, mdot: float, Aef: float, X: float, v_out: float
+) -> float:
+    """Chamber pressure rate dp/dt [Pa/s] for the mass rate ``mdot`` (part 2 of :func:`chamber`)."""
     V = V0 + Aef * X
-    dpdt = p * (mdot / m * V - Aef * v_out) * 1.0 / V
-    return mdot, dpdt
+    return p * (mdot / m * V - Aef * v_out) * 1.0 / V
 
 
 @njit(inline="always")

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from dablib_fmi import fdlibm
-from dablib_fmi._jit import njit
+from dablib_fmi._jit import f2i, njit
 from dablib_fmi.blockmath import clip, lookup, table
 
 __all__ = [
@@ -73,8 +73,10 @@ def water_density(T1: float, P: float) -> float:
 
 
 #: Slots of the memo array of :func:`valve_flow` (exact-argument caches of exp()).
-CACHE_SIZE = 6
+CACHE_SIZE = 12
 _C_T1, _C_PV, _C_XE, _C_KEQ, _C_RHOT, _C_COMP = 0, 1, 2, 3, 4, 5
+# opening part of valve_flow: key X, f2, f3, f6 (compared bit for bit) -> Kv, Km
+_C_KX, _C_KF2, _C_KF3, _C_KF6, _C_KV, _C_KM = 6, 7, 8, 9, 10, 11
 
 
 def new_cache() -> np.ndarray:
@@ -103,25 +105,36 @@ def valve_flow(
     memoises exp() and the temperature terms on their exact arguments, which changes no bit
     of the result.
     """
-    Xv = X * INV_STROKE
-    f2c = clip(f2, 0.0, 1.0)
-    f3c = clip(f3, 0.0, 1.0)
-    Xa = clip(Xv + 0.20 * f2c, 0.0, 1.0)
-    Xb = clip(Xa - 0.10 * f3c, 0.0, 1.0)
-    Xs1 = clip(Xb, 0.0, 1.0)
-    Xe = clip(Xs1, 0.0, 0.975)
-    Xl2 = clip(Xs1, 0.975, 1.0)
-    if Xe != cache[_C_XE]:
-        cache[_C_XE] = Xe
-        cache[_C_KEQ] = fdlibm.exp(5.0 * (1.0 - Xe)) / _EXP5
-    Keq = cache[_C_KEQ]
-    above = 1.0 if Xl2 > 0.975 else 0.0
-    Kvr0 = Keq - above * (Xl2 - 0.975) * (Keq / (1.0 - 0.975))
-    K1 = clip(Kvr0 * (1.0 - 0.20 * f2c), 0.0, 1.0)
-    K2 = clip(K1 * (1.0 + 0.10 * f3c), 0.0, 1.0)
-    Kvrf = K2 + 0.10 * clip(f6, 0.0, 1.0)
-    Kv = 120.0 * Kvrf
-    Km = lookup(100.0 * Xb, _KM)
+    if (f2i(X) == f2i(cache[_C_KX]) and f2i(f2) == f2i(cache[_C_KF2])
+            and f2i(f3) == f2i(cache[_C_KF3]) and f2i(f6) == f2i(cache[_C_KF6])):
+        Kv = cache[_C_KV]
+        Km = cache[_C_KM]
+    else:
+        Xv = X * INV_STROKE
+        f2c = clip(f2, 0.0, 1.0)
+        f3c = clip(f3, 0.0, 1.0)
+        Xa = clip(Xv + 0.20 * f2c, 0.0, 1.0)
+        Xb = clip(Xa - 0.10 * f3c, 0.0, 1.0)
+        Xs1 = clip(Xb, 0.0, 1.0)
+        Xe = clip(Xs1, 0.0, 0.975)
+        Xl2 = clip(Xs1, 0.975, 1.0)
+        if Xe != cache[_C_XE]:
+            cache[_C_XE] = Xe
+            cache[_C_KEQ] = fdlibm.exp(5.0 * (1.0 - Xe)) / _EXP5
+        Keq = cache[_C_KEQ]
+        above = 1.0 if Xl2 > 0.975 else 0.0
+        Kvr0 = Keq - above * (Xl2 - 0.975) * (Keq / (1.0 - 0.975))
+        K1 = clip(Kvr0 * (1.0 - 0.20 * f2c), 0.0, 1.0)
+        K2 = clip(K1 * (1.0 + 0.10 * f3c), 0.0, 1.0)
+        Kvrf = K2 + 0.10 * clip(f6, 0.0, 1.0)
+        Kv = 120.0 * Kvrf
+        Km = lookup(100.0 * Xb, _KM)
+        cache[_C_KX] = X
+        cache[_C_KF2] = f2
+        cache[_C_KF3] = f3
+        cache[_C_KF6] = f6
+        cache[_C_KV] = Kv
+        cache[_C_KM] = Km
     pv = cached_vapour_pressure(T1, cache)
     P1e = P1 if P1 >= pv else pv
     dp = P1e - P2
