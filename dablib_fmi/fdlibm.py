@@ -84,36 +84,45 @@ def _scalbn(x: float, n: int) -> float:
 # ----------------------------------------------------- work arrays of k_rem_pio2
 
 if JIT:
-    import numba
     from numba import types
     from numba.core import cgutils
     from numba.extending import intrinsic
+    from numba.np.arrayobj import populate_array
 
-    def _stack_pointer(nbtype: types.Type):
-        """An intrinsic returning a pointer to 20 ``nbtype`` on the caller's stack."""
+    def _stack_array(nbtype: types.Type):
+        """An intrinsic returning a C array of 20 ``nbtype`` on the caller's stack.
+
+        The array has no meminfo (nothing to free), so it is valid in functions compiled
+        without reference counting too (``_nrt=False``).
+        """
+        arrty = types.Array(nbtype, 1, "C")
 
         @intrinsic
         def stack20(typingctx):
             def codegen(context, builder, signature, args):
-                return cgutils.alloca_once(builder, context.get_data_type(nbtype), size=20)
+                dtype = context.get_data_type(nbtype)
+                data = cgutils.alloca_once(builder, dtype, size=20)
+                size = context.get_abi_sizeof(dtype)
+                ary = context.make_array(arrty)(context, builder)
+                intp = context.get_value_type(types.intp)
+                populate_array(
+                    ary,
+                    data=data,
+                    shape=cgutils.pack_array(builder, [intp(20)]),
+                    strides=cgutils.pack_array(builder, [intp(size)]),
+                    itemsize=intp(size),
+                    meminfo=None,
+                )
+                return ary._getvalue()
 
-            return types.CPointer(nbtype)(), codegen
+            return arrty(), codegen
 
         return stack20
 
-    _stack20_f64 = _stack_pointer(types.float64)
-    _stack20_i64 = _stack_pointer(types.int64)
-
-    # inline="always" is required: the alloca must land in the caller's frame.
-    @njit(inline="always")
-    def _work_f64() -> np.ndarray:
-        """A float64[20] scratch array on the stack of the (inlining) caller."""
-        return numba.carray(_stack20_f64(), 20)
-
-    @njit(inline="always")
-    def _work_i64() -> np.ndarray:
-        """An int64[20] scratch array on the stack of the (inlining) caller."""
-        return numba.carray(_stack20_i64(), 20)
+    # the intrinsic is called directly (no function returns the array): the alloca lands in
+    # the frame of the caller, kernel_rem_pio2
+    _work_f64 = _stack_array(types.float64)
+    _work_i64 = _stack_array(types.int64)
 
 else:
 

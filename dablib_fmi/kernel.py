@@ -210,8 +210,8 @@ def _faults(t, cfg, par, f_ext, fv):
     return y
 
 
-@njit
-def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, y):
+@njit(_nrt=False)
+def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y):
     """One evaluation of the block at stage time t (core-actuator.md §6.1).
 
     ``major`` selects the major-step rules (noise draw, HitCross/flip-flop, velocity reset,
@@ -333,12 +333,12 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, y):
     Ps = p - P_ATM
     Fnet = net_force(Ps, Aef, Fvc, X_mem, v, fv[10], lb, hb)
     z1 = xs[0]
-    dx[0] = FILTER_A * z1 + clip(CVn, 0.0, 1.024)
-    dx[1] = FILTER_A * z2 + clip(FILTER_C * z1, -128.0, 127.0)
-    dx[2] = gate(p, dpdt, 0.0, P_HI)
-    dx[3] = gate(m, mdot, 0.0, M_HI)
-    dx[4] = Fnet / 2.0
-    dx[5] = gate(x, v, X_LO, X_HI)
+    dx[row, 0] = FILTER_A * z1 + clip(CVn, 0.0, 1.024)
+    dx[row, 1] = FILTER_A * z2 + clip(FILTER_C * z1, -128.0, 127.0)
+    dx[row, 2] = gate(p, dpdt, 0.0, P_HI)
+    dx[row, 3] = gate(m, mdot, 0.0, M_HI)
+    dx[row, 4] = Fnet / 2.0
+    dx[row, 5] = gate(x, v, X_LO, X_HI)
     if major:
         # Memory inputs of this major step: visible from the next major step on (§6.2).
         ds[PS_NEXT] = Ps
@@ -375,7 +375,7 @@ def _channel_noise(ds, c):
     return _noise_value(ds[NOISE_V1 + c], ds[NOISE_W + c])
 
 
-@njit
+@njit(_nrt=False)
 def _measure(cfg, ds, fv, y):
     """Transducer outputs of a major step (blocks.md §4, §9, §10); only needed when recorded."""
     block = cfg[C_BLOCK]
@@ -426,23 +426,33 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
     next free row.
     """
     h = par[P_H]
-    solver = cfg[C_SOLVER]
-    xs = np.empty(6)
-    f = np.empty((6, 6))
-    fv = np.empty(19)
-    u5 = np.empty(5)
-    y = np.empty(N_OUT)
-    dummy = np.empty(N_OUT)
     hb5 = np.empty(6)
     ha5 = np.empty((6, 5))
     for j in range(6):
         hb5[j] = h * _B5[j]
         for i in range(5):
             ha5[j, i] = h * _A5[j, i]
+    work = (np.empty(6), np.empty((6, 6)), np.empty(19), np.empty(5), np.empty(N_OUT),
+            np.empty(N_OUT), _new_memo(), hb5, ha5)
+    return _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out,
+                  row, work)
+
+
+@njit(_nrt=False)
+def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out, row,
+           work):
+    """The step loop of :func:`advance` on the work arrays it allocated.
+
+    Compiled without numba's reference counting (``_nrt=False``; it allocates nothing): the
+    atomic increments and decrements of every array handed to a helper cost about 15 % of
+    the run time otherwise.  :func:`advance` owns all arrays for the duration of the call.
+    """
+    xs, f, fv, u5, y, dummy, memo, hb5, ha5 = work
+    h = par[P_H]
+    solver = cfg[C_SOLVER]
     h2 = 0.5 * h
     h6 = h / 6.0
     en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
-    memo = _new_memo()
     for j in range(19):
         fv[j] = f_ext[j]
     # The last stage of step k is at t_{k+1} = (k+1)*h, the time of the next major step:
@@ -462,7 +472,7 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
             _sources(tk, cfg, ist, u_held, src_t, src_u, u5)
             sine = _mains(tk, en)
         rec = rec_every > 0 and phase == 0
-        _evaluate(True, rec, k, tk, xc, ds, ist, cfg, fv, u5, sine, memo, f[0], y)
+        _evaluate(True, rec, k, tk, xc, ds, ist, cfg, fv, u5, sine, memo, f, 0, y)
         if rec:
             y[O_FV_SCHED] = fval
             _measure(cfg, ds, fv, y)
@@ -471,22 +481,22 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
             row += 1
         # ---- minor evaluations ----
         if solver == 4:
-            for j in range(6):
-                xs[j] = xc[j] + h2 * f[0, j]
+            # stages at t+h/2, t+h/2, t+h; one loop so that the stage evaluation is compiled once
             tm = tk + h2
-            _faults(tm, cfg, par, f_ext, fv)
-            _sources(tm, cfg, ist, u_held, src_t, src_u, u5)
-            sine = _mains(tm, en)
-            _evaluate(False, False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f[1], dummy)
-            for j in range(6):
-                xs[j] = xc[j] + h2 * f[1, j]
-            _evaluate(False, False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f[2], dummy)
-            for j in range(6):
-                xs[j] = xc[j] + h * f[2, j]
-            fval = _faults(t_next, cfg, par, f_ext, fv)
-            _sources(t_next, cfg, ist, u_held, src_t, src_u, u5)
-            sine = _mains(t_next, en)
-            _evaluate(False, False, k, t_next, xs, ds, ist, cfg, fv, u5, sine, memo, f[3], dummy)
+            for st in range(1, 4):
+                a = h if st == 3 else h2
+                for j in range(6):
+                    xs[j] = xc[j] + a * f[st - 1, j]
+                if st == 1:
+                    _faults(tm, cfg, par, f_ext, fv)
+                    _sources(tm, cfg, ist, u_held, src_t, src_u, u5)
+                    sine = _mains(tm, en)
+                elif st == 3:
+                    tm = t_next
+                    fval = _faults(t_next, cfg, par, f_ext, fv)
+                    _sources(t_next, cfg, ist, u_held, src_t, src_u, u5)
+                    sine = _mains(t_next, en)
+                _evaluate(False, False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f, st, dummy)
             for j in range(6):
                 xc[j] = xc[j] + h6 * (f[0, j] + 2.0 * f[1, j] + 2.0 * f[2, j] + f[3, j])
         else:
@@ -500,7 +510,7 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
                 fval = _faults(ts, cfg, par, f_ext, fv)
                 _sources(ts, cfg, ist, u_held, src_t, src_u, u5)
                 sine = _mains(ts, en)
-                _evaluate(False, False, k, ts, xs, ds, ist, cfg, fv, u5, sine, memo, f[st], dummy)
+                _evaluate(False, False, k, ts, xs, ds, ist, cfg, fv, u5, sine, memo, f, st, dummy)
             for j in range(6):
                 acc = f[0, j] * hb5[0]
                 for i in range(1, 6):
@@ -518,19 +528,22 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
 @njit
 def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
     """Record the major evaluation of step ``ist[K]`` without changing the state."""
-    xs = xc.copy()
-    d2 = ds.copy()
-    i2 = ist.copy()
-    fv = f_ext.copy()
-    u5 = np.empty(5)
-    y = np.empty(N_OUT)
-    dx = np.empty(6)
-    k = ist[K]
+    work = (xc.copy(), ds.copy(), ist.copy(), f_ext.copy(), np.empty(5), np.empty(N_OUT),
+            np.empty((1, 6)), _new_memo())
+    return _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work)
+
+
+@njit(_nrt=False)
+def _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work):
+    """:func:`peek` on copies of the state (no reference counting, as :func:`_steps`)."""
+    xs, d2, i2, fv, u5, y, dx, memo = work
+    k = i2[K]
     tk = k * par[P_H]
     fval = _faults(tk, cfg, par, f_ext, fv)
     _sources(tk, cfg, i2, u_held, src_t, src_u, u5)
     en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
-    _evaluate(True, True, k, tk, xs, d2, i2, cfg, fv, u5, _mains(tk, en), _new_memo(), dx, y)
+    rec = row >= 0  # always true; a run-time bool shares the compiled major evaluation
+    _evaluate(True, rec, k, tk, xs, d2, i2, cfg, fv, u5, _mains(tk, en), memo, dx, 0, y)
     y[O_FV_SCHED] = fval
     _measure(cfg, d2, fv, y)
     for j in range(N_OUT):
