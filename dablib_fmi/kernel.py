@@ -283,14 +283,14 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
     if major:
         backlash_major(ds, BL_FEEDBACK, xh)
     yp = backlash_output(ds, BL_FEEDBACK, xh, Df)
-    if yp != memo[MEMO_YP]:
-        memo[MEMO_YP] = yp
-        memo[MEMO_PV] = angle_to_pv(feedback_angle(yp))
-    PV = memo[MEMO_PV]
     z2 = xs[1]
-    SP = clip(FILTER_C * z2, -128.0, 127.0)
     if major and k % 14 == 0:
-        ds[ZOH] = controller(SP, PV)
+        # SP and PV feed only the 0.035 s ZOH of the controller: evaluated when it samples
+        if yp != memo[MEMO_YP]:
+            memo[MEMO_YP] = yp
+            memo[MEMO_PV] = angle_to_pv(feedback_angle(yp))
+        SP = clip(FILTER_C * z2, -128.0, 127.0)
+        ds[ZOH] = controller(SP, memo[MEMO_PV])
     CVI = ds[ZOH]
     # ---- E/P transducer, diaphragm, valve, chamber, forces (§4.6-§4.12) ----
     Aef = diaphragm_area(fv[9])
