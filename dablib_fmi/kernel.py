@@ -60,7 +60,14 @@ from dablib_fmi.servomotor import (
     travel_bound,
 )
 from dablib_fmi.transducer import tranducer
-from dablib_fmi.valve import CACHE_SIZE, bypass_flow, valve_flow
+from dablib_fmi.valve import (
+    CACHE_SIZE,
+    bypass_flow,
+    plug_force,
+    valve_flow_rate,
+    valve_inlet,
+    valve_opening,
+)
 
 # ---- discrete state layout (ds) -----------------------------------------------------------
 ZOH = 0  # P-controller ZOH output c (CVI in -1..1)
@@ -186,8 +193,7 @@ def _sources(t, cfg, ist, u_held, src_t, src_u, out5):
 #: Memo slots (exact-argument caches of elementary functions; they change no bit).
 MEMO_YP = CACHE_SIZE
 MEMO_PV = CACHE_SIZE + 1
-MEMO_VALVE = CACHE_SIZE + 2  # key X, P1f, P2f, T1f, f2, f3, f5, f6 -> Fvc, Fv
-MEMO_MDOT = MEMO_VALVE + 10  # key Pzf, CVI, Ps_mem, f9, f10, f12 -> mdot
+MEMO_MDOT = CACHE_SIZE + 2  # key Pzf, CVI, Ps_mem, f9, f10, f12 -> mdot
 MEMO_SIZE = MEMO_MDOT + 7
 
 
@@ -294,24 +300,10 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
     CVI = ds[ZOH]
     # ---- E/P transducer, diaphragm, valve, chamber, forces (§4.6-§4.12) ----
     Aef = diaphragm_area(fv[9])
-    mv = MEMO_VALVE
-    if (X == memo[mv] and P1f == memo[mv + 1] and P2f == memo[mv + 2] and T1f == memo[mv + 3]
-            and fv[1] == memo[mv + 4] and fv[2] == memo[mv + 5] and fv[4] == memo[mv + 6]
-            and fv[5] == memo[mv + 7]):
-        Fvc = memo[mv + 8]
-        Fv = memo[mv + 9]
-    else:
-        Fvc, Fv = valve_flow(X, P1f, P2f, T1f, fv[1], fv[2], fv[4], fv[5], memo)
-        memo[mv] = X
-        memo[mv + 1] = P1f
-        memo[mv + 2] = P2f
-        memo[mv + 3] = T1f
-        memo[mv + 4] = fv[1]
-        memo[mv + 5] = fv[2]
-        memo[mv + 6] = fv[4]
-        memo[mv + 7] = fv[5]
-        memo[mv + 8] = Fvc
-        memo[mv + 9] = Fv
+    # the plug force enters the dynamics; the flow Fv only the recorded outputs
+    Kv, Km = valve_opening(X, fv[1], fv[2], fv[5], memo)
+    P1e, pv = valve_inlet(P1f, T1f, memo)
+    Fvc = plug_force(P1e, P2f, Km)
     mm = MEMO_MDOT
     # keys compared bit for bit (so -0.0 and 0.0 are different keys); CVP is a function of
     # CVI and f12 and used only here
@@ -354,6 +346,7 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
         y[O_P2] = P2f
         y[O_T1] = T1f
         y[O_PZ] = Pzf
+        Fv = valve_flow_rate(P1e, P2f, pv, Kv, Km, fv[4], memo)
         y[O_FV] = Fv
         y[O_X] = X
         y[O_PS] = Ps

@@ -15,8 +15,8 @@ from dablib_fmi._jit import f2i, njit
 from dablib_fmi.blockmath import clip, lookup, table
 
 __all__ = [
-    "LN10", "vapour_pressure", "water_density", "valve_flow", "control_valve", "bypass_flow",
-    "bypass_valve", "new_cache",
+    "LN10", "vapour_pressure", "water_density", "valve_opening", "valve_inlet", "plug_force",
+    "valve_flow_rate", "valve_flow", "control_valve", "bypass_flow", "bypass_valve", "new_cache",
 ]
 
 #: ln(10) with fdlibm's log, as the vapour-pressure block forms it (§6.8 rule 1); the literal
@@ -95,48 +95,64 @@ def cached_vapour_pressure(T1: float, cache) -> float:
 
 
 @njit(inline="always")
-def valve_flow(
-    X: float, P1: float, P2: float, T1: float, f2: float, f3: float, f5: float, f6: float, cache
-) -> tuple[float, float]:
-    """Control valve: plug force Fvc [N] and flow Fv [t/h] (§4.8, §4.9).
+def valve_opening(X: float, f2: float, f3: float, f6: float, cache) -> tuple[float, float]:
+    """Flow coefficient Kv [m^3/h] and recovery coefficient Km [1] at rod position X [m] (§4.8).
 
-    X is the true rod position [m] (0 = fully open); P1, P2 [Pa] absolute; T1 [degC];
-    f2, f3, f5, f6 the fault strengths (clipped here).  ``cache`` (see :func:`new_cache`)
-    memoises exp() and the temperature terms on their exact arguments, which changes no bit
-    of the result.
+    f2, f3, f6 are the fault strengths (clipped here).  Memoised in ``cache`` on the exact
+    bits of its arguments (and exp() on its exact argument), which changes no bit.
     """
     if (f2i(X) == f2i(cache[_C_KX]) and f2i(f2) == f2i(cache[_C_KF2])
             and f2i(f3) == f2i(cache[_C_KF3]) and f2i(f6) == f2i(cache[_C_KF6])):
-        Kv = cache[_C_KV]
-        Km = cache[_C_KM]
-    else:
-        Xv = X * INV_STROKE
-        f2c = clip(f2, 0.0, 1.0)
-        f3c = clip(f3, 0.0, 1.0)
-        Xa = clip(Xv + 0.20 * f2c, 0.0, 1.0)
-        Xb = clip(Xa - 0.10 * f3c, 0.0, 1.0)
-        Xs1 = clip(Xb, 0.0, 1.0)
-        Xe = clip(Xs1, 0.0, 0.975)
-        Xl2 = clip(Xs1, 0.975, 1.0)
-        if Xe != cache[_C_XE]:
-            cache[_C_XE] = Xe
-            cache[_C_KEQ] = fdlibm.exp(5.0 * (1.0 - Xe)) / _EXP5
-        Keq = cache[_C_KEQ]
-        above = 1.0 if Xl2 > 0.975 else 0.0
-        Kvr0 = Keq - above * (Xl2 - 0.975) * (Keq / (1.0 - 0.975))
-        K1 = clip(Kvr0 * (1.0 - 0.20 * f2c), 0.0, 1.0)
-        K2 = clip(K1 * (1.0 + 0.10 * f3c), 0.0, 1.0)
-        Kvrf = K2 + 0.10 * clip(f6, 0.0, 1.0)
-        Kv = 120.0 * Kvrf
-        Km = lookup(100.0 * Xb, _KM)
-        cache[_C_KX] = X
-        cache[_C_KF2] = f2
-        cache[_C_KF3] = f3
-        cache[_C_KF6] = f6
-        cache[_C_KV] = Kv
-        cache[_C_KM] = Km
+        return cache[_C_KV], cache[_C_KM]
+    Xv = X * INV_STROKE
+    f2c = clip(f2, 0.0, 1.0)
+    f3c = clip(f3, 0.0, 1.0)
+    Xa = clip(Xv + 0.20 * f2c, 0.0, 1.0)
+    Xb = clip(Xa - 0.10 * f3c, 0.0, 1.0)
+    Xs1 = clip(Xb, 0.0, 1.0)
+    Xe = clip(Xs1, 0.0, 0.975)
+    Xl2 = clip(Xs1, 0.975, 1.0)
+    if Xe != cache[_C_XE]:
+        cache[_C_XE] = Xe
+        cache[_C_KEQ] = fdlibm.exp(5.0 * (1.0 - Xe)) / _EXP5
+    Keq = cache[_C_KEQ]
+    above = 1.0 if Xl2 > 0.975 else 0.0
+    Kvr0 = Keq - above * (Xl2 - 0.975) * (Keq / (1.0 - 0.975))
+    K1 = clip(Kvr0 * (1.0 - 0.20 * f2c), 0.0, 1.0)
+    K2 = clip(K1 * (1.0 + 0.10 * f3c), 0.0, 1.0)
+    Kvrf = K2 + 0.10 * clip(f6, 0.0, 1.0)
+    Kv = 120.0 * Kvrf
+    Km = lookup(100.0 * Xb, _KM)
+    cache[_C_KX] = X
+    cache[_C_KF2] = f2
+    cache[_C_KF3] = f3
+    cache[_C_KF6] = f6
+    cache[_C_KV] = Kv
+    cache[_C_KM] = Km
+    return Kv, Km
+
+
+@njit(inline="always")
+def valve_inlet(P1: float, T1: float, cache) -> tuple[float, float]:
+    """Effective inlet pressure P1e = max(P1, pv) [Pa] and vapour pressure pv [Pa] (§4.8)."""
     pv = cached_vapour_pressure(T1, cache)
     P1e = P1 if P1 >= pv else pv
+    return P1e, pv
+
+
+@njit(inline="always")
+def plug_force(P1e: float, P2: float, Km: float) -> float:
+    """Plug force Fvc [N] = (P1e - pvc)*pi*D*D/4e6 with pvc = P1e - (P1e-P2)/Km (§4.8)."""
+    dp = P1e - P2
+    pvc = P1e - dp / Km
+    return (P1e - pvc) * _PI * 50.0 * 50.0 / 4000000.0
+
+
+@njit(inline="always")
+def valve_flow_rate(
+    P1e: float, P2: float, pv: float, Kv: float, Km: float, f5: float, cache
+) -> float:
+    """Flow Fv [t/h] with choked flow and the f5 leakage fault (§4.8, §4.9)."""
     dp = P1e - P2
     rc = lookup(P1e, _RC)
     dpal = Km * (P1e - rc * pv)
@@ -146,10 +162,25 @@ def valve_flow(
     dpe = dp if dpal > dp else dpal
     Q = Kv * 100.0 * math.sqrt(abs(dpe * 1e-6 / rho))
     Fv0 = Q * (rho * (1.0 / 1000.0))
-    pvc = P1e - dp / Km
-    Fvc = (P1e - pvc) * _PI * 50.0 * 50.0 / 4000000.0
-    Fv = Fv0 * (1.0 - 0.05 * clip(f5, 0.0, 1.0))
-    return Fvc, Fv
+    return Fv0 * (1.0 - 0.05 * clip(f5, 0.0, 1.0))
+
+
+@njit(inline="always")
+def valve_flow(
+    X: float, P1: float, P2: float, T1: float, f2: float, f3: float, f5: float, f6: float, cache
+) -> tuple[float, float]:
+    """Control valve: plug force Fvc [N] and flow Fv [t/h] (§4.8, §4.9).
+
+    X is the true rod position [m] (0 = fully open); P1, P2 [Pa] absolute; T1 [degC];
+    f2, f3, f5, f6 the fault strengths (clipped here).  ``cache`` (see :func:`new_cache`)
+    memoises exp() and the temperature terms on their exact arguments, which changes no bit
+    of the result.  The parts (:func:`valve_opening`, :func:`valve_inlet`,
+    :func:`plug_force`, :func:`valve_flow_rate`) let the solver skip the flow where only
+    the force is needed.
+    """
+    Kv, Km = valve_opening(X, f2, f3, f6, cache)
+    P1e, pv = valve_inlet(P1, T1, cache)
+    return plug_force(P1e, P2, Km), valve_flow_rate(P1e, P2, pv, Kv, Km, f5, cache)
 
 
 @njit
