@@ -4,10 +4,11 @@ Prints, measured in this run:
 * cold start: first call in a fresh process with an empty numba cache (compile time);
 * warm start: first call in a fresh process with the cache filled;
 * real-time factor (simulated seconds per wall-clock second, one core) of a DGen run
-  (default: f2 incipient, 85 500 s) for ode4 and ode5, each in its own process;
+  (default: f2 incipient, 85 500 s) for ode4 and ode5, each in its own process, the median
+  (and best) of ``--repeat`` processes;
 * peak resident memory of those processes.
 
-Usage: python benchmarks/bench_core.py [--t-stop 85500] [--fault 2 --mode incipient]
+Usage: python benchmarks/bench_core.py [--t-stop 85500] [--fault 2 --mode incipient] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -49,6 +51,8 @@ def main() -> None:
     ap.add_argument("--fault", default="2")
     ap.add_argument("--mode", default="incipient")
     ap.add_argument("--t-stop", type=float, default=85500.0)
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="processes per solver; the median is quoted (shared machines are noisy)")
     args = ap.parse_args()
     print(f"DGen f{args.fault} {args.mode}, noise on, h = 0.0025 s, t_stop = {args.t_stop:g} s")
     with tempfile.TemporaryDirectory() as cache:
@@ -60,10 +64,13 @@ def main() -> None:
         print(f"warm start (cached):               {warm['first']:.2f} s")
     for solver in ("ode4", "ode5"):
         child(args.fault, args.mode, solver, 1.0)  # fill the default cache
-        r = child(args.fault, args.mode, solver, args.t_stop)
-        print(f"{solver}: {args.t_stop:g} s simulated in {r['run']:.2f} s wall -> "
-              f"real-time factor {args.t_stop / r['run']:,.0f}; rows {r['rows']}; "
-              f"peak RSS {r['rss_mb']:.0f} MB")
+        runs = [child(args.fault, args.mode, solver, args.t_stop) for _ in range(args.repeat)]
+        walls = sorted(r["run"] for r in runs)
+        med = statistics.median(walls)
+        print(f"{solver}: {args.t_stop:g} s simulated in {med:.2f} s wall (median of "
+              f"{len(walls)}: {', '.join(f'{w:.2f}' for w in walls)}) -> real-time factor "
+              f"{args.t_stop / med:,.0f} (best {args.t_stop / walls[0]:,.0f}); "
+              f"rows {runs[0]['rows']}; peak RSS {max(r['rss_mb'] for r in runs):.0f} MB")
 
 
 if __name__ == "__main__":
