@@ -223,8 +223,9 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
     ``major`` selects the major-step rules (noise draw, HitCross/flip-flop, velocity reset,
     ZOH).  ``sine`` is the 50 Hz disturbance at t (0 without noise), ``memo`` the memo array.
     ``xs`` is the (stage) state; the limited states are clamped in place.  Writes the
-    derivatives to ``dx``; at a major step with ``rec`` also the signals needed for the
+    derivatives to ``dx[row]``; at a major step with ``rec`` also the signals needed for the
     outputs to ``y`` (``y`` is read only for recorded steps, so it is skipped otherwise).
+    Compiled without reference counting (see :func:`_steps`).
     """
     block = cfg[C_BLOCK]
     en = cfg[C_NOISE] == 1
