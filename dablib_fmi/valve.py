@@ -116,8 +116,11 @@ def valve_opening(X: float, f2: float, f3: float, f6: float, cache) -> tuple[flo
         cache[_C_XE] = Xe
         cache[_C_KEQ] = fdlibm.exp(5.0 * (1.0 - Xe)) / _EXP5
     Keq = cache[_C_KEQ]
-    above = 1.0 if Xl2 > 0.975 else 0.0
-    Kvr0 = Keq - above * (Xl2 - 0.975) * (Keq / (1.0 - 0.975))
+    # Kvr0 = Keq - above*(Xl2-0.975)*(Keq/(1-0.975)); below 0.975 (above = 0) the product is
+    # +0 for the finite Keq > 0, so Kvr0 is Keq exactly and the division is skipped
+    Kvr0 = Keq
+    if Xl2 > 0.975:
+        Kvr0 = Keq - 1.0 * (Xl2 - 0.975) * (Keq / (1.0 - 0.975))
     K1 = clip(Kvr0 * (1.0 - 0.20 * f2c), 0.0, 1.0)
     K2 = clip(K1 * (1.0 + 0.10 * f3c), 0.0, 1.0)
     Kvrf = K2 + 0.10 * clip(f6, 0.0, 1.0)
