@@ -188,21 +188,12 @@ class PlantSlave(FmuSlave):
         self._publish_model()
         return True
 
-    @_guarded(lambda: {})
-    def _get_fmu_state(self) -> dict:
-        state: dict[str, Any] = {"values": dict(self._v), "error": self._error,
-                                 "running": self._running}
-        if self._model is not None:
-            state["model"] = self._model.state()
-        return state
+    def _simulation_state(self) -> dict:
+        """The plant model's state; empty before initialisation."""
+        return {} if self._model is None else {"model": self._model.state()}
 
-    @_guarded(None)
-    def _set_fmu_state(self, state: dict) -> None:
-        if not isinstance(state, dict) or "values" not in state:
-            self._fail(f"fmi2SetFMUstate: not a state of this FMU ({state!r:.80})")
-            return
-        self._v.update(state["values"])
-        self._error, self._running = state["error"], state["running"]
+    def _restore_simulation(self, state: dict) -> None:
+        """Rebuild the plant model from :meth:`_simulation_state`."""
         if "model" in state:
             self._model = MODELS[self.model](self._v)
             self._model.set_state(state["model"])

@@ -597,13 +597,10 @@ class FmuSlave(Fmi2Slave):
 
     @_guarded(lambda: {})
     def _get_fmu_state(self) -> dict:
-        """fmi2GetFMUstate: variables, engine state and DGen's held sample (JSON-able)."""
+        """fmi2GetFMUstate: variables, status and the simulation state (JSON-able)."""
         state: dict[str, Any] = {"values": dict(self._v), "error": self._error,
                                  "running": self._running}
-        if self._engine is not None:
-            state["engine"] = [a.tolist() for a in self._engine.get_state()]
-            if self.spec.block == "DGen":
-                state["held"] = self._held.tolist()
+        state.update(self._simulation_state())
         return state
 
     @_guarded(None)
@@ -615,18 +612,31 @@ class FmuSlave(Fmi2Slave):
         self._v.update(state["values"])
         self._error = state["error"]
         self._running = state["running"]
-        if "engine" in state:
-            self._engine = self._make_engine()
-            xc, ds, ist, u, f = state["engine"]
-            self._engine.set_state((np.array(xc, dtype=np.float64),
-                                    np.array(ds, dtype=np.float64),
-                                    np.array(ist, dtype=np.int64),
-                                    np.array(u, dtype=np.float64),
-                                    np.array(f, dtype=np.float64)))
-            if self.spec.block == "DGen":
-                self._held = np.array(state["held"], dtype=np.float64)
-        else:
+        self._restore_simulation(state)
+
+    def _simulation_state(self) -> dict:
+        """The engine state and DGen's held sample; empty before initialisation."""
+        if self._engine is None:
+            return {}
+        state: dict[str, Any] = {"engine": [a.tolist() for a in self._engine.get_state()]}
+        if self.spec.block == "DGen":
+            state["held"] = self._held.tolist()
+        return state
+
+    def _restore_simulation(self, state: dict) -> None:
+        """Rebuild the engine from :meth:`_simulation_state` (none if the state has none)."""
+        if "engine" not in state:
             self._engine = None
+            return
+        self._engine = self._make_engine()
+        xc, ds, ist, u, f = state["engine"]
+        self._engine.set_state((np.array(xc, dtype=np.float64),
+                                np.array(ds, dtype=np.float64),
+                                np.array(ist, dtype=np.int64),
+                                np.array(u, dtype=np.float64),
+                                np.array(f, dtype=np.float64)))
+        if self.spec.block == "DGen":
+            self._held = np.array(state["held"], dtype=np.float64)
 
     @staticmethod
     def _fmu_state_to_bytes(state: dict) -> bytes:
