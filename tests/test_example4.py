@@ -215,6 +215,54 @@ def test_proctran_fmu_equals_core(dist):
     assert list(res["y"]) == [tr.measure(k * STEP, 0.7) for k in range(len(res))]
 
 
+@pytest.mark.parametrize("name, inputs", [("Tank", {}), ("ProcTran", {"x": 0.7})])
+def test_plant_fmu_state_replays_bit_identically(dist, name, inputs):
+    # fmi2Get/Set/(De)SerializeFMUstate of a plant FMU: continuing from a saved state gives
+    # the same outputs, bit for bit, as the first continuation (the plant's own state only)
+    import shutil
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    path = str(dist / f"{name}.fmu")
+    md = read_model_description(path)
+    unzip = extract(path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    try:
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        for key, value in inputs.items():
+            fmu.setReal([vr[key]], [value])
+
+        def run(t0, n):
+            rows = []
+            for i in range(n):
+                fmu.doStep(t0 + i * 0.1, 0.1)
+                rows.append(tuple(fmu.getReal(outs)))
+            return rows
+
+        run(0.0, 5)
+        state = fmu.getFMUstate()
+        blob = fmu.serializeFMUstate(state)
+        first = run(0.5, 10)
+        fmu.setFMUstate(state)
+        second = run(0.5, 10)
+        fmu.setFMUstate(fmu.deSerializeFMUstate(blob))
+        third = run(0.5, 10)
+        fmu.freeFMUstate(state)
+        assert len(set(first)) > 1  # the outputs move, so the replay compares real states
+        assert first == second == third
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+        shutil.rmtree(unzip, ignore_errors=True)
+
+
 @pytest.mark.parametrize("master", ["fmpy", "libcosim"])
 def test_master_meets_example4_checks(master, fmpy_rows, request, clean):
     rows = fmpy_rows if master == "fmpy" else request.getfixturevalue("cosim_rows")
