@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from dablib_fmi._jit import njit
+from dablib_fmi._jit import f2i, njit
 
-__all__ = ["clip", "sgn", "table", "lookup", "gate"]
+__all__ = ["clip", "sgn", "table", "lookup", "gate", "memo_hit", "memo_store"]
 
 
 @njit(inline="always")
@@ -79,3 +79,23 @@ def gate(s: float, u: float, lo: float, hi: float) -> float:
     if s >= hi and u < 0.0:
         return u
     return 0.0
+
+
+@njit(inline="always")
+def memo_hit(memo: np.ndarray, base: int, keys: tuple) -> bool:
+    """True if ``memo[base:base+len(keys)]`` holds ``keys``, compared bit for bit.
+
+    The exact-argument memos of the kernel: a hit returns stored results that are the same
+    bits a recomputation would give (-0.0 and 0.0 are different keys).
+    """
+    for i in range(len(keys)):
+        if f2i(keys[i]) != f2i(memo[base + i]):
+            return False
+    return True
+
+
+@njit(inline="always")
+def memo_store(memo: np.ndarray, base: int, keys: tuple) -> None:
+    """Store ``keys`` at ``memo[base:]`` (see :func:`memo_hit`); results follow the keys."""
+    for i in range(len(keys)):
+        memo[base + i] = keys[i]

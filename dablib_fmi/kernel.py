@@ -20,13 +20,13 @@ import math
 import numpy as np
 
 from dablib_fmi import fdlibm
-from dablib_fmi._jit import f2i, njit
+from dablib_fmi._jit import njit
 from dablib_fmi.backlash import (
     BACKLASH_STATE,
     backlash_major,
     backlash_output,
 )
-from dablib_fmi.blockmath import clip, gate
+from dablib_fmi.blockmath import clip, gate, memo_hit, memo_store
 from dablib_fmi.faults import (
     bypass_opening_f18,
     evaporation_f7,
@@ -305,23 +305,15 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
     Kv, Km = valve_opening(X, fv[1], fv[2], fv[5], memo)
     P1e, pv = valve_inlet(P1f, T1f, memo)
     Fvc = plug_force(P1e, P2f, Km)
-    mm = MEMO_MDOT
-    # keys compared bit for bit (so -0.0 and 0.0 are different keys); CVP is a function of
-    # CVI and f12 and used only here
-    if (f2i(Pzf) == f2i(memo[mm]) and f2i(CVI) == f2i(memo[mm + 1])
-            and f2i(Ps_mem) == f2i(memo[mm + 2]) and f2i(fv[8]) == f2i(memo[mm + 3])
-            and f2i(fv[9]) == f2i(memo[mm + 4]) and f2i(fv[11]) == f2i(memo[mm + 5])):
-        mdot = memo[mm + 6]
+    # CVP is a function of CVI and f12 and used only here
+    keys = (Pzf, CVI, Ps_mem, fv[8], fv[9], fv[11])
+    if memo_hit(memo, MEMO_MDOT, keys):
+        mdot = memo[MEMO_MDOT + 6]
     else:
         CVP = ep_transducer(CVI, fv[11])
         mdot = chamber_mass_rate(Pzf, CVP, Ps_mem, fv[8], fv[9])
-        memo[mm] = Pzf
-        memo[mm + 1] = CVI
-        memo[mm + 2] = Ps_mem
-        memo[mm + 3] = fv[8]
-        memo[mm + 4] = fv[9]
-        memo[mm + 5] = fv[11]
-        memo[mm + 6] = mdot
+        memo_store(memo, MEMO_MDOT, keys)
+        memo[MEMO_MDOT + 6] = mdot
     dpdt = chamber_pressure_rate(p, m, mdot, Aef, X, v_out)
     Ps = p - P_ATM
     Fnet = net_force(Ps, Aef, Fvc, X_mem, v, fv[10], lb, hb)

@@ -11,8 +11,8 @@ import math
 import numpy as np
 
 from dablib_fmi import fdlibm
-from dablib_fmi._jit import f2i, njit
-from dablib_fmi.blockmath import clip, lookup, table
+from dablib_fmi._jit import njit
+from dablib_fmi.blockmath import clip, lookup, memo_hit, memo_store, table
 
 __all__ = [
     "LN10", "vapour_pressure", "water_density", "valve_opening", "valve_inlet", "plug_force",
@@ -75,8 +75,8 @@ def water_density(T1: float, P: float) -> float:
 #: Slots of the memo array of :func:`valve_flow` (exact-argument caches of exp()).
 CACHE_SIZE = 12
 _C_T1, _C_PV, _C_XE, _C_KEQ, _C_RHOT, _C_COMP = 0, 1, 2, 3, 4, 5
-# opening part of valve_flow: key X, f2, f3, f6 (compared bit for bit) -> Kv, Km
-_C_KX, _C_KF2, _C_KF3, _C_KF6, _C_KV, _C_KM = 6, 7, 8, 9, 10, 11
+# valve_opening: keys X, f2, f3, f6 at 6..9 (compared bit for bit) -> Kv, Km
+_C_KX, _C_KV, _C_KM = 6, 10, 11
 
 
 def new_cache() -> np.ndarray:
@@ -101,8 +101,8 @@ def valve_opening(X: float, f2: float, f3: float, f6: float, cache) -> tuple[flo
     f2, f3, f6 are the fault strengths (clipped here).  Memoised in ``cache`` on the exact
     bits of its arguments (and exp() on its exact argument), which changes no bit.
     """
-    if (f2i(X) == f2i(cache[_C_KX]) and f2i(f2) == f2i(cache[_C_KF2])
-            and f2i(f3) == f2i(cache[_C_KF3]) and f2i(f6) == f2i(cache[_C_KF6])):
+    keys = (X, f2, f3, f6)
+    if memo_hit(cache, _C_KX, keys):
         return cache[_C_KV], cache[_C_KM]
     Xv = X * INV_STROKE
     f2c = clip(f2, 0.0, 1.0)
@@ -126,10 +126,7 @@ def valve_opening(X: float, f2: float, f3: float, f6: float, cache) -> tuple[flo
     Kvrf = K2 + 0.10 * clip(f6, 0.0, 1.0)
     Kv = 120.0 * Kvrf
     Km = lookup(100.0 * Xb, _KM)
-    cache[_C_KX] = X
-    cache[_C_KF2] = f2
-    cache[_C_KF3] = f3
-    cache[_C_KF6] = f6
+    memo_store(cache, _C_KX, keys)
     cache[_C_KV] = Kv
     cache[_C_KM] = Km
     return Kv, Km
