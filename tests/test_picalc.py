@@ -18,6 +18,7 @@ from dablib_fmi.picalc import (
     PerformanceIndexes,
     benchmark_zone,
     compute_indexes,
+    example_v_signals,
     picalc_trace,
 )
 
@@ -55,14 +56,10 @@ FS = np.select([K <= 250, K < 500, K < 750], [0.0, (K - 250) / 250, 1.0], 0.0)
 
 
 def example_i_inputs() -> tuple[np.ndarray, ...]:
-    """ExV "Exemplary FDI Decision" (PI-spec §6.2, examples.md §5)."""
-    dd = pulse(35, 45) + pulse(50, 80) + pulse(90, 95)
-    pid = pulse(45, 50)
-    dgn1, dgn3 = pulse(25, 35), pulse(30, 40)
-    cid = dgn1 + dgn3
-    ffid = ((pid == 0) & (cid == 0)).astype(float)
-    f = np.column_stack([ffid] * 3 + [dgn1] * 4 + [pid] * 7 + [dgn3] * 5)
-    return FS, dd, pid, cid, ffid, f
+    """ExV "Exemplary FDI Decision" (PI-spec §6.2, examples.md §5), as the library builds it."""
+    s = example_v_signals()
+    assert np.array_equal(s["t"], T) and np.array_equal(s["fs"], FS)
+    return s["fs"], s["DD"], s["PID"], s["CID"], s["FFID"], s["f"]
 
 
 def run_ex(dd, pid, cid, ffid, f):
