@@ -2,7 +2,7 @@
 
 import sys
 
-from dablib_fmi.fmu_build import main
+from dablib_fmi.fmi.build import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -10,8 +10,8 @@ import time
 
 import numpy as np
 
-from dablib_fmi import fdlibm
-from dablib_fmi._jit import JIT, njit
+from dablib_fmi.model import fdlibm
+from dablib_fmi.model._jit import JIT, njit
 
 
 def _make_loop(f):

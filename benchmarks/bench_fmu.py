@@ -64,7 +64,7 @@ print(json.dumps({"times": times, "rss": mem, "base": base,
 def _fmu(path: str | None) -> Path:
     if path:
         return Path(path)
-    from dablib_fmi.fmu_build import build_all
+    from dablib_fmi.fmi.build import build_all
 
     out = Path(tempfile.mkdtemp(prefix="bench_fmu_"))
     return build_all(out, ("ACT",))[0]
@@ -82,8 +82,8 @@ def run_fmu(fmu: Path, t_stop: float) -> tuple[float, np.ndarray]:
 
 def run_core(t_stop: float) -> tuple[float, np.ndarray]:
     """Wall time [s] and the outputs of the core (held inputs, 1 s rows)."""
-    from dablib_fmi.faults import FaultSchedule
-    from dablib_fmi.simulation import Engine
+    from dablib_fmi.model.faults import FaultSchedule
+    from dablib_fmi.sim.engine import Engine
 
     t = time.perf_counter()
     eng = Engine("Act", schedule=FaultSchedule(2, 1.0, 900.0, development_time=86400.0))
@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--instances", type=int, default=4, help="instances for the memory probe")
     args = ap.parse_args(argv)
     fmu = _fmu(args.fmu)
-    from dablib_fmi import kernel as K
+    from dablib_fmi.model import kernel as K
 
     run_core(1.0)  # load the compiled kernel once, outside the timings
     t_core, rows = run_core(args.t_stop)

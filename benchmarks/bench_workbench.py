@@ -53,7 +53,7 @@ def fmu_available() -> str | None:
     try:
         import fmpy  # noqa: F401
 
-        from dablib_fmi.fmu_engine import default_fmu
+        from dablib_fmi.fmi.host import default_fmu
 
         if not Path("dist/DGen.fmu").is_file():
             default_fmu("DGen")

@@ -1,7 +1,7 @@
 """Command line: ``dablib-fmi dgen | plot | build`` (interface.md §1).
 
 Errors in the arguments exit with code 2 and a message naming the parameter; nothing is
-written then.  The sub-commands mirror the Python API (:func:`dablib_fmi.blocks.dgen`).
+written then.  The sub-commands mirror the Python API (:func:`dablib_fmi.sim.blocks.dgen`).
 """
 
 from __future__ import annotations
@@ -10,13 +10,15 @@ import argparse
 import sys
 from pathlib import Path
 
+from dablib_fmi.parsers import integer, number
+
 __all__ = ["main"]
 
 
 def _dgen(args: argparse.Namespace) -> int:
-    from dablib_fmi.blocks import dgen
     from dablib_fmi.io import write_table
-    from dablib_fmi.scenarios import scenario
+    from dablib_fmi.sim.blocks import dgen
+    from dablib_fmi.sim.scenarios import scenario
 
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".parquet"):
@@ -26,7 +28,7 @@ def _dgen(args: argparse.Namespace) -> int:
     sc = scenario(args.fault, args.mode)  # refuses invalid pairs before any work
     t_stop = sc.horizon if args.t_stop is None else args.t_stop
     if args.engine == "fmu":
-        from dablib_fmi.fmu_engine import run_dgen_fmu
+        from dablib_fmi.fmi.host import run_dgen_fmu
 
         fmu = args.fmu
         if fmu is None and Path("dist/DGen.fmu").exists():
@@ -46,7 +48,7 @@ def _dgen(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from dablib_fmi.plot import plot_run
+    from dablib_fmi.workbench.plots import plot_run
 
     png = plot_run(args.run, args.out)
     print(f"wrote {png}")
@@ -54,32 +56,11 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from dablib_fmi.fmu_build import build_all
+    from dablib_fmi.fmi.build import build_all
 
     for path in build_all(args.out):
         print(f"built {path}")
     return 0
-
-
-def _float(name: str):
-    def conv(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        return value
-
-    return conv
-
-
-def _nonneg_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -91,13 +72,13 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--fault", required=True, help="1..19, f1..f19 or none")
     d.add_argument("--mode", required=True,
                    help="abrupt-small, abrupt-medium, abrupt-large or incipient")
-    d.add_argument("--t-stop", type=_float("--t-stop"), default=None,
+    d.add_argument("--t-stop", type=number("--t-stop"), default=None,
                    help="stop time [s] (default: the scenario's Step I horizon)")
     d.add_argument("--solver", choices=("ode4", "ode5"), default="ode4")
     d.add_argument("--engine", choices=("core", "fmu"), default="core")
-    d.add_argument("--noise-seed", type=_nonneg_int, default=0,
+    d.add_argument("--noise-seed", type=integer("--noise-seed", 0), default=0,
                    help="0 = DABLib's channel seeds; other values derive all channel seeds")
-    d.add_argument("--step-size", type=_float("--step-size"), default=0.0025,
+    d.add_argument("--step-size", type=number("--step-size"), default=0.0025,
                    help="solver step [s], must divide 1 s (default 0.0025)")
     d.add_argument("--fmu", default=None,
                    help="DGen.fmu for --engine fmu (default: dist/DGen.fmu if present, else "
@@ -114,9 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="dist", help="output directory (default dist/)")
     b.set_defaults(func=_build)
 
-    from dablib_fmi import workbench
+    from dablib_fmi.workbench.commands import add_subcommands
 
-    workbench.add_subcommands(sub)
+    add_subcommands(sub)
     return p
 
 

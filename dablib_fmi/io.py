@@ -6,6 +6,9 @@ so an interrupted or failed run never leaves a partial file behind.
 
 from __future__ import annotations
 
+import hashlib
+import json
+import math
 import os
 import tempfile
 from collections.abc import Iterator
@@ -14,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_path", "write_csv", "read_csv", "write_table"]
+__all__ = ["atomic_path", "write_csv", "read_csv", "write_table", "sha256_file",
+           "json_safe", "write_json"]
 
 
 @contextmanager
@@ -76,3 +80,30 @@ def write_table(
             pq.write_table(table, tmp)
     else:
         raise ValueError(f"output file must end in .csv or .parquet, got {str(path)!r}")
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    """Hex SHA-256 of the file ``path`` (read in 1 MiB blocks)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def json_safe(obj):
+    """Replace non-finite floats by strings ("inf", "-inf", "nan") for strict JSON."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return "nan" if obj != obj else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj
+
+
+def write_json(path: str | os.PathLike, obj) -> None:
+    """Write strict JSON atomically."""
+    text = json.dumps(json_safe(obj), indent=1, allow_nan=False) + "\n"
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)

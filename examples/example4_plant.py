@@ -3,7 +3,7 @@
 A 20 m² tank with gravity outflow, fed by a 3.5 MPa pump through constant pipe resistances and
 the ProcAct + ProcBV valves, level held at SP = 0.5 (1 m) by a P controller (gain 100, lag
 0.5 s, reverse acting as wired).  ProcTran transducers with the Example IV seeds; all faults
-zero.  ode4-style fixed step 0.0025 s, 0-150 s (:mod:`dablib_fmi.example4`).
+zero.  ode4-style fixed step 0.0025 s, 0-150 s (:mod:`dablib_fmi.sim.example4`).
 
 The example
 
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi.example4 import checks, run_example4
+from dablib_fmi.sim.example4 import checks, run_example4
 
 T_STOP = 150.0  # [s]
 T_FAST = 50.0  # [s]
@@ -84,7 +84,7 @@ def plot(data: np.ndarray, path: Path, t_stop: float) -> None:
 
 def compare_masters(ssp: Path, t_stop: float) -> int:
     """Run the SSP with fmpy and libcosim (noise off, 0.01 s step); print the differences."""
-    from dablib_fmi.ssp import COMM_STEP, SspError, run_fmpy, run_libcosim
+    from dablib_fmi.fmi.ssp import COMM_STEP, SspError, run_fmpy, run_libcosim
 
     core = run_example4(t_stop, noise=False, output_interval=COMM_STEP).data[1:]
     try:

@@ -7,11 +7,11 @@ CID = DGN1 (25, 35) + DGN3 (30, 40); FFID = NOT PID AND NOT CID; and the 19-elem
 (f1-f3 = FFID, f4-f7 = DGN1, f8-f14 = PID, f15-f19 = DGN3).  PICalc: Benchmark "Other",
 benchmark zone t_on = 0 s, t_hor = 100 s.
 
-The example prints the twelve indexes of ``dablib_fmi.picalc.compute_indexes`` (the sampled
-algorithm of performance-indexes.md §3) next to the values of the manual's Figure 33 display,
-with the tolerances of examples.md §5, and the time course of dacc.  The display comes from a
-Simulink ode4 run whose integrators see RK4 stage values, so the rates differ from the sampled
-ones by up to 0.002 (performance-indexes.md §6.2).  It writes ``example5_picalc.png``: the
+The example prints the twelve indexes of ``dablib_fmi.workbench.picalc.compute_indexes`` (the
+sampled algorithm of performance-indexes.md §3) next to the values of the manual's Figure 33
+display, with the tolerances of examples.md §5, and the time course of dacc.  The display comes
+from a Simulink ode4 run whose integrators see RK4 stage values, so the rates differ from the
+sampled ones by up to 0.002 (performance-indexes.md §6.2).  It writes ``example5_picalc.png``: the
 decision signals and the running indexes t_dt, t_drt, r_fd, r_td, fs_d and dacc.
 
 Run: ``python examples/example5_picalc.py [--out DIR]``.
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi.picalc import INDEX_NAMES, PICalcTrace, example_v_signals, picalc_trace
+from dablib_fmi.workbench.picalc import INDEX_NAMES, PICalcTrace, example_v_signals, picalc_trace
 
 H = 0.1  # PICalc sample time of the example model [s]
 K = np.arange(1001)  # samples k, t = k*H = 0..100 s

@@ -37,7 +37,8 @@ from pathlib import Path
 import numpy as np
 
 from dablib_fmi.cli import main as cli
-from dablib_fmi.datasets import iter_run_files, read_run
+from dablib_fmi.workbench.manifest import iter_run_files
+from dablib_fmi.workbench.runs import read_run
 
 DGN_POS = (13, 18, 19)
 DGN_NEG = (15, 17)

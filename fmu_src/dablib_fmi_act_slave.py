@@ -1,11 +1,11 @@
 """Slave of ACT.fmu: the DABLib Act block (benchmark actuator with transducers and noise).
 
 A thin adapter: the variables and the model live in the installed dablib_fmi package
-(dablib_fmi.fmu_slave, dablib_fmi.simulation.Engine), which the FMU imports from the host's
+(dablib_fmi.fmi.variables, dablib_fmi.sim.engine.Engine), which the FMU imports from the host's
 Python.  Build with `dablib-fmi build`.
 """
 
-from dablib_fmi.fmu_slave import FmuSlave, pin_module
+from dablib_fmi.fmi.slave import FmuSlave, pin_module
 
 pin_module(globals())  # works around pythonfmu 0.7.0's exit crash, see pin_module
 

@@ -20,10 +20,10 @@ import math
 import numpy as np
 import pytest
 
-from dablib_fmi.blocks import Inputs, act, procact
-from dablib_fmi.faults import FaultSchedule
-from dablib_fmi.kernel import OUT_NAMES
-from dablib_fmi.simulation import Engine
+from dablib_fmi.model.faults import FaultSchedule
+from dablib_fmi.model.kernel import OUT_NAMES
+from dablib_fmi.sim.blocks import Inputs, act, procact
+from dablib_fmi.sim.engine import Engine
 
 H = 0.0025
 STROKE = 0.0381

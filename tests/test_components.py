@@ -19,12 +19,13 @@ import math
 import numpy as np
 import pytest
 
-from dablib_fmi import faults, noise, positioner, scenarios, servomotor, valve
-from dablib_fmi.blocks import Inputs, act, dgen, extact
-from dablib_fmi.faults import FaultSchedule
-from dablib_fmi.kernel import OUT_NAMES
-from dablib_fmi.simulation import Engine
-from dablib_fmi.transducer import tranducer
+from dablib_fmi.model import faults, noise, positioner, servomotor, valve
+from dablib_fmi.model.faults import FaultSchedule
+from dablib_fmi.model.kernel import OUT_NAMES
+from dablib_fmi.model.transducer import tranducer
+from dablib_fmi.sim import scenarios
+from dablib_fmi.sim.blocks import Inputs, act, dgen, extact
+from dablib_fmi.sim.engine import Engine
 
 STROKE = 0.0381  # m, 'Scalling factor 1=0.0381m'
 SIGMA = math.sqrt(5e-9 / 0.0025)  # blocks.md §3.1: 1.414214e-3
@@ -643,7 +644,7 @@ def test_act_noise_disabled_and_cv_clamped():
 
 def test_valve_constants_are_fdlibm_values():
     """valve.LN10 and exp(5) are literals; they must be fdlibm's log(10) and exp(5) bit for bit."""
-    from dablib_fmi import fdlibm, valve
+    from dablib_fmi.model import fdlibm, valve
 
     assert valve.LN10 == fdlibm.log(10.0)
     assert valve._EXP5 == fdlibm.exp(5.0)

@@ -1,7 +1,7 @@
 """Example IV (examples.md §4): the single-process loop, the plant FMUs, the SSP and two masters.
 
 Expected behaviour is asserted from examples.md §4 (Figure 32 readings and the "Python test"
-bands).  The FMU system is built once per session (``python -m dablib_fmi.fmu_build`` in a
+bands).  The FMU system is built once per session (``python -m dablib_fmi.fmi.build`` in a
 subprocess, which also writes Example4.ssp) and run with fmpy.ssp and libcosim; both are
 compared with the single-process loop (tolerances justified in docs/example4.md).
 """
@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dablib_fmi.example4 import STEP, checks, pipes, run_example4
-from dablib_fmi.process import ProcTran
+from dablib_fmi.sim.example4 import STEP, checks, pipes, run_example4
+from dablib_fmi.sim.process import ProcTran
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -135,7 +135,7 @@ def test_example_script_fast(tmp_path, capsys):
 pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
 
-from dablib_fmi.ssp import (  # noqa: E402
+from dablib_fmi.fmi.ssp import (  # noqa: E402
     COMM_STEP,
     SSP_FMUS,
     SspError,
@@ -153,7 +153,7 @@ TOL_MASTERS = {k: v / 2 for k, v in TOL_CORE.items()}
 @pytest.fixture(scope="module")
 def dist(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("dist4")
-    proc = subprocess.run([sys.executable, "-m", "dablib_fmi.fmu_build", "--out", str(out),
+    proc = subprocess.run([sys.executable, "-m", "dablib_fmi.fmi.build", "--out", str(out),
                            *SSP_FMUS], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     assert (out / "Example4.ssp").is_file(), proc.stdout

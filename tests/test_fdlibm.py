@@ -1,4 +1,4 @@
-"""Bit-exactness of ``dablib_fmi.fdlibm`` against java.lang.StrictMath (= fdlibm 5.3).
+"""Bit-exactness of ``dablib_fmi.model.fdlibm`` against java.lang.StrictMath (= fdlibm 5.3).
 
 Reference vectors: ``tests/data/fdlibm_vectors.csv``, made by
 ``tests/data/gen_fdlibm_vectors.java`` (see its header).  The constants are in
@@ -25,8 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if importlib.util.find_spec("dablib_fmi") is None:  # pragma: no cover - run outside the root
     sys.path.insert(0, str(ROOT))
 
-from dablib_fmi import fdlibm  # noqa: E402
-from dablib_fmi._jit import JIT  # noqa: E402
+from dablib_fmi.model import fdlibm  # noqa: E402
+from dablib_fmi.model._jit import JIT  # noqa: E402
 
 VECTORS = ROOT / "tests" / "data" / "fdlibm_vectors.csv"
 FUNCS = ("sin", "cos", "asin", "exp", "log")
@@ -84,8 +84,8 @@ def test_compiled() -> None:
 
 _INTERPRETED = """
 import sys
-from dablib_fmi import fdlibm
-from dablib_fmi._jit import JIT
+from dablib_fmi.model import fdlibm
+from dablib_fmi.model._jit import JIT
 assert not JIT and not hasattr(fdlibm.sin, "signatures")
 sys.path.insert(0, sys.argv[1])
 import test_fdlibm as t

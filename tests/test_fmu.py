@@ -27,17 +27,17 @@ from fmpy import read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
 
 from dablib_fmi import dgen  # noqa: E402
-from dablib_fmi import kernel as K  # noqa: E402
-from dablib_fmi.faults import FaultSchedule  # noqa: E402
-from dablib_fmi.fmu_engine import FmuError, FmuSession, run_dgen_fmu  # noqa: E402
-from dablib_fmi.simulation import Engine  # noqa: E402
+from dablib_fmi.fmi.host import FmuError, FmuSession, run_dgen_fmu  # noqa: E402
+from dablib_fmi.model import kernel as K  # noqa: E402
+from dablib_fmi.model.faults import FaultSchedule  # noqa: E402
+from dablib_fmi.sim.engine import Engine  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 FMPY_CLI = [str(BIN / "fmpy")]
 OUT = {n: i for i, n in enumerate(K.OUT_NAMES)}
 
-# interface.md §2, written out independently of dablib_fmi.fmu_slave.FMUS
+# interface.md §2, written out independently of dablib_fmi.fmi.variables.FMUS
 _FAULT_PARAMS = {"fault": ("Integer", None), "fault_strength": ("Real", "1"),
                  "fault_start": ("Real", "s"), "fault_end": ("Real", "s"),
                  "fault_development_time": ("Real", "s"), "fault_direction": ("Integer", None),
@@ -283,7 +283,7 @@ def test_fmpy_validate_clean(fmus, name):
 
 
 def test_guid_stable_for_identical_sources(fmus, tmp_path):
-    from dablib_fmi.fmu_build import build_all
+    from dablib_fmi.fmi.build import build_all
 
     (again,) = build_all(tmp_path, ("ACT",))
     assert read_model_description(str(again)).guid == read_model_description(

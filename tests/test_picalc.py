@@ -1,4 +1,4 @@
-"""Tests of dablib_fmi.picalc against spec/performance-indexes.md (PI-spec) §6 and
+"""Tests of dablib_fmi.workbench.picalc against spec/performance-indexes.md (PI-spec) §6 and
 spec/examples.md §5 (Example V).
 
 Every expected number below is copied from the specification; none was produced with the
@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from dablib_fmi.picalc import (
+from dablib_fmi.workbench.picalc import (
     INDEX_NAMES,
     PerformanceIndexes,
     benchmark_zone,

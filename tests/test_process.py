@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dablib_fmi.process import ProcTran, fsel, nfsel, proc_bv, proc_f7, proc_f16, proc_f18
+from dablib_fmi.sim.process import ProcTran, fsel, nfsel, proc_bv, proc_f7, proc_f16, proc_f18
 
 
 def test_fsel_nfsel():

@@ -20,12 +20,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dablib_fmi.blocks import cordgen, dgen
 from dablib_fmi.cli import main
-from dablib_fmi.datasets import load_manifest, read_run
-from dablib_fmi.faults import FaultSchedule
-from dablib_fmi.hidden import load_scenarios, run_cordgen
-from dablib_fmi.progress import Progress
+from dablib_fmi.model.faults import FaultSchedule
+from dablib_fmi.sim.blocks import cordgen, dgen
+from dablib_fmi.workbench.hidden import load_scenarios, run_cordgen
+from dablib_fmi.workbench.manifest import load_manifest
+from dablib_fmi.workbench.progress import Progress
+from dablib_fmi.workbench.runs import read_run
 
 pa = pytest.importorskip("pyarrow")  # a test dependency (pyproject extras)
 import pyarrow.parquet as pq  # noqa: E402
@@ -177,7 +178,7 @@ def test_engine_fmu_writes_the_same_files(subset, tmp_path):
     pytest.importorskip("fmpy")
     pytest.importorskip("pythonfmu")
     try:
-        from dablib_fmi.fmu_engine import default_fmu
+        from dablib_fmi.fmi.host import default_fmu
 
         default_fmu("DGen")
     except Exception as exc:  # noqa: BLE001
@@ -419,7 +420,7 @@ def pulse(a, b):
 
 
 def test_score_example_i(tmp_path):
-    from dablib_fmi.picalc import example_v_signals
+    from dablib_fmi.workbench.picalc import example_v_signals
 
     s = example_v_signals()
     assert np.array_equal(s["fs"], FS_EXV) and np.array_equal(s["t"], T01)

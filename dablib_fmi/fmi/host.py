@@ -1,0 +1,192 @@
+"""Run the dablib-fmi FMUs through FMPy: the ``--engine fmu`` path of ``dablib-fmi dgen``.
+
+:func:`run_dgen_fmu` drives DGen.fmu with FMPy's FMI 2.0 co-simulation API, one 1 s
+communication step per output row, and returns the same structured array as
+``dablib_fmi.sim.blocks.dgen(...).data`` (bit for bit).  :func:`default_fmu` finds or builds
+an FMU; :class:`FmuSession` runs one instance.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import tempfile
+from ctypes import byref
+from pathlib import Path
+
+import numpy as np
+
+from dablib_fmi.io import sha256_file
+from dablib_fmi.sim.blocks import DGEN_COLUMNS
+from dablib_fmi.sim.engine import SOLVERS, check_step
+from dablib_fmi.sim.scenarios import MODES, parse_mode, scenario
+
+__all__ = ["FmuError", "FmuSession", "default_fmu", "fmu_info", "run_dgen_fmu"]
+
+
+class FmuError(RuntimeError):
+    """An FMI call failed; the message holds the FMU's log."""
+
+
+def default_fmu(name: str) -> Path:
+    """The FMU ``name`` (e.g. ``"DGen"``) built from the installed dablib_fmi sources.
+
+    Built on first use into ``$DABLIB_FMI_FMU_DIR`` or ``~/.cache/dablib-fmi/fmu/<digest>/``
+    (the digest of the installed sources, so a changed package builds afresh).
+    """
+    from dablib_fmi.fmi.build import build_all
+    from dablib_fmi.fmi.variables import source_digest
+
+    base = os.environ.get("DABLIB_FMI_FMU_DIR") or os.path.join(
+        os.path.expanduser("~"), ".cache", "dablib-fmi", "fmu")
+    folder = Path(base) / source_digest()
+    path = folder / f"{name}.fmu"
+    if not path.exists():
+        build_all(folder, (name,))
+    return path
+
+
+class FmuSession:
+    """Extract and instantiate a co-simulation FMU with FMPy, collecting its log messages.
+
+    ``with FmuSession(path) as s:`` gives ``s.fmu`` (an ``fmpy.fmi2.FMU2Slave``), ``s.vr``
+    (name -> value reference) and ``s.log`` (the FMU's messages); :meth:`call` turns a
+    failed FMI call into :class:`FmuError` with that log.  On exit the instance is
+    terminated and freed and the extracted files are removed.
+    """
+
+    def __init__(self, path: str | os.PathLike, instance_name: str = "instance") -> None:
+        self.path = Path(path)
+        self.instance_name = instance_name
+        self.log: list[str] = []
+
+    def __enter__(self):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import (
+            FMU2Slave,
+            calloc,
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+            free,
+        )
+
+        if not self.path.is_file():
+            raise FileNotFoundError(f"FMU not found: {self.path}")
+        md = read_model_description(str(self.path))
+        self._dir = tempfile.mkdtemp(prefix="dablib_fmi_fmu_")
+        extract(str(self.path), self._dir)
+
+        def logger(env, name, status, category, message) -> None:
+            self.log.append(f"[{status}] {message.decode('utf-8', 'replace')}")
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(cb))
+        except Exception:  # noqa: BLE001 - the proxy only formats printf-style messages
+            pass
+        self._cb = cb
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+                             modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName=self.instance_name)
+        self._instantiated = False
+        try:
+            self.fmu.instantiate(callbacks=cb)
+        except Exception as exc:
+            self._cleanup()
+            raise FmuError(self._message("fmi2Instantiate", exc)) from None
+        self._instantiated = True
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        return self
+
+    def _message(self, what: str, exc: BaseException) -> str:
+        return f"{self.path.name}: {what} failed ({exc})" + "".join(
+            f"\n  {line}" for line in self.log)
+
+    def call(self, what: str, fn, *args):
+        """Call ``fn(*args)``; an FMI error becomes :class:`FmuError` with the FMU's log."""
+        try:
+            return fn(*args)
+        except Exception as exc:
+            raise FmuError(self._message(what, exc)) from None
+
+    def _cleanup(self) -> None:
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+    def __exit__(self, *exc) -> None:
+        try:
+            if self._instantiated:
+                try:
+                    self.fmu.terminate()
+                except Exception:  # noqa: BLE001 - terminate after an error may be refused
+                    pass
+                self.fmu.freeInstance()
+        finally:
+            self._cleanup()
+
+
+def run_dgen_fmu(fault: int | str | None, mode: int | str, t_stop: float | None = None,
+                 solver: str = "ode4", step_size: float = 0.0025, noise_seed: int = 0,
+                 fmu_path: str | os.PathLike | None = None, *, progress=None) -> np.ndarray:
+    """Run one DGen scenario through DGen.fmu with FMPy; rows at t = 0, 1, ..., t_stop [s].
+
+    Same arguments, validation and result as ``dablib_fmi.sim.blocks.dgen(...).data``: a
+    structured array with fields t [s], CV, P1_meas, P2_meas, X_meas, F_meas, T1_meas [1]
+    and f [1].  ``fmu_path`` defaults to an FMU built from the installed sources
+    (:func:`default_fmu`).  ``progress(t_now, t_stop)`` is called every 100 s.
+    Raises ``ValueError`` for invalid arguments, :class:`FmuError` if the FMU fails.
+    """
+    sc = scenario(fault, mode)  # ValueError naming the allowed modes, as the core
+    if t_stop is None:
+        t_stop = sc.horizon
+    if (isinstance(t_stop, bool) or not isinstance(t_stop, (int, float))
+            or math.isnan(t_stop) or t_stop < 0):
+        raise ValueError(f"t_stop must be a number >= 0 s, got {t_stop!r}")
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of ode4, ode5, got {solver!r}")
+    per = check_step(step_size, 1.0, "DGen's 1 s sample time")
+    if t_stop > 0:
+        check_step(step_size, t_stop, "t_stop")
+    path = Path(fmu_path) if fmu_path is not None else default_fmu("DGen")
+    n_rows = int(math.floor(t_stop)) + 1
+    data = np.empty(n_rows, dtype=np.dtype([(c, np.float64) for c in DGEN_COLUMNS]))
+    outs = DGEN_COLUMNS[1:]
+    with FmuSession(path, "DGen") as s:
+        fmu, vr = s.fmu, s.vr
+        s.call("fmi2SetupExperiment", fmu.setupExperiment, None, 0.0, float(t_stop))
+        s.call("fmi2EnterInitializationMode", fmu.enterInitializationMode)
+        s.call("fmi2SetInteger", fmu.setInteger,
+               [vr["fault"], vr["mode"], vr["noise_seed"], vr["solver"]],
+               [sc.fault, MODES.index(parse_mode(mode)) + 1, int(noise_seed), SOLVERS[solver]])
+        s.call("fmi2SetReal", fmu.setReal, [vr["step_size"]], [float(step_size)])
+        s.call("fmi2ExitInitializationMode", fmu.exitInitializationMode)
+        refs = [vr[c] for c in outs]
+        h = float(step_size)
+        for i in range(n_rows):
+            if i:
+                s.call(f"fmi2DoStep at t = {i - 1} s", fmu.doStep, float(i - 1), 1.0)
+            row = fmu.getReal(refs)
+            data["t"][i] = (i * per) * h  # t_k = k*h, as the core's step counter gives it
+            for c, v in zip(outs, row):
+                data[c][i] = v
+            if progress is not None and i % 100 == 0:
+                progress(float(i), float(t_stop))
+    return data
+
+
+def fmu_info(path: str | os.PathLike) -> dict:
+    """Path, SHA-256, GUID, FMI version and generation tool of an FMU."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(path))
+    return {"path": str(Path(path).resolve()), "sha256": sha256_file(Path(path)),
+            "guid": md.guid, "fmi_version": md.fmiVersion,
+            "model_identifier": md.coSimulation.modelIdentifier,
+            "generation_tool": md.generationTool}

@@ -1,0 +1,201 @@
+"""Models and slave base class of the Example IV plant FMUs (docs/example4.md).
+
+:data:`dablib_fmi.fmi.variables.PLANT_FMUS` holds their variables; :class:`PlantSlave` (an
+:class:`~dablib_fmi.fmi.slave.FmuSlave`, so with the same never-raise error handling, build
+check and fixed-parameter rules) runs one :class:`PlantModel` from :data:`MODELS`.  The models
+are thin wrappers of :mod:`dablib_fmi.sim.example4` and :mod:`dablib_fmi.sim.process`, the
+code of the single-process loop.
+
+Every output is computed in fmi2DoStep (and at fmi2ExitInitializationMode) from the inputs held
+over the step, and declared without direct feed-through: a Jacobi master (fmpy.ssp, libcosim's
+fixed-step algorithm) therefore sees each FMU as a delay of one communication step, which also
+breaks the flow/pressure algebraic loop (the role of Example IV's Memory block).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from dablib_fmi.fmi.slave import FmuSlave, guarded
+from dablib_fmi.model.faults import N_FAULTS
+from dablib_fmi.sim.engine import check_step
+from dablib_fmi.sim.example4 import PController, Tank, pipes
+from dablib_fmi.sim.process import ProcTran, proc_bv, proc_f7, proc_f16, proc_f18
+
+__all__ = ["PlantModel", "MODELS", "PlantSlave"]
+
+_F = tuple(f"f[{i}]" for i in range(1, N_FAULTS + 1))
+
+
+class PlantModel:
+    """One plant block: ``outputs(v)`` at the current time, ``step(v, n, h)`` advances n·h s.
+
+    ``v`` maps variable names to values (inputs held over the step, parameters).  ``state`` /
+    ``set_state`` give a JSON-able copy of the internal state.
+    """
+
+    def __init__(self, v: dict[str, Any]) -> None:
+        self.k = 0
+
+    def outputs(self, v: dict[str, Any]) -> dict[str, float]:
+        raise NotImplementedError
+
+    def step(self, v: dict[str, Any], n: int, h: float) -> None:
+        self.k += n
+
+    def state(self) -> list:
+        return [self.k]
+
+    def set_state(self, s: list) -> None:
+        self.k = int(s[0])
+
+
+class _ProcBV(PlantModel):
+    def outputs(self, v):
+        return {"Fv3": proc_bv(v["Xb"], v["P1"], v["P2"], v["T1"])}
+
+
+class _ProcFaults(PlantModel):
+    def outputs(self, v):
+        f = [v[n] for n in _F]
+        return {"T1f": proc_f7(v["T1"], f), "Pzf": proc_f16(v["Pz"], f), "Xb": proc_f18(f)}
+
+
+class _Pipes(PlantModel):
+    def outputs(self, v):
+        P1, P2 = pipes(v["F"], v["h"], v["P0"])
+        return {"P1": P1, "P2": P2}
+
+
+class _ProcTran(PlantModel):
+    """Samples every h (draws one noise value per sample); output = the last sample."""
+
+    def __init__(self, v):
+        super().__init__(v)
+        self.tran = ProcTran(v["scale"], v["seed"], bool(v["EN"]), v["fault"])
+        self.h = v["step_size"]
+        self.y = self._sample(v)
+
+    def _sample(self, v) -> float:
+        return self.tran.measure(self.k * self.h, v["x"], [v[n] for n in _F])
+
+    def outputs(self, v):
+        return {"y": self.y}
+
+    def step(self, v, n, h):
+        for _ in range(n):
+            self.k += 1
+            self.y = self._sample(v)
+
+    def state(self):
+        return [self.k, self.tran._state, self.y]
+
+    def set_state(self, s):
+        self.k, self.tran._state, self.y = int(s[0]), int(s[1]), float(s[2])
+
+
+class _Tank(PlantModel):
+    def __init__(self, v):
+        super().__init__(v)
+        self.tank = Tank(v["area"], v["h0"], v["outflow_coefficient"], v["h_max"])
+        self.F = v["Fv"] + v["Fv3"]
+
+    def outputs(self, v):
+        return {"h": self.tank.h, "F": self.F}
+
+    def step(self, v, n, h):
+        self.F = v["Fv"] + v["Fv3"]
+        for _ in range(n):
+            self.tank.step(self.F, h)
+        self.k += n
+
+    def state(self):
+        return [self.k, self.tank.h, self.F]
+
+    def set_state(self, s):
+        self.k, self.tank.h, self.F = int(s[0]), float(s[1]), float(s[2])
+
+
+class _Controller(PlantModel):
+    def __init__(self, v):
+        super().__init__(v)
+        self.ctl = PController(v["SP"], v["gain"], v["time_constant"])
+
+    def outputs(self, v):
+        return {"CV": self.ctl.output()}
+
+    def step(self, v, n, h):
+        for _ in range(n):
+            self.ctl.step(v["PV"], h)
+        self.k += n
+
+    def state(self):
+        return [self.k, self.ctl.y]
+
+    def set_state(self, s):
+        self.k, self.ctl.y = int(s[0]), float(s[1])
+
+
+MODELS: dict[str, type[PlantModel]] = {
+    "ProcBV": _ProcBV, "ProcTran": _ProcTran, "ProcFaults": _ProcFaults, "Tank": _Tank,
+    "Pipes": _Pipes, "Controller": _Controller,
+}
+
+
+class PlantSlave(FmuSlave):
+    """pythonfmu slave of one plant FMU (:data:`dablib_fmi.fmi.variables.PLANT_FMUS`)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self._model: PlantModel | None = None
+        self._outnames = [v.name for v in self.spec.variables if v.causality == "output"]
+
+    def _publish_model(self) -> None:
+        self._v.update(self._model.outputs(self._v))
+
+    @guarded(None)
+    def exit_initialization_mode(self) -> None:
+        """fmi2ExitInitializationMode: check the parameters, create the model, outputs at 0."""
+        if self._build_error or self._error:
+            self._fail(self._build_error or self._error)
+            return
+        try:
+            check_step(self._v["step_size"])
+            self._model = MODELS[self.model](self._v)
+        except ValueError as exc:
+            self._fail(f"invalid parameters: {exc}")
+            return
+        self._running = True
+        self._publish_model()
+
+    @guarded(False)
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        """fmi2DoStep: advance by ``step_size`` [s] (a multiple of the parameter step_size)."""
+        if self._model is None or self._error:
+            self._fail(self._error or "fmi2DoStep before a successful initialisation")
+            return False
+        h = self._v["step_size"]
+        try:
+            n = check_step(h, step_size, "communication step size")
+        except ValueError as exc:
+            self._fail(str(exc))
+            return False
+        if abs(current_time - self._model.k * h) > 1e-9 * max(1.0, abs(current_time)):
+            self._fail(f"communication point {current_time!r} s does not match the FMU time "
+                       f"{self._model.k * h!r} s")
+            return False
+        self._model.step(self._v, n, h)
+        self._publish_model()
+        return True
+
+    def _simulation_state(self) -> dict:
+        """The plant model's state; empty before initialisation."""
+        return {} if self._model is None else {"model": self._model.state()}
+
+    def _restore_simulation(self, state: dict) -> None:
+        """Rebuild the plant model from :meth:`_simulation_state`."""
+        if "model" in state:
+            self._model = MODELS[self.model](self._v)
+            self._model.set_state(state["model"])
+        else:
+            self._model = None

@@ -1,0 +1,375 @@
+"""Example IV as an SSP 1.0 system (``Example4.ssp``) and its runs by third-party masters.
+
+:func:`write_example4_ssp` writes ``SystemStructure.ssd`` (SSP 1.0) and the FMUs it uses
+(``resources/*.fmu``) into one ``.ssp`` archive; ``dablib-fmi build`` calls it.  The wiring
+(:data:`COMPONENTS`, :data:`CONNECTIONS`) mirrors ``SimpleProcess_ExampleIV.mdl`` (examples.md
+§4, docs/example4.md): one ProcTran FMU instance per transducer, with the Example IV seeds and
+spans as inline parameter bindings.  The fault vector inputs ``f[1..19]`` are left unconnected
+(start value 0 = NO FAULT, as in Example IV).
+
+Masters (both fixed-step Jacobi: every FMU steps with the inputs of the previous
+communication point):
+
+* :func:`run_fmpy` - ``fmpy.ssp.simulation.simulate_ssp``; fmpy parses but does not apply SSD
+  parameter bindings, so they are passed to it as its ``parameter_set``;
+* :func:`run_libcosim` - libcosimpy's ``CosimExecution.from_ssp_file`` (libcosim's own SSP
+  loader, which applies the bindings), in a child process by default.
+
+:func:`check_ssp` validates an archive against its FMUs (missing FMU, unknown variable,
+wrong causality, mismatched units) and raises :class:`SspError` naming the culprit.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+
+from dablib_fmi.sim.example4 import TRANSDUCERS
+
+__all__ = ["SspError", "COMPONENTS", "CONNECTIONS", "SSP_FMUS", "SIGNALS", "COMM_STEP",
+           "write_example4_ssp", "check_ssp", "run_fmpy", "run_libcosim"]
+
+NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+#: The reference communication step of the masters [s] (4 DABLib steps).
+COMM_STEP = 0.01
+
+
+class SspError(ValueError):
+    """An SSP archive that does not match its FMUs (the message names the file or variable)."""
+
+
+def _signed32(v: int) -> int:
+    v = int(v) % (1 << 32)
+    return v - (1 << 32) if v >= (1 << 31) else v
+
+
+#: component name -> (FMU model, {parameter: value}).  Names are never prefixes of each other
+#: (fmpy matches parameters by name prefix).
+COMPONENTS: dict[str, tuple[str, dict[str, float | int]]] = {
+    "Faults": ("ProcFaults", {"T1": 43.0, "Pz": 600000.0}),
+    "Pipes": ("Pipes", {"P0": 3.5e6}),
+    "Tank": ("Tank", {"area": 20.0, "h0": 0.9, "outflow_coefficient": 0.0013, "h_max": 2.0}),
+    "Controller": ("Controller", {"SP": 0.5, "gain": 100.0, "time_constant": 0.5}),
+    "ProcAct": ("ProcAct", {}),
+    "ProcBV": ("ProcBV", {}),
+    **{f"{n}_tran": ("ProcTran", {"scale": span, "seed": _signed32(seed), "EN": 1,
+                                  "fault": fault})
+       for n, (span, seed, fault) in TRANSDUCERS.items()},
+}
+#: (start component, output) -> (end component, input).
+CONNECTIONS: tuple[tuple[str, str, str, str], ...] = (
+    ("Faults", "T1f", "ProcAct", "T1"), ("Faults", "T1f", "ProcBV", "T1"),
+    ("Faults", "T1f", "T1_tran", "x"), ("Faults", "Pzf", "ProcAct", "Pz"),
+    ("Faults", "Xb", "ProcBV", "Xb"),
+    ("Pipes", "P1", "ProcAct", "P1"), ("Pipes", "P1", "ProcBV", "P1"),
+    ("Pipes", "P1", "P1_tran", "x"), ("Pipes", "P2", "ProcAct", "P2"),
+    ("Pipes", "P2", "ProcBV", "P2"), ("Pipes", "P2", "P2_tran", "x"),
+    ("Controller", "CV", "CV_tran", "x"), ("CV_tran", "y", "ProcAct", "CV"),
+    ("ProcAct", "Fv", "Tank", "Fv"), ("ProcBV", "Fv3", "Tank", "Fv3"),
+    ("ProcAct", "X_meas", "X_tran", "x"), ("ProcAct", "Pz_meas", "Pz_tran", "x"),
+    ("ProcAct", "CVI_meas", "CVI_tran", "x"), ("ProcAct", "Ps_meas", "Ps_tran", "x"),
+    ("Tank", "h", "PV_tran", "x"), ("Tank", "h", "Pipes", "h"),
+    ("Tank", "F", "F_tran", "x"), ("Tank", "F", "Pipes", "F"),
+    ("PV_tran", "y", "Controller", "PV"),
+)
+#: The FMUs the system needs.
+SSP_FMUS: tuple[str, ...] = tuple(dict.fromkeys(m for m, _ in COMPONENTS.values()))
+#: Recorded signals: result field -> (component, variable); fields as in example4.COLUMNS.
+SIGNALS: dict[str, tuple[str, str]] = {
+    "CV": ("Controller", "CV"), "CV_noisy": ("CV_tran", "y"), "X_meas": ("X_tran", "y"),
+    "F_meas": ("F_tran", "y"), "PV_meas": ("PV_tran", "y"), "h": ("Tank", "h"),
+    "F": ("Tank", "F"), "Fv": ("ProcAct", "Fv"), "Fv3": ("ProcBV", "Fv3"),
+    "P1": ("Pipes", "P1"), "P2": ("Pipes", "P2"),
+}
+
+
+def _fmu_variables(fmu: Path | str, label: str) -> dict:
+    from fmpy import read_model_description
+
+    try:
+        md = read_model_description(str(fmu), validate=False)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is reported the same way
+        raise SspError(f"{label}: cannot read FMU {fmu}: {exc}") from None
+    return {v.name: v for v in md.modelVariables}
+
+
+def _connector_kinds() -> dict[tuple[str, str], str]:
+    kinds: dict[tuple[str, str], str] = {}
+    for a, va, b, vb in CONNECTIONS:
+        kinds[(a, va)] = "output"
+        kinds[(b, vb)] = "input"
+    for c, v in SIGNALS.values():  # recorded outputs are connectors even when unwired
+        kinds[(c, v)] = "output"
+    for name in COMPONENTS:
+        if name.endswith("_tran"):
+            kinds[(name, "y")] = "output"  # the FDI bus: every measurement
+    return kinds
+
+
+def _ssd(fmu_vars: dict[str, dict]) -> bytes:
+    from dablib_fmi import __version__
+    from dablib_fmi.fmi.build import _UNITS
+
+    for p, u in NS.items():
+        ET.register_namespace(p, u)
+    q = {p: (lambda t, u=u: f"{{{u}}}{t}") for p, u in NS.items()}
+    ssd, ssc, ssv = q["ssd"], q["ssc"], q["ssv"]
+    root = ET.Element(ssd("SystemStructureDescription"), {
+        "version": "1.0", "name": "Example4", "generationTool": f"dablib-fmi {__version__}"})
+    system = ET.SubElement(root, ssd("System"), {
+        "name": "Example4", "description": "DABLib Example IV: tank level control loop with "
+        "ProcAct, ProcBV, ProcTran and Proc_f7/f16/f18 (examples.md section 4)"})
+    elements = ET.SubElement(system, ssd("Elements"))
+    kinds = _connector_kinds()
+    used_units: set[str] = set()
+    for name, (model, params) in COMPONENTS.items():
+        comp = ET.SubElement(elements, ssd("Component"), {
+            "name": name, "type": "application/x-fmu-sharedlibrary",
+            "source": f"resources/{model}.fmu"})
+        conns = ET.SubElement(comp, ssd("Connectors"))
+        for (c, var), kind in kinds.items():
+            if c != name:
+                continue
+            unit = getattr(fmu_vars[model][var], "unit", None)
+            el = ET.SubElement(conns, ssd("Connector"), {"name": var, "kind": kind})
+            ET.SubElement(el, ssc("Real"), {"unit": unit} if unit else {})
+            if unit:
+                used_units.add(unit)
+        if params:
+            pb = ET.SubElement(ET.SubElement(comp, ssd("ParameterBindings")),
+                               ssd("ParameterBinding"))
+            ps = ET.SubElement(ET.SubElement(pb, ssd("ParameterValues")), ssv("ParameterSet"),
+                               {"version": "1.0", "name": name})
+            plist = ET.SubElement(ps, ssv("Parameters"))
+            for pname, value in params.items():
+                p = ET.SubElement(plist, ssv("Parameter"), {"name": pname})
+                if isinstance(value, int):
+                    ET.SubElement(p, ssv("Integer"), {"value": str(value)})
+                else:
+                    ET.SubElement(p, ssv("Real"), {"value": repr(float(value))})
+    connections = ET.SubElement(system, ssd("Connections"))
+    for a, va, b, vb in CONNECTIONS:
+        ET.SubElement(connections, ssd("Connection"), {
+            "startElement": a, "startConnector": va, "endElement": b, "endConnector": vb})
+    units = ET.SubElement(root, ssd("Units"))
+    for uname in sorted(used_units):
+        u = ET.SubElement(units, ssc("Unit"), {"name": uname})
+        ET.SubElement(u, ssc("BaseUnit"), _UNITS[uname])
+    ET.SubElement(root, ssd("DefaultExperiment"), {"startTime": "0.0", "stopTime": "150.0"})
+    ET.indent(root, "  ")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, "utf-8") + b"\n"
+
+
+def write_example4_ssp(path: str | os.PathLike, fmu_dir: str | os.PathLike) -> Path:
+    """Write ``Example4.ssp`` at ``path`` from the FMUs in ``fmu_dir``; returns the path.
+
+    Raises :class:`SspError` if an FMU is missing or lacks a wired variable.
+    """
+    fmu_dir, path = Path(fmu_dir), Path(path)
+    fmu_vars = {}
+    for model in SSP_FMUS:
+        fmu = fmu_dir / f"{model}.fmu"
+        if not fmu.is_file():
+            raise SspError(f"Example4.ssp needs {fmu}, which does not exist (build it with "
+                           "`dablib-fmi build`)")
+        fmu_vars[model] = _fmu_variables(fmu, model)
+    members = {"SystemStructure.ssd": _ssd(fmu_vars)}
+    for model in SSP_FMUS:
+        members[f"resources/{model}.fmu"] = (fmu_dir / f"{model}.fmu").read_bytes()
+    tmp = path.with_suffix(".ssp.part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in members.items():
+            zf.writestr(zipfile.ZipInfo(name, (1980, 1, 1, 0, 0, 0)), data,
+                        zipfile.ZIP_DEFLATED)
+    os.replace(tmp, path)
+    check_ssp(path)
+    return path
+
+
+def check_ssp(path: str | os.PathLike) -> dict[str, dict[str, str | int | float]]:
+    """Validate an .ssp against its FMUs; return {component: {parameter: value}} bindings.
+
+    Checks: the archive and every component's FMU exist; every connector and parameter names
+    a variable of that FMU, connectors with the right causality and the FMU's unit; both ends
+    of every connection name declared connectors with equal units.  Raises :class:`SspError`.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise SspError(f"SSP file {path} does not exist")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = set(zf.namelist())
+            root = ET.fromstring(zf.read("SystemStructure.ssd"))
+            with tempfile.TemporaryDirectory(prefix="dablib_ssp_") as tmp:
+                comps, bindings, units = {}, {}, {}
+                for c in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):
+                    name, src = c.get("name"), c.get("source", "")
+                    if src not in names:
+                        raise SspError(f"{path.name}: component {name!r}: FMU {src!r} is not "
+                                       "in the archive")
+                    zf.extract(src, tmp)
+                    fvars = _fmu_variables(Path(tmp) / src, f"{path.name}: component {name!r}")
+                    comps[name] = {}
+                    for k in c.iterfind("ssd:Connectors/ssd:Connector", NS):
+                        var, kind = k.get("name"), k.get("kind")
+                        v = fvars.get(var)
+                        if v is None:
+                            raise SspError(f"{path.name}: component {name!r} ({src}) has no "
+                                           f"variable {var!r}")
+                        if kind in ("input", "output") and v.causality != kind:
+                            raise SspError(f"{path.name}: {name}.{var} is declared {kind} but "
+                                           f"is {v.causality} in {src}")
+                        real = k.find("ssc:Real", NS)
+                        unit = real.get("unit") if real is not None else None
+                        if (unit or None) != (v.unit or None):
+                            raise SspError(f"{path.name}: {name}.{var} has unit {unit!r} in "
+                                           f"the SSD but {v.unit!r} in {src}")
+                        comps[name][var] = kind
+                        units[(name, var)] = unit
+                    bindings[name] = {}
+                    for p in c.iterfind("ssd:ParameterBindings/ssd:ParameterBinding/"
+                                        "ssd:ParameterValues/ssv:ParameterSet/ssv:Parameters/"
+                                        "ssv:Parameter", NS):
+                        pname = p.get("name")
+                        if pname not in fvars:
+                            raise SspError(f"{path.name}: component {name!r} ({src}) has no "
+                                           f"parameter {pname!r}")
+                        (val,) = list(p)
+                        text = val.get("value")
+                        bindings[name][pname] = int(text) if val.tag.endswith("Integer") \
+                            else float(text)
+    except zipfile.BadZipFile as exc:
+        raise SspError(f"{path}: not an SSP archive ({exc})") from None
+    except KeyError as exc:
+        raise SspError(f"{path}: {exc}") from None
+    for k in root.iterfind("ssd:System/ssd:Connections/ssd:Connection", NS):
+        ends = [(k.get("startElement"), k.get("startConnector")),
+                (k.get("endElement"), k.get("endConnector"))]
+        for comp, var in ends:
+            if var not in comps.get(comp, {}):
+                raise SspError(f"{path.name}: connection {ends[0][0]}.{ends[0][1]} -> "
+                               f"{ends[1][0]}.{ends[1][1]} names the undeclared connector "
+                               f"{comp}.{var}")
+        ua, ub = units[ends[0]], units[ends[1]]
+        if ua and ub and ua != ub:
+            raise SspError(f"{path.name}: connection {ends[0][0]}.{ends[0][1]} [{ua}] -> "
+                           f"{ends[1][0]}.{ends[1][1]} [{ub}]: units differ")
+    return bindings
+
+
+def _times(t_stop: float, dt: float) -> int:
+    n = round(t_stop / dt)
+    if not (math.isfinite(dt) and dt > 0 and abs(n * dt - t_stop) <= 1e-9 * max(1.0, t_stop)):
+        raise ValueError(f"t_stop = {t_stop!r} s must be a multiple of the step {dt!r} s")
+    return n
+
+
+def _table(times: np.ndarray, cols: dict[str, np.ndarray]) -> np.ndarray:
+    out = np.zeros(len(times), dtype=[("t", np.float64)] + [(n, np.float64) for n in SIGNALS])
+    out["t"] = times
+    for n in SIGNALS:
+        out[n] = cols[n]
+    return out
+
+
+def run_fmpy(ssp: str | os.PathLike, t_stop: float = 150.0, step: float = COMM_STEP, *,
+             noise: bool = True) -> np.ndarray:
+    """Run the .ssp with ``fmpy.ssp.simulation.simulate_ssp`` (communication step ``step``).
+
+    Returns a structured array (t and :data:`SIGNALS`) at t = step, 2·step, ..., t_stop (fmpy
+    records the values after each step).  ``noise=False`` sets EN = 0 on every ProcTran.
+    """
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    bindings = check_ssp(ssp)
+    n = _times(t_stop, step)
+    ps = ParameterSet(name="Example4")
+    for comp, params in bindings.items():
+        for pname, value in params.items():
+            if pname == "EN" and not noise:
+                value = 0
+            ps.parameters.append(Parameter(name=f"{comp}.{pname}", type="Real", value=value))
+    try:
+        res = simulate_ssp(str(ssp), start_time=0.0, stop_time=t_stop - 0.5 * step,
+                           step_size=step, parameter_set=ps)
+    except Exception as exc:  # noqa: BLE001 - fmpy raises FMICallException and others
+        raise RuntimeError(f"fmpy.ssp run of {ssp} failed: {exc} (the FMU's log message "
+                           "above names the cause)") from exc
+    if len(res) != n:
+        raise RuntimeError(f"fmpy returned {len(res)} rows, expected {n}")
+    cols = {name: res[f"{c}.{v}"] for name, (c, v) in SIGNALS.items()}
+    return _table(np.arange(1, n + 1) * step, cols)
+
+
+_LIBCOSIM_CHILD = """
+import sys
+import numpy as np
+from dablib_fmi.fmi.ssp import _run_libcosim_here
+np.save(sys.argv[1], _run_libcosim_here(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]),
+                                        sys.argv[5] == "1"))
+"""
+
+
+def _run_libcosim_here(ssp: str, t_stop: float, step: float, noise: bool) -> np.ndarray:
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
+    n = _times(t_stop, step)
+    ex = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=round(step * 1e9))
+    index = {s.name.decode() if isinstance(s.name, bytes) else s.name: s.index
+             for s in ex.slave_infos()}
+    vrs: dict[str, dict[str, int]] = {}
+    for name, i in index.items():
+        vrs[name] = {(v.name.decode() if isinstance(v.name, bytes) else v.name): v.reference
+                     for v in ex.slave_variables(i)}
+    if not noise:
+        for name, (model, _) in COMPONENTS.items():
+            if model == "ProcTran":
+                ex.integer_initial_value(index[name], vrs[name]["EN"], 0)
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(observer=obs)
+    cols: dict[str, list[float]] = {k: [] for k in SIGNALS}
+    for _ in range(n):
+        ex.step()
+        for k, (c, v) in SIGNALS.items():
+            cols[k].append(obs.last_real_values(index[c], [vrs[c][v]])[0])
+    return _table(np.arange(1, n + 1) * step, {k: np.array(v) for k, v in cols.items()})
+
+
+def run_libcosim(ssp: str | os.PathLike, t_stop: float = 150.0, step: float = COMM_STEP, *,
+                 noise: bool = True, child: bool = True) -> np.ndarray:
+    """Run the .ssp with libcosim (libcosimpy ``CosimExecution.from_ssp_file``).
+
+    Fixed communication step ``step`` [s]; rows at t = step, ..., t_stop as :func:`run_fmpy`.
+    ``child=True`` runs libcosim in a separate Python process (as the FMU tests do).
+    """
+    check_ssp(ssp)
+    _times(t_stop, step)
+    if not child:
+        return _run_libcosim_here(str(ssp), t_stop, step, noise)
+    with tempfile.TemporaryDirectory(prefix="dablib_cosim_") as tmp:
+        out = Path(tmp) / "rows.npy"
+        proc = subprocess.run([sys.executable, "-c", _LIBCOSIM_CHILD, str(out),
+                               str(Path(ssp).resolve()), repr(float(t_stop)), repr(float(step)),
+                               "1" if noise else "0"], capture_output=True, text=True)
+        if proc.returncode != 0 or not out.exists():
+            raise RuntimeError(f"libcosim run of {ssp} failed (exit {proc.returncode}):\n"
+                               + (proc.stdout + proc.stderr)[-3000:])
+        return np.load(out)
+
+
+def summary(rows: np.ndarray) -> str:
+    """A one-line JSON of the last row (for logs)."""
+    return json.dumps({n: float(rows[n][-1]) for n in rows.dtype.names})

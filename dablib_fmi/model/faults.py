@@ -1,0 +1,161 @@
+"""Fault generation and the external fault-entry blocks.
+
+Spec: blocks.md §5 (f7, f16, f17, f18 blocks, NFSel), §11 (FGen), §12 (FSel).
+The faults acting inside CoreAct are in the component modules (positioner, servomotor, valve).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from dablib_fmi.model._jit import njit
+from dablib_fmi.model.blockmath import clip
+
+__all__ = [
+    "N_FAULTS",
+    "FAULT_NAMES",
+    "FaultSchedule",
+    "fgen",
+    "evaporation_f7",
+    "supply_drop_f16",
+    "pressure_change_f17",
+    "bypass_opening_f18",
+]
+
+N_FAULTS = 19
+#: Fault names of the DABLib fault selector (blocks.md §0), index i-1 for fault fi.
+FAULT_NAMES = (
+    "Valve clogging",
+    "Valve plug or valve seat sedimentation",
+    "Valve plug or valve seat erosion",
+    "Increased of valve or bushing friction",
+    "External leakage",
+    "Internal leakage",
+    "Medium evaporation or critical flow",
+    "Twisted servo-motor's piston rod",
+    "Servo-motor's housing or terminals tightness",
+    "Servo-motor's diaphragm perforation",
+    "Servo-motor's spring fault",
+    "Electro-pneumatic transducer fault",
+    "Rod displacement sensor fault",
+    "Pressure sensor fault",
+    "Positioner feedback fault",
+    "Positioner supply pressure drop",
+    "Unexpected pressure change across the valve",
+    "Fully or partly opened bypass valves",
+    "Flow rate sensor fault",
+)
+#: FGen's slope for an abrupt fault (FDT = 0): the mask literal 1e26 (blocks.md §11).
+_ABRUPT_SLOPE = 99999999999999999999999999.0
+_NEVER = 1e26
+
+
+def _check_time(name: str, value: float, *, allow_inf: bool = False) -> float:
+    v = float(value)
+    if math.isnan(v) or v < 0.0 or (math.isinf(v) and not allow_inf):
+        allowed = "a number >= 0 (inf allowed)" if allow_inf else "a finite number >= 0"
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class FaultSchedule:
+    """One scheduled fault: FGen (From, To, MFS, FDT, FSD) routed by FSel (blocks.md §11, §12).
+
+    Parameters
+    ----------
+    fault : int
+        Fault number 1..19; 0 means no scheduled fault (FSel "NO FAULT").
+    strength : float
+        Maximum fault strength MFS, 0..1 [1].
+    start : float
+        Fault start time From [s], >= 0.
+    end : float
+        Fault end time To [s] (the fault vanishes abruptly); ``inf`` = never.
+    development_time : float
+        Fault development time FDT [s]; 0 = abrupt, > 0 = linear rise (incipient).
+    direction : int
+        Fault direction FSD, +1 or -1.
+    """
+
+    fault: int = 0
+    strength: float = 0.0
+    start: float = 0.0
+    end: float = math.inf
+    development_time: float = 0.0
+    direction: int = 1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.fault, bool) or int(self.fault) != self.fault or not (
+            0 <= int(self.fault) <= N_FAULTS
+        ):
+            raise ValueError(f"fault must be an integer 0..19 (0 = none), got {self.fault!r}")
+        s = float(self.strength)
+        if not (0.0 <= s <= 1.0):
+            raise ValueError(f"fault_strength must be in [0, 1], got {self.strength!r}")
+        _check_time("fault_start", self.start)
+        _check_time("fault_end", self.end, allow_inf=True)
+        _check_time("fault_development_time", self.development_time)
+        if self.direction not in (1, -1):
+            raise ValueError(f"fault_direction must be +1 or -1, got {self.direction!r}")
+
+    @property
+    def slope(self) -> float:
+        """FGen ramp slope FDS = MFS/FDT [1/s], 1e26 for an abrupt fault."""
+        if self.development_time != 0.0:
+            return float(self.strength) / float(self.development_time)
+        return _ABRUPT_SLOPE
+
+    @property
+    def end_time(self) -> float:
+        """FGen To with inf replaced by 1e26, as the mask does."""
+        return _NEVER if math.isinf(self.end) or self.end >= _NEVER else float(self.end)
+
+    def params(self) -> tuple[int, float, float, float, float, float]:
+        """(index 0..18 or -1, From, To, MFS, FDS, FSD) for the compiled kernel."""
+        return (int(self.fault) - 1, float(self.start), self.end_time, float(self.strength),
+                self.slope, float(self.direction))
+
+    def value(self, t: float) -> float:
+        """Signed fault value y(t) [1] of FGen (blocks.md §11)."""
+        _, t_from, t_to, mfs, fds, fsd = self.params()
+        return fgen(t, t_from, t_to, mfs, fds, fsd)
+
+
+@njit(inline="always")
+def fgen(t: float, t_from: float, t_to: float, mfs: float, fds: float, fsd: float) -> float:
+    """FGen time law y = FSD*clamp(FDS*(t - From), 0, MFS)*[t < To] (blocks.md §11)."""
+    r = fds * (t - t_from) + 0.0 if t >= t_from else 0.0
+    on = 1.0 if t < t_to else 0.0
+    return clip(r, 0.0, mfs) * on * fsd
+
+
+@njit(inline="always")
+def evaporation_f7(T: float, f7: float) -> float:
+    """Medium evaporation f7: Tf [degC] from T [degC] (blocks.md §5.1)."""
+    phi = clip(f7, 0.0, 1.0)
+    return clip(clip(T, 0.0, 200.0) + 200.0 * (1.0 if phi > 0.0 else 0.0) + 1.0 * phi * 100.0,
+                0.0, 300.0)
+
+
+@njit(inline="always")
+def supply_drop_f16(Pz: float, f16: float) -> float:
+    """Positioner supply pressure drop f16: Pzf [Pa] (blocks.md §5.2)."""
+    return Pz * (1.0 - 1.0 * clip(f16, 0.0, 1.0))
+
+
+@njit(inline="always")
+def pressure_change_f17(P1: float, P2: float, f17: float) -> tuple[float, float]:
+    """Unexpected pressure change f17 and the 0..4 MPa limit: (P1f, P2f) [Pa] (blocks.md §5.4)."""
+    phi = clip(f17, -1.0, 1.0)
+    g = 1.0 if phi > 0.0 else 0.0
+    a = abs(phi)
+    return (clip(P1 * (1.0 - (1.0 - g) * a), 0.0, 4000000.0),
+            clip(P2 * (1.0 - g * a), 0.0, 4000000.0))
+
+
+@njit(inline="always")
+def bypass_opening_f18(f18: float) -> float:
+    """Bypass valve f18: relative closing Xb = 1 - clamp(f18, 0, 1) (blocks.md §5.3)."""
+    return 1.0 - 1.0 * clip(f18, 0.0, 1.0)

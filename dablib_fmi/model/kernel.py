@@ -1,0 +1,533 @@
+"""The compiled substep loop: CoreAct and its wrappers under Simulink fixed-step semantics.
+
+Spec: core-actuator.md §6 (major/minor steps, Memory, ZOH, limited and reset integrators,
+floating-point order §6.8, ode5 §6.9) and blocks.md §2-§13 (sources, CoreAct+, transducers).
+
+One call of :func:`advance` runs many solver steps in compiled code.  All state lives in
+three flat arrays so that a simulation can be paused, copied and resumed exactly:
+
+* ``xc``  float64[6]  continuous states (filter x1, x2; chamber p [Pa], m [kg]; rod v [m/s], x [m])
+* ``ds``  float64[DS_SIZE]  discrete states (Memory, ZOH, backlash, held noise values)
+* ``ist`` int64[IST_SIZE]   step counter k, noise-generator states, source-table cursor
+
+The model is configured by ``cfg`` (int64) and ``par`` (float64) arrays, see the indices below.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dablib_fmi.model import fdlibm
+from dablib_fmi.model._jit import njit
+from dablib_fmi.model.backlash import BACKLASH_STATE, backlash_major, backlash_output
+from dablib_fmi.model.blockmath import clip, gate, memo_hit, memo_store
+from dablib_fmi.model.faults import (
+    bypass_opening_f18,
+    evaporation_f7,
+    fgen,
+    pressure_change_f17,
+    supply_drop_f16,
+)
+from dablib_fmi.model.noise import NOISE_GAIN, SINE_AMPLITUDE, SINE_OMEGA, accept_pair, polar_normal
+from dablib_fmi.model.positioner import (
+    FILTER_A,
+    FILTER_C,
+    angle_to_pv,
+    controller,
+    ep_transducer,
+    feedback_angle,
+    rod_sensor,
+)
+from dablib_fmi.model.servomotor import (
+    M_HI,
+    P_ATM,
+    P_HI,
+    X_HI,
+    X_LO,
+    chamber_mass_rate,
+    chamber_measurement,
+    chamber_pressure_rate,
+    dead_band,
+    diaphragm_area,
+    net_force,
+    supply_measurement,
+    travel_bound,
+)
+from dablib_fmi.model.transducer import tranducer
+from dablib_fmi.model.valve import (
+    CACHE_SIZE,
+    bypass_flow,
+    plug_force,
+    valve_flow_rate,
+    valve_inlet,
+    valve_opening,
+)
+
+# ---- discrete state layout (ds) -----------------------------------------------------------
+ZOH = 0  # P-controller ZOH output c (CVI in -1..1)
+PS_MEM = 1  # Memory: relative chamber pressure of the previous major step [Pa]
+X_MEM = 2  # Memory: servo output X of the previous major step [m]
+R_PREV = 3  # velocity-reset signal at the previous major step
+PS_NEXT = 4
+X_NEXT = 5
+BLS_Y_NEXT = 6
+BLS_S_NEXT = 7
+BLF_Y_NEXT = 8
+BLF_S_NEXT = 9
+N_CH = 9  # noise channels: CV, P1, P2, T1, X, F, Pz, CVI, Ps
+NOISE_V1 = 10  # accepted polar pair of the step: v1 and w, per channel
+NOISE_W = NOISE_V1 + N_CH
+NOISE_CV = NOISE_W + N_CH  # CV channel: the held noise value n_k itself
+BL_SERVO = NOISE_CV + 1
+BL_FEEDBACK = BL_SERVO + BACKLASH_STATE
+DS_SIZE = BL_FEEDBACK + BACKLASH_STATE
+CH_CV, CH_P1, CH_P2, CH_T1, CH_X, CH_F, CH_PZ, CH_CVI, CH_PS = range(N_CH)
+
+# ---- integer state (ist) -------------------------------------------------------------------
+K = 0  # step counter
+GEN = 1  # generator states, N_CH entries
+CURSOR = GEN + N_CH  # source-table segment cursor
+IST_SIZE = CURSOR + 1
+
+# ---- configuration (cfg, int64) ------------------------------------------------------------
+C_BLOCK = 0  # BLOCK_* below
+C_SOLVER = 1  # 4 = ode4, 5 = ode5
+C_NOISE = 2  # 1 = disturbances on
+C_SOURCE = 3  # SRC_* below
+C_FAULT = 4  # scheduled fault index 0..18, -1 = none
+C_INTERP = 5  # table sources: 0 = step (hold), 1 = linear interpolation
+CFG_SIZE = 6
+BLOCK_ACT, BLOCK_EXTACT, BLOCK_PROCACT = 0, 1, 2
+SRC_HELD, SRC_DGEN, SRC_TABLE = 0, 1, 2
+
+# ---- parameters (par, float64) -------------------------------------------------------------
+P_H = 0  # solver step [s]
+P_FROM, P_TO, P_MFS, P_FDS, P_FSD = 1, 2, 3, 4, 5  # FGen
+PAR_SIZE = 6
+
+# ---- recorded outputs (one row per sample) ------------------------------------------------
+OUT_NAMES = (
+    "t", "CV", "P1", "P2", "T1", "Pz", "F", "P1_meas", "P2_meas", "T1_meas", "X_meas",
+    "F_meas", "Pz_meas", "CVI_meas", "Ps_meas", "f", "Fv", "X", "Ps", "CV_act",
+)
+OUT_UNITS = (
+    "s", "1", "Pa", "Pa", "degC", "Pa", "t/h", "1", "1", "1", "1",
+    "1", "1", "1", "1", "1", "t/h", "m", "Pa", "1",
+)
+N_OUT = len(OUT_NAMES)
+(O_T, O_CV, O_P1, O_P2, O_T1, O_PZ, O_F, O_P1M, O_P2M, O_T1M, O_XM, O_FM, O_PZM, O_CVIM,
+ O_PSM, O_FV_SCHED, O_FV, O_X, O_PS, O_CVN) = range(N_OUT)
+
+# DGen sources (blocks.md §13.2): A*sin((2*pi*f)*t) + c.
+_W_CV = 2.0 * math.pi * 0.01
+_W_P1 = 2.0 * math.pi * 0.1
+_W_P2 = 2.0 * math.pi * (1.0 / math.pi)
+PZ_ACT = 600000.0  # Act/ExtAct constant air supply [Pa]
+T1_DGEN = 43.0
+
+# ode5 (Dormand-Prince) tableau, core-actuator.md §6.9.
+_C5 = np.array([0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0])
+_A5 = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0],
+    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0],
+    [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0],
+    [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0],
+])
+_B5 = np.array([35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0])
+
+
+@njit(inline="always")
+def _mains(t: float, en: bool) -> float:
+    """The ADist 50 Hz sine at t, or 0 without disturbances (blocks.md §2)."""
+    if en:
+        return SINE_AMPLITUDE * fdlibm.sin(SINE_OMEGA * t)
+    return 0.0
+
+
+@njit(inline="always")
+def _noise_value(v1: float, w: float) -> float:
+    """Band-limited white-noise value n = z*sqrt(Cov)/sqrt(Ts) of an accepted pair."""
+    return polar_normal(v1, w) * NOISE_GAIN
+
+
+@njit(inline="always")
+def _sources(t, cfg, ist, u_held, src_t, src_u, out5):
+    """Block inputs CV [1], P1 [Pa], P2 [Pa], T1 [degC], Pz [Pa] at time t into out5."""
+    mode = cfg[C_SOURCE]
+    if mode == SRC_DGEN:
+        out5[0] = 0.25 * fdlibm.sin(_W_CV * t) + 0.5
+        out5[1] = 175000.0 * fdlibm.sin(_W_P1 * t) + 3500000.0
+        out5[2] = 26000.0 * fdlibm.sin(_W_P2 * t) + 2600000.0
+        out5[3] = T1_DGEN
+        out5[4] = PZ_ACT
+    elif mode == SRC_HELD:
+        for j in range(5):
+            out5[j] = u_held[j]
+    else:
+        n = src_t.shape[0]
+        i = ist[CURSOR]
+        while i > 0 and t < src_t[i]:
+            i -= 1
+        while i < n - 1 and t >= src_t[i + 1]:
+            i += 1
+        ist[CURSOR] = i
+        if cfg[C_INTERP] == 0 or n == 1:
+            for j in range(5):
+                out5[j] = src_u[i, j]
+        else:
+            if i == n - 1:
+                i = n - 2
+            lam = (t - src_t[i]) / (src_t[i + 1] - src_t[i])
+            for j in range(5):
+                out5[j] = src_u[i, j] + lam * (src_u[i + 1, j] - src_u[i, j])
+
+
+#: Memo slots (exact-argument caches of elementary functions; they change no bit).
+MEMO_YP = CACHE_SIZE
+MEMO_PV = CACHE_SIZE + 1
+MEMO_MDOT = CACHE_SIZE + 2  # key Pzf, CVI, Ps_mem, f9, f10, f12 -> mdot
+MEMO_SIZE = MEMO_MDOT + 7
+
+
+@njit(inline="always")
+def _new_memo():
+    memo = np.empty(MEMO_SIZE)
+    for j in range(MEMO_SIZE):
+        memo[j] = np.nan
+    return memo
+
+
+@njit(inline="always")
+def _faults(t, cfg, par, f_ext, fv):
+    """Set the scheduled FGen fault at time t into ``fv`` (which holds ``f_ext``); its value."""
+    idx = cfg[C_FAULT]
+    if idx < 0:
+        return 0.0
+    y = fgen(t, par[P_FROM], par[P_TO], par[P_MFS], par[P_FDS], par[P_FSD])
+    fv[idx] = f_ext[idx] + y
+    return y
+
+
+@njit(_nrt=False)
+def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y):
+    """One evaluation of the block at stage time t (core-actuator.md §6.1).
+
+    ``major`` selects the major-step rules (noise draw, HitCross/flip-flop, velocity reset,
+    ZOH).  ``sine`` is the 50 Hz disturbance at t (0 without noise), ``memo`` the memo array.
+    ``xs`` is the (stage) state; the limited states are clamped in place.  Writes the
+    derivatives to ``dx[row]``; at a major step with ``rec`` also the signals needed for the
+    outputs to ``y`` (``y`` is read only for recorded steps, so it is skipped otherwise).
+    Compiled without reference counting (see :func:`_steps`).
+    """
+    block = cfg[C_BLOCK]
+    en = cfg[C_NOISE] == 1
+    CV = u5[0]
+    P1 = u5[1]
+    P2 = u5[2]
+    T1 = u5[3]
+    Pz = u5[4]
+    if major and en:
+        nch = 9 if block == BLOCK_EXTACT else 6
+        if block == BLOCK_PROCACT:
+            nch = 0
+        for c in range(nch):
+            v1, w, st = accept_pair(ist[GEN + c])
+            ist[GEN + c] = st
+            ds[NOISE_V1 + c] = v1
+            ds[NOISE_W + c] = w
+        if nch > 0:
+            ds[NOISE_CV] = _noise_value(ds[NOISE_V1], ds[NOISE_W])
+    # ---- CoreAct+ fault entries and the CV transducer (blocks.md §8, §9) ----
+    if block == BLOCK_PROCACT:
+        P1f = P1
+        P2f = P2
+        T1f = T1
+        Pzf = Pz
+        CVn = CV
+    else:
+        P1f, P2f = pressure_change_f17(P1, P2, fv[16])
+        T1f = evaporation_f7(T1, fv[6])
+        Pzf = supply_drop_f16(Pz, fv[15])
+        CVn = tranducer(CV, 1.0, 0.0, en, sine, ds[NOISE_CV])
+    # ---- limited integrators: clamp the state (§6.4) ----
+    p = clip(xs[2], 0.0, P_HI)
+    m = clip(xs[3], 0.0, M_HI)
+    x = clip(xs[5], X_LO, X_HI)
+    xs[2] = p
+    xs[3] = m
+    xs[5] = x
+    X_mem = ds[X_MEM]
+    Ps_mem = ds[PS_MEM]
+    # ---- servo-motor part 1 (§4.2) ----
+    Hb = travel_bound(fv[0], fv[1], fv[2])
+    Dbf = dead_band(fv[3], fv[7], X_mem)
+    if major:
+        backlash_major(ds, BL_SERVO, x)
+    ys = backlash_output(ds, BL_SERVO, x, Dbf)
+    Xlim = ys if ys >= 0.0 else 0.0
+    hb = 1.0 if Hb <= Xlim else 0.0
+    X = Hb if hb == 1.0 else Xlim
+    lb = 1.0 if X_mem <= 0.0 else 0.0
+    if major:
+        r = 1.0 if (hb == 1.0 or lb == 1.0) else 0.0
+        if k > 0 and r != ds[R_PREV]:
+            xs[4] = 0.0
+        ds[R_PREV] = r
+    v = xs[4]
+    v_out = clip(v, -0.02, 0.02)
+    # ---- rod sensor, feedback, controller (§4.3-§4.5) ----
+    Xm, Xfb = rod_sensor(X, fv[12])
+    xh = clip(Xfb, -0.01, 0.05)
+    Df = 0.0381 * 1.0 * clip(fv[14], 0.0, 1.0)
+    if major:
+        backlash_major(ds, BL_FEEDBACK, xh)
+    yp = backlash_output(ds, BL_FEEDBACK, xh, Df)
+    z2 = xs[1]
+    if major and k % 14 == 0:
+        # SP and PV feed only the 0.035 s ZOH of the controller: evaluated when it samples
+        if yp != memo[MEMO_YP]:
+            memo[MEMO_YP] = yp
+            memo[MEMO_PV] = angle_to_pv(feedback_angle(yp))
+        SP = clip(FILTER_C * z2, -128.0, 127.0)
+        ds[ZOH] = controller(SP, memo[MEMO_PV])
+    CVI = ds[ZOH]
+    # ---- E/P transducer, diaphragm, valve, chamber, forces (§4.6-§4.12) ----
+    Aef = diaphragm_area(fv[9])
+    # the plug force enters the dynamics; the flow Fv only the recorded outputs
+    Kv, Km = valve_opening(X, fv[1], fv[2], fv[5], memo)
+    P1e, pv = valve_inlet(P1f, T1f, memo)
+    Fvc = plug_force(P1e, P2f, Km)
+    # CVP is a function of CVI and f12 and used only here
+    keys = (Pzf, CVI, Ps_mem, fv[8], fv[9], fv[11])
+    if memo_hit(memo, MEMO_MDOT, keys):
+        mdot = memo[MEMO_MDOT + 6]
+    else:
+        CVP = ep_transducer(CVI, fv[11])
+        mdot = chamber_mass_rate(Pzf, CVP, Ps_mem, fv[8], fv[9])
+        memo_store(memo, MEMO_MDOT, keys)
+        memo[MEMO_MDOT + 6] = mdot
+    dpdt = chamber_pressure_rate(p, m, mdot, Aef, X, v_out)
+    Ps = p - P_ATM
+    Fnet = net_force(Ps, Aef, Fvc, X_mem, v, fv[10], lb, hb)
+    z1 = xs[0]
+    dx[row, 0] = FILTER_A * z1 + clip(CVn, 0.0, 1.024)
+    dx[row, 1] = FILTER_A * z2 + clip(FILTER_C * z1, -128.0, 127.0)
+    dx[row, 2] = gate(p, dpdt, 0.0, P_HI)
+    dx[row, 3] = gate(m, mdot, 0.0, M_HI)
+    dx[row, 4] = Fnet / 2.0
+    dx[row, 5] = gate(x, v, X_LO, X_HI)
+    if major:
+        # Memory inputs of this major step: visible from the next major step on (§6.2).
+        ds[PS_NEXT] = Ps
+        ds[X_NEXT] = X
+        ds[BLS_Y_NEXT] = ys
+        ds[BLS_S_NEXT] = x
+        ds[BLF_Y_NEXT] = yp
+        ds[BLF_S_NEXT] = xh
+    if major and rec:
+        y[O_T] = t
+        y[O_CV] = CV
+        y[O_P1] = P1f
+        y[O_P2] = P2f
+        y[O_T1] = T1f
+        y[O_PZ] = Pzf
+        Fv = valve_flow_rate(P1e, P2f, pv, Kv, Km, fv[4], memo)
+        y[O_FV] = Fv
+        y[O_X] = X
+        y[O_PS] = Ps
+        y[O_CVN] = CVn
+        y[O_XM] = Xm
+        y[O_PZM] = supply_measurement(Pzf)
+        y[O_CVIM] = 0.5 * (CVI + 1.0)
+        y[O_PSM] = chamber_measurement(Ps, fv[13])
+        y[O_P1M] = sine  # scratch: the 50 Hz value at t, used by _measure
+        if block == BLOCK_PROCACT:
+            y[O_F] = Fv
+        else:
+            Fv3 = bypass_flow(bypass_opening_f18(fv[17]), P1f, P2f, T1f, memo)
+            y[O_F] = Fv + Fv3
+
+
+@njit(inline="always")
+def _channel_noise(ds, c):
+    return _noise_value(ds[NOISE_V1 + c], ds[NOISE_W + c])
+
+
+@njit(_nrt=False)
+def _measure(cfg, ds, fv, y):
+    """Transducer outputs of a major step (blocks.md §4, §9, §10); only needed when recorded."""
+    block = cfg[C_BLOCK]
+    if block == BLOCK_PROCACT:
+        y[O_P1M] = np.nan
+        y[O_P2M] = np.nan
+        y[O_T1M] = np.nan
+        y[O_FM] = np.nan
+        return
+    en = cfg[C_NOISE] == 1
+    s = y[O_P1M]
+    n_p1 = _channel_noise(ds, CH_P1) if en else 0.0
+    n_p2 = _channel_noise(ds, CH_P2) if en else 0.0
+    n_t1 = _channel_noise(ds, CH_T1) if en else 0.0
+    n_x = _channel_noise(ds, CH_X) if en else 0.0
+    n_f = _channel_noise(ds, CH_F) if en else 0.0
+    y[O_P1M] = tranducer(y[O_P1], 1.0 / 4000000.0, 0.0, en, s, n_p1)
+    y[O_P2M] = tranducer(y[O_P2], 1.0 / 4000000.0, 0.0, en, s, n_p2)
+    y[O_T1M] = tranducer(y[O_T1], 1.0 / 200.0, 0.0, en, s, n_t1)
+    y[O_XM] = tranducer(y[O_XM], 1.0, 0.0, en, s, n_x)
+    y[O_FM] = tranducer(y[O_F], 1.0 / 40.0, fv[18], en, s, n_f)
+    if block == BLOCK_EXTACT:
+        n_pz = _channel_noise(ds, CH_PZ) if en else 0.0
+        n_cvi = _channel_noise(ds, CH_CVI) if en else 0.0
+        n_ps = _channel_noise(ds, CH_PS) if en else 0.0
+        y[O_PZM] = tranducer(y[O_PZM], 1.0, 0.0, en, s, n_pz)
+        y[O_CVIM] = tranducer(y[O_CVIM], 1.0, 0.0, en, s, n_cvi)
+        y[O_PSM] = tranducer(y[O_PSM], 1.0, 0.0, en, s, n_ps)
+
+
+@njit(inline="always")
+def _commit(ds):
+    """Apply the Memory updates of the finished major step (§6.1 ADVANCE)."""
+    ds[PS_MEM] = ds[PS_NEXT]
+    ds[X_MEM] = ds[X_NEXT]
+    ds[BL_SERVO] = ds[BLS_Y_NEXT]
+    ds[BL_SERVO + 1] = ds[BLS_S_NEXT]
+    ds[BL_FEEDBACK] = ds[BLF_Y_NEXT]
+    ds[BL_FEEDBACK + 1] = ds[BLF_S_NEXT]
+
+
+@njit
+def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out, row):
+    """Run ``n_steps`` solver steps from step ``ist[K]``.
+
+    The major evaluation of every step k with ``k % rec_every == 0`` (if ``rec_every > 0``) is
+    recorded in ``out[row]`` (columns :data:`OUT_NAMES`), ``row`` counting up.  Returns the
+    next free row.
+    """
+    h = par[P_H]
+    hb5 = np.empty(6)
+    ha5 = np.empty((6, 5))
+    for j in range(6):
+        hb5[j] = h * _B5[j]
+        for i in range(5):
+            ha5[j, i] = h * _A5[j, i]
+    work = (np.empty(6), np.empty((6, 6)), np.empty(19), np.empty(5), np.empty(N_OUT),
+            np.empty(N_OUT), _new_memo(), hb5, ha5)
+    return _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out,
+                  row, work)
+
+
+@njit(_nrt=False)
+def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out, row,
+           work):
+    """The step loop of :func:`advance` on the work arrays it allocated.
+
+    Compiled without numba's reference counting (``_nrt=False``; it allocates nothing): the
+    atomic increments and decrements of every array handed to a helper cost about 15 % of
+    the run time otherwise.  :func:`advance` owns all arrays for the duration of the call.
+    """
+    xs, f, fv, u5, y, dummy, memo, hb5, ha5 = work
+    h = par[P_H]
+    solver = cfg[C_SOLVER]
+    h2 = 0.5 * h
+    h6 = h / 6.0
+    en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
+    for j in range(19):
+        fv[j] = f_ext[j]
+    # The last stage of step k is at t_{k+1} = (k+1)*h, the time of the next major step:
+    # its inputs (fv, u5, sine) are reused there instead of being evaluated twice.
+    have_next = False
+    fval = 0.0
+    sine = 0.0
+    # phase = k % rec_every of the current step, counted up instead of divided each step
+    phase = ist[K] % rec_every if rec_every > 0 else 0
+    for _ in range(n_steps):
+        k = ist[K]
+        tk = k * h
+        t_next = (k + 1) * h
+        # ---- major evaluation ----
+        if not have_next:
+            fval = _faults(tk, cfg, par, f_ext, fv)
+            _sources(tk, cfg, ist, u_held, src_t, src_u, u5)
+            sine = _mains(tk, en)
+        rec = rec_every > 0 and phase == 0
+        _evaluate(True, rec, k, tk, xc, ds, ist, cfg, fv, u5, sine, memo, f, 0, y)
+        if rec:
+            y[O_FV_SCHED] = fval
+            _measure(cfg, ds, fv, y)
+            for j in range(N_OUT):
+                out[row, j] = y[j]
+            row += 1
+        # ---- minor evaluations ----
+        if solver == 4:
+            # stages at t+h/2, t+h/2, t+h; one loop so that the stage evaluation is compiled once
+            tm = tk + h2
+            for st in range(1, 4):
+                a = h if st == 3 else h2
+                for j in range(6):
+                    xs[j] = xc[j] + a * f[st - 1, j]
+                if st == 1:
+                    _faults(tm, cfg, par, f_ext, fv)
+                    _sources(tm, cfg, ist, u_held, src_t, src_u, u5)
+                    sine = _mains(tm, en)
+                elif st == 3:
+                    tm = t_next
+                    fval = _faults(t_next, cfg, par, f_ext, fv)
+                    _sources(t_next, cfg, ist, u_held, src_t, src_u, u5)
+                    sine = _mains(t_next, en)
+                _evaluate(False, False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f, st, dummy)
+            for j in range(6):
+                xc[j] = xc[j] + h6 * (f[0, j] + 2.0 * f[1, j] + 2.0 * f[2, j] + f[3, j])
+        else:
+            for st in range(1, 6):
+                for j in range(6):
+                    acc = f[0, j] * ha5[st, 0]
+                    for i in range(1, st):
+                        acc = acc + f[i, j] * ha5[st, i]
+                    xs[j] = xc[j] + acc
+                ts = t_next if st == 5 else tk + h * _C5[st]
+                fval = _faults(ts, cfg, par, f_ext, fv)
+                _sources(ts, cfg, ist, u_held, src_t, src_u, u5)
+                sine = _mains(ts, en)
+                _evaluate(False, False, k, ts, xs, ds, ist, cfg, fv, u5, sine, memo, f, st, dummy)
+            for j in range(6):
+                acc = f[0, j] * hb5[0]
+                for i in range(1, 6):
+                    acc = acc + f[i, j] * hb5[i]
+                xc[j] = xc[j] + acc
+        _commit(ds)
+        ist[K] = k + 1
+        have_next = True
+        phase += 1
+        if phase == rec_every:
+            phase = 0
+    return row
+
+
+@njit
+def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
+    """Record the major evaluation of step ``ist[K]`` without changing the state."""
+    work = (xc.copy(), ds.copy(), ist.copy(), f_ext.copy(), np.empty(5), np.empty(N_OUT),
+            np.empty((1, 6)), _new_memo())
+    return _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work)
+
+
+@njit(_nrt=False)
+def _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work):
+    """:func:`peek` on copies of the state (no reference counting, as :func:`_steps`)."""
+    xs, d2, i2, fv, u5, y, dx, memo = work
+    k = i2[K]
+    tk = k * par[P_H]
+    fval = _faults(tk, cfg, par, f_ext, fv)
+    _sources(tk, cfg, i2, u_held, src_t, src_u, u5)
+    en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
+    rec = row >= 0  # always true; a run-time bool shares the compiled major evaluation
+    _evaluate(True, rec, k, tk, xs, d2, i2, cfg, fv, u5, _mains(tk, en), memo, dx, 0, y)
+    y[O_FV_SCHED] = fval
+    _measure(cfg, d2, fv, y)
+    for j in range(N_OUT):
+        out[row, j] = y[j]
+    return row + 1

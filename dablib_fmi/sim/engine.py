@@ -1,0 +1,313 @@
+"""Simulation engine and results: the Python side of the compiled kernel.
+
+:class:`Engine` owns the state arrays of one block instance and advances them with
+:func:`dablib_fmi.model.kernel.advance` (many solver steps per call, one call per simulated
+chunk).  Two input modes exist (interface.md §2):
+
+* stage-time sources (DGen sines, step or interpolated tables): evaluated at every
+  Runge-Kutta stage, as Simulink does (core-actuator.md §6.7);
+* held inputs: constant over each communication step, as an FMI master delivers them.
+  :meth:`Engine.set_inputs` / :meth:`Engine.do_step` / :meth:`Engine.outputs` are what the
+  FMU slaves call.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dablib_fmi.model import kernel as K
+from dablib_fmi.model.backlash import backlash_init
+from dablib_fmi.model.faults import N_FAULTS, FaultSchedule
+from dablib_fmi.model.noise import seed_state
+from dablib_fmi.model.servomotor import M0, P_ATM
+
+__all__ = ["SOLVERS", "DEFAULT_SEEDS", "Engine", "Result", "channel_seeds", "check_step"]
+
+SOLVERS = {"ode4": 4, "ode5": 5}
+#: Per-channel seeds of Act/ExtAct (blocks.md §3.2, §4.2), in kernel channel order.
+DEFAULT_SEEDS = {
+    "CV": 435435431, "P1": 123465, "P2": 143534565, "T1": 452543, "X": 43543513,
+    "F": 324125, "Pz": 65487986798, "CVI": 647658748, "Ps": 5465462,
+}
+_CHANNELS = tuple(DEFAULT_SEEDS)
+_BLOCKS = {"Act": K.BLOCK_ACT, "ExtAct": K.BLOCK_EXTACT, "ProcAct": K.BLOCK_PROCACT}
+
+
+def channel_seeds(noise_seed: int = 0, seeds: dict[str, int] | None = None) -> dict[str, int]:
+    """The nine channel seeds.
+
+    ``noise_seed = 0`` keeps DABLib's defaults (overridden per channel by ``seeds``); any
+    other value derives all nine from ``numpy.random.SeedSequence(noise_seed)`` (its first
+    nine 32-bit words, in the order CV, P1, P2, T1, X, F, Pz, CVI, Ps).
+    """
+    if isinstance(noise_seed, bool) or int(noise_seed) != noise_seed or noise_seed < 0:
+        raise ValueError(f"noise_seed must be an integer >= 0, got {noise_seed!r}")
+    out = dict(DEFAULT_SEEDS)
+    if noise_seed:
+        words = np.random.SeedSequence(int(noise_seed)).generate_state(len(out), np.uint32)
+        out = {name: int(w) for name, w in zip(_CHANNELS, words)}
+    for name, value in (seeds or {}).items():
+        if name not in out:
+            raise ValueError(f"unknown noise channel {name!r}; allowed: {', '.join(out)}")
+        if isinstance(value, bool) or int(value) != value:
+            raise ValueError(f"seed_{name} must be an integer, got {value!r}")
+        out[name] = int(value)
+    return out
+
+
+def check_step(
+    step_size: float, interval: float | None = None, what: str = "output_interval"
+) -> int:
+    """Validate the solver step [s]; return interval/step (interval must be a multiple)."""
+    h = float(step_size)
+    if not (math.isfinite(h) and 0.0 < h <= 1.0):
+        raise ValueError(f"step_size must be a number in (0, 1] s, got {step_size!r}")
+    if interval is None:
+        return 0
+    dt = float(interval)
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"{what} must be a finite number > 0 s, got {interval!r}")
+    n = round(dt / h)
+    if n < 1 or abs(n * h - dt) > 1e-9 * dt:
+        raise ValueError(
+            f"{what} = {dt!r} s is not an integer multiple of step_size = {h!r} s; "
+            f"choose a step_size that divides it exactly (e.g. 0.0025 s)"
+        )
+    return n
+
+
+@dataclass
+class Result:
+    """Simulation result: a numpy structured array with one field per signal.
+
+    ``units`` maps each field to its unit; ``meta`` records the block, solver, step, seeds
+    and fault schedule.  :meth:`to_dataframe` converts to pandas (units in ``df.attrs``).
+    """
+
+    data: np.ndarray
+    units: dict[str, str]
+    meta: dict = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[name]
+
+    def __len__(self) -> int:
+        return len(self.data)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.data.dtype.names
+
+    def to_dataframe(self):
+        """The result as a pandas DataFrame (``df.attrs['units']`` holds the units)."""
+        import pandas as pd
+
+        df = pd.DataFrame({n: self.data[n] for n in self.names})
+        df.attrs["units"] = dict(self.units)
+        df.attrs.update({k: v for k, v in self.meta.items() if k != "units"})
+        return df
+
+
+def _as_result(rows: np.ndarray, columns: tuple[str, ...], meta: dict) -> Result:
+    index = {n: i for i, n in enumerate(K.OUT_NAMES)}
+    dtype = np.dtype([(c, np.float64) for c in columns])
+    data = np.empty(rows.shape[0], dtype=dtype)
+    for c in columns:
+        data[c] = rows[:, index[c]]
+    units = {c: K.OUT_UNITS[index[c]] for c in columns}
+    return Result(data, units, meta)
+
+
+class Engine:
+    """State and configuration of one block instance (Act, ExtAct, ProcAct; DGen sources).
+
+    Parameters
+    ----------
+    block : {"Act", "ExtAct", "ProcAct"}
+        The DABLib block.  DGen and CorDGen are Act with the DGen sources.
+    noise : bool
+        Measurement disturbances on (ignored by ProcAct, which has no transducers).
+    schedule : FaultSchedule
+        The scheduled fault (FGen + FSel), evaluated at every stage time.
+    solver : {"ode4", "ode5"}
+        Fixed-step solver.
+    step_size : float
+        Internal solver step h [s], default 0.0025.
+    noise_seed, seeds
+        Channel seeds, see :func:`channel_seeds`.
+    sources : {"held", "dgen", "table"}
+        Where the inputs come from.
+    """
+
+    def __init__(
+        self,
+        block: str = "Act",
+        *,
+        noise: bool = True,
+        schedule: FaultSchedule | None = None,
+        solver: str = "ode4",
+        step_size: float = 0.0025,
+        noise_seed: int = 0,
+        seeds: dict[str, int] | None = None,
+        sources: str = "held",
+        table: tuple[np.ndarray, np.ndarray] | None = None,
+        interpolation: str = "linear",
+    ) -> None:
+        if block not in _BLOCKS:
+            raise ValueError(f"block must be one of {', '.join(_BLOCKS)}, got {block!r}")
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of ode4, ode5, got {solver!r}")
+        check_step(step_size)
+        schedule = schedule or FaultSchedule()
+        self.block = block
+        self.solver = solver
+        self.step_size = float(step_size)
+        self.seeds = channel_seeds(noise_seed, seeds)
+        self.noise = bool(noise) and block != "ProcAct"
+        self.cfg = np.zeros(K.CFG_SIZE, dtype=np.int64)
+        self.cfg[K.C_BLOCK] = _BLOCKS[block]
+        self.cfg[K.C_SOLVER] = SOLVERS[solver]
+        self.cfg[K.C_NOISE] = 1 if self.noise else 0
+        src = {"held": K.SRC_HELD, "dgen": K.SRC_DGEN, "table": K.SRC_TABLE}
+        if sources not in src:
+            raise ValueError(f"sources must be one of held, dgen, table, got {sources!r}")
+        self.cfg[K.C_SOURCE] = src[sources]
+        if interpolation not in ("linear", "previous"):
+            raise ValueError(f"interpolation must be 'linear' or 'previous', got {interpolation!r}")
+        self.cfg[K.C_INTERP] = 1 if interpolation == "linear" else 0
+        self.par = np.zeros(K.PAR_SIZE, dtype=np.float64)
+        self.par[K.P_H] = self.step_size
+        self.set_schedule(schedule)
+        if table is None:
+            self.src_t = np.zeros(1)
+            self.src_u = np.zeros((1, 5))
+        else:
+            self.src_t = np.ascontiguousarray(table[0], dtype=np.float64)
+            self.src_u = np.ascontiguousarray(table[1], dtype=np.float64)
+        self.u_held = np.array([0.0, 0.0, 0.0, 0.0, K.PZ_ACT])
+        self.f_ext = np.zeros(N_FAULTS)
+        self.reset()
+
+    def set_schedule(self, schedule: FaultSchedule) -> None:
+        """Replace the scheduled fault (FGen + FSel) from the next step on; state is kept."""
+        if self.block == "ProcAct" and schedule.fault in (7, 16, 17, 18, 19):
+            raise ValueError(
+                f"fault f{schedule.fault} is not modelled by ProcAct (use Proc_f7/Proc_f16/"
+                "Proc_f18/ProcTran); ProcAct accepts faults 1-6 and 8-15"
+            )
+        idx, t_from, t_to, mfs, fds, fsd = schedule.params()
+        self.schedule = schedule
+        self.cfg[K.C_FAULT] = idx
+        self.par[K.P_FROM:K.P_FSD + 1] = (t_from, t_to, mfs, fds, fsd)
+
+    def reset(self) -> None:
+        """Return to the initial state (model at rest, t = 0, noise generators reseeded)."""
+        self.xc = np.array([0.0, 0.0, P_ATM, M0, 0.0, 0.0])
+        self.ds = np.zeros(K.DS_SIZE)
+        self.ds[K.BL_SERVO:K.BL_SERVO + len(backlash_init())] = backlash_init()
+        self.ds[K.BL_FEEDBACK:K.BL_FEEDBACK + len(backlash_init())] = backlash_init()
+        self.ist = np.zeros(K.IST_SIZE, dtype=np.int64)
+        for c, name in enumerate(_CHANNELS):
+            self.ist[K.GEN + c] = seed_state(self.seeds[name])
+
+    # ---- state access (FMU get/set state) ----
+    def get_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A copy of the complete state (continuous, discrete, counters, held inputs)."""
+        return (self.xc.copy(), self.ds.copy(), self.ist.copy(), self.u_held.copy(),
+                self.f_ext.copy())
+
+    def set_state(self, state) -> None:
+        """Restore a state returned by :meth:`get_state`."""
+        xc, ds, ist, u, f = state
+        self.xc[:] = xc
+        self.ds[:] = ds
+        self.ist[:] = ist
+        self.u_held[:] = u
+        self.f_ext[:] = f
+
+    @property
+    def time(self) -> float:
+        """Current simulation time t_k = k*h [s]."""
+        return int(self.ist[K.K]) * self.step_size
+
+    @property
+    def steps(self) -> int:
+        """Solver steps taken so far (k)."""
+        return int(self.ist[K.K])
+
+    # ---- held-input stepping (FMI co-simulation) ----
+    def set_inputs(self, CV=None, P1=None, P2=None, T1=None, Pz=None, f=None) -> None:
+        """Set held inputs: CV [1], P1, P2 [Pa], T1 [degC], Pz [Pa], f (19 fault values)."""
+        for j, (name, value) in enumerate((("CV", CV), ("P1", P1), ("P2", P2), ("T1", T1),
+                                           ("Pz", Pz))):
+            if value is not None:
+                v = float(value)
+                if not math.isfinite(v):
+                    raise ValueError(f"input {name} must be finite, got {value!r}")
+                self.u_held[j] = v
+        if f is not None:
+            fa = np.asarray(f, dtype=np.float64)
+            if fa.shape != (N_FAULTS,) or not np.all(np.isfinite(fa)):
+                raise ValueError("input f must be 19 finite fault values f[1]..f[19]")
+            self.f_ext[:] = fa
+
+    def do_step(self, n_steps: int) -> None:
+        """Advance ``n_steps`` solver steps with the held inputs."""
+        K.advance(self.xc, self.ds, self.ist, self.cfg, self.par, self.u_held, self.f_ext,
+                  self.src_t, self.src_u, int(n_steps), 0, _NO_ROWS, 0)
+
+    def outputs(self) -> np.ndarray:
+        """All output signals (:data:`dablib_fmi.model.kernel.OUT_NAMES`) at the current time."""
+        row = np.empty((1, K.N_OUT))
+        K.peek(self.xc, self.ds, self.ist, self.cfg, self.par, self.u_held, self.f_ext,
+               self.src_t, self.src_u, row, 0)
+        return row[0]
+
+    # ---- batch run ----
+    def run(self, t_stop: float, output_interval: float = 1.0, *, progress=None,
+            chunk_seconds: float = 100.0) -> np.ndarray:
+        """Run from the current time to ``t_stop`` [s]; rows at every output_interval, both ends.
+
+        Returns a (rows, N_OUT) float array.  ``progress(t_now, t_stop)`` is called per chunk.
+        """
+        every = check_step(self.step_size, output_interval)
+        t_stop = float(t_stop)
+        if not (math.isfinite(t_stop) and t_stop >= 0.0):
+            raise ValueError(f"t_stop must be a finite number >= 0 s, got {t_stop!r}")
+        n_total = round(t_stop / self.step_size)
+        if abs(n_total * self.step_size - t_stop) > 1e-9 * max(t_stop, 1.0):
+            raise ValueError(f"t_stop = {t_stop!r} s is not a multiple of step_size")
+        k0 = self.steps
+        n_total -= k0
+        if n_total < 0:
+            raise ValueError(f"t_stop = {t_stop!r} s lies before the current time {self.time} s")
+        out = np.empty((n_total // every + 2, K.N_OUT))
+        row = 0
+        chunk = max(every, round(chunk_seconds / self.step_size) // every * every)
+        done = 0
+        while done < n_total:
+            n = min(chunk, n_total - done)
+            row = K.advance(self.xc, self.ds, self.ist, self.cfg, self.par, self.u_held,
+                            self.f_ext, self.src_t, self.src_u, n, every, out, row)
+            done += n
+            if progress is not None:
+                progress(self.time, t_stop)
+        if self.steps % every == 0:
+            row = K.peek(self.xc, self.ds, self.ist, self.cfg, self.par, self.u_held,
+                         self.f_ext, self.src_t, self.src_u, out, row)
+        return out[:row]
+
+    def result(self, rows: np.ndarray, columns: tuple[str, ...]) -> Result:
+        """Wrap kernel rows as a :class:`Result` with the given columns."""
+        meta = {
+            "block": self.block, "solver": self.solver, "step_size": self.step_size,
+            "noise": self.noise, "seeds": dict(self.seeds),
+            "fault_schedule": self.schedule.__dict__.copy(),
+        }
+        return _as_result(rows, columns, meta)
+
+
+_NO_ROWS = np.empty((1, K.N_OUT))

@@ -1,0 +1,432 @@
+"""Scenario files, CorDGen runs with several faults, Step II hidden-fault data sets.
+
+A scenario file (TOML or JSON) lists scenarios, each a CorDGen run (blocks.md §14) with zero or
+more faults, every fault an FGen profile (blocks.md §11): fault number, maximum strength,
+start, development time (0 = abrupt), end (default: never) and direction::
+
+    [defaults]                  # optional, applies to every scenario
+    t_stop = 3600               # last sample [s]
+    t_on = 300                  # end of the set-up zone [s] (default 300, 0 if t_stop <= 300)
+
+    [[scenario]]
+    name = "S2-SF-1"            # file name / public id: letters, digits, . _ -
+    faults = [
+      { fault = "f16", strength = 0.4, start = 1200, development_time = 0, end = 2400 },
+      { fault = 18, strength = 1.0, start = 2500, development_time = 600 },
+    ]
+
+CorDGen drives one fault at a time (a single fault-selector input), so the faults of a scenario
+must follow each other: each fault ends (``end``) before the next one starts.  The run is the
+CorDGen engine with the FGen schedule switched between faults on the solver grid at a time when
+both profiles are exactly zero, so every segment is bit-identical to a single-fault CorDGen run
+with the same state.
+
+``dablib-fmi hidden`` writes the data without the fault column and labels and the answer key
+(every fault profile, noise seed and zone) to a separate JSON file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import secrets
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dablib_fmi.model.faults import FaultSchedule
+
+__all__ = ["CustomScenario", "load_scenarios", "parse_scenarios", "run_cordgen",
+           "custom_plan", "generate_hidden", "load_answer_key", "KEY_FORMAT"]
+
+KEY_FORMAT = "dablib-fmi/hidden-answer-key"
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+_NEGATIVE = {12, 14, 19}  # DGen's fault directions (blocks.md §13.4)
+_SCENARIO_KEYS = {"name", "t_stop", "t_on", "t_hor", "noise_seed", "as_wired", "faults"}
+_DEFAULT_KEYS = _SCENARIO_KEYS - {"name", "faults"}
+_FAULT_KEYS = {"fault", "strength", "start", "development_time", "end", "direction"}
+
+
+@dataclass(frozen=True)
+class CustomScenario:
+    """A CorDGen scenario: name, last sample t_stop [s], faults in time order, zone [s]."""
+
+    name: str
+    t_stop: float
+    faults: tuple[FaultSchedule, ...]
+    t_on: float
+    t_hor: float
+    noise_seed: int | None = None
+    as_wired: bool = False
+
+    def record(self) -> dict:
+        """JSON-able description (end = None for never)."""
+        from dablib_fmi.workbench.plans import _schedule_record
+
+        return {"name": self.name, "t_stop": self.t_stop, "t_on": self.t_on,
+                "t_hor": self.t_hor, "noise_seed": self.noise_seed, "as_wired": self.as_wired,
+                "faults": [_schedule_record(f) for f in self.faults]}
+
+
+# --------------------------------------------------------------------------------------------
+# Scenario files
+# --------------------------------------------------------------------------------------------
+
+
+def _num(where: str, key: str, v, *, allow_inf: bool = False, minimum: float = 0.0) -> float:
+    if isinstance(v, str) and allow_inf and v.strip().lower() in ("inf", "never"):
+        return math.inf
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"{where}: {key} must be a number, got {v!r}")
+    x = float(v)
+    if math.isnan(x) or (math.isinf(x) and not allow_inf) or x < minimum:
+        lim = f">= {minimum:g}" + (" (or inf)" if allow_inf else "")
+        raise ValueError(f"{where}: {key} must be a finite number {lim}, got {v!r}")
+    return x
+
+
+def _on_grid(t: float, h: float) -> bool:
+    return abs(round(t / h) * h - t) <= 1e-9 * max(t, 1.0)
+
+
+def _parse_fault(where: str, d) -> FaultSchedule:
+    from dablib_fmi.sim.scenarios import parse_fault
+
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: a fault must be a table/object with keys "
+                         f"{', '.join(sorted(_FAULT_KEYS))}, got {d!r}")
+    unknown = sorted(set(d) - _FAULT_KEYS)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: "
+                         f"{', '.join(sorted(_FAULT_KEYS))}")
+    for key in ("fault", "strength", "start"):
+        if key not in d:
+            raise ValueError(f"{where}: missing key {key!r}")
+    try:
+        f = parse_fault(d["fault"] if not isinstance(d["fault"], float) else str(d["fault"]))
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    if f == 0:
+        raise ValueError(f"{where}: fault must be 1..19 (leave the fault out for none)")
+    strength = _num(where, "strength", d["strength"])
+    if strength > 1.0:
+        raise ValueError(f"{where}: strength must be in [0, 1], got {d['strength']!r}")
+    start = _num(where, "start", d["start"])
+    fdt = _num(where, "development_time", d.get("development_time", 0.0))
+    end = d.get("end")
+    end = math.inf if end is None else _num(where, "end", end, allow_inf=True)
+    if end <= start:
+        raise ValueError(f"{where}: end ({end:g} s) must be after start ({start:g} s)")
+    direction = d.get("direction", -1 if f in _NEGATIVE else 1)
+    if direction not in (1, -1) or isinstance(direction, bool):
+        raise ValueError(f"{where}: direction must be +1 or -1, got {direction!r}")
+    return FaultSchedule(f, strength, start, end, fdt, int(direction))
+
+
+def parse_scenarios(obj, source: str = "scenario file", *,
+                    step_size: float = 0.0025) -> list[CustomScenario]:
+    """Validate a parsed scenario document (dict) and return its scenarios."""
+    if not isinstance(obj, dict):
+        raise ValueError(f"{source}: the top level must be a table/object")
+    unknown = sorted(set(obj) - {"defaults", "scenario", "scenarios"})
+    if unknown:
+        raise ValueError(f"{source}: unknown top-level key(s) {', '.join(unknown)}; allowed: "
+                         "defaults, scenario")
+    defaults = obj.get("defaults", {})
+    if not isinstance(defaults, dict):
+        raise ValueError(f"{source}: [defaults] must be a table/object")
+    bad = sorted(set(defaults) - _DEFAULT_KEYS)
+    if bad:
+        raise ValueError(f"{source}: unknown key(s) in defaults: {', '.join(bad)}; allowed: "
+                         f"{', '.join(sorted(_DEFAULT_KEYS))}")
+    items = obj.get("scenario", obj.get("scenarios"))
+    if not isinstance(items, list) or not items:
+        raise ValueError(f"{source}: no scenarios; add [[scenario]] tables (JSON: a "
+                         "\"scenario\" list)")
+    out: list[CustomScenario] = []
+    names: set[str] = set()
+    for i, raw in enumerate(items):
+        where = f"{source}: scenario {i + 1}"
+        if not isinstance(raw, dict):
+            raise ValueError(f"{where}: must be a table/object")
+        bad = sorted(set(raw) - _SCENARIO_KEYS)
+        if bad:
+            raise ValueError(f"{where}: unknown key(s) {', '.join(bad)}; allowed: "
+                             f"{', '.join(sorted(_SCENARIO_KEYS))}")
+        d = {**defaults, **raw}
+        name = d.get("name")
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise ValueError(f"{where}: name must be 1-64 characters of letters, digits, "
+                             f". _ - (starting with a letter or digit), got {name!r}")
+        where = f"{source}: scenario {name!r}"
+        if name in names:
+            raise ValueError(f"{where}: duplicate name")
+        names.add(name)
+        if "t_stop" not in d:
+            raise ValueError(f"{where}: missing t_stop (last sample [s])")
+        t_stop = _num(where, "t_stop", d["t_stop"])
+        if t_stop <= 0 or not _on_grid(t_stop, step_size):
+            raise ValueError(f"{where}: t_stop must be > 0 and a multiple of the step size "
+                             f"{step_size:g} s, got {d['t_stop']!r}")
+        t_on = _num(where, "t_on", d.get("t_on", 300.0 if t_stop > 300.0 else 0.0))
+        t_hor = _num(where, "t_hor", d.get("t_hor", t_stop))
+        if not t_hor > t_on:
+            raise ValueError(f"{where}: t_hor ({t_hor:g} s) must be greater than t_on "
+                             f"({t_on:g} s)")
+        seed = d.get("noise_seed")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)
+                                 or seed < 0):
+            raise ValueError(f"{where}: noise_seed must be an integer >= 0, got {seed!r}")
+        as_wired = d.get("as_wired", False)
+        if not isinstance(as_wired, bool):
+            raise ValueError(f"{where}: as_wired must be true or false, got {as_wired!r}")
+        faults_raw = d.get("faults", [])
+        if not isinstance(faults_raw, list):
+            raise ValueError(f"{where}: faults must be a list of fault tables")
+        faults = [_parse_fault(f"{where}, fault {j + 1}", fd) for j, fd in enumerate(faults_raw)]
+        faults.sort(key=lambda s: s.start)
+        for a, b in zip(faults, faults[1:]):
+            if math.isinf(a.end) or a.end > b.start:
+                until = "never ends" if math.isinf(a.end) else f"ends at {a.end:g} s"
+                raise ValueError(
+                    f"{where}: faults f{a.fault} (from {a.start:g} s) and f{b.fault} (from "
+                    f"{b.start:g} s) overlap: f{a.fault} {until}; CorDGen drives one fault at a "
+                    "time, so each fault must end before the next one starts")
+            if _boundary(a, b, step_size) is None:
+                raise ValueError(
+                    f"{where}: f{a.fault} ends at {a.end:g} s and f{b.fault} starts at "
+                    f"{b.start:g} s with no solver step ({step_size:g} s) between them")
+        for s in faults:
+            if s.start >= t_stop:
+                raise ValueError(f"{where}: f{s.fault} starts at {s.start:g} s, at or after "
+                                 f"t_stop = {t_stop:g} s")
+        out.append(CustomScenario(name, t_stop, tuple(faults), t_on, t_hor, seed, as_wired))
+    return out
+
+
+def load_scenarios(path: str | os.PathLike, *, step_size: float = 0.0025
+                   ) -> list[CustomScenario]:
+    """Read and validate a scenario file (``.toml`` or ``.json``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"--scenarios {str(path)!r} does not exist")
+    suffix = path.suffix.lower()
+    text = path.read_bytes()
+    if suffix == ".toml":
+        try:
+            import tomllib
+        except ImportError:  # pragma: no cover - Python 3.10
+            try:
+                import tomli as tomllib
+            except ImportError:
+                raise ValueError("reading TOML needs Python >= 3.11 or the tomli package; or "
+                                 "write the scenarios as JSON") from None
+        try:
+            obj = tomllib.loads(text.decode("utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{path.name}: not valid TOML: {exc}") from None
+    elif suffix == ".json":
+        try:
+            obj = json.loads(text.decode("utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{path.name}: not valid JSON: {exc}") from None
+    else:
+        raise ValueError(f"--scenarios must be a .toml or .json file, got {str(path)!r}")
+    return parse_scenarios(obj, path.name, step_size=step_size)
+
+
+# --------------------------------------------------------------------------------------------
+# CorDGen with several faults in sequence
+# --------------------------------------------------------------------------------------------
+
+
+def _boundary(a: FaultSchedule, b: FaultSchedule, h: float) -> float | None:
+    """A solver-grid time in [a.end, b.start] (both profiles are 0 there), or None."""
+    k = math.ceil(a.end / h - 1e-9)
+    t = k * h
+    return t if t <= b.start + 1e-9 * max(b.start, 1.0) else None
+
+
+def run_cordgen(faults: Sequence[FaultSchedule], t_stop: float, *, as_wired: bool = False,
+                solver: str = "ode4", step_size: float = 0.0025, noise_seed: int = 0,
+                progress=None) -> tuple[np.ndarray, np.ndarray]:
+    """CorDGen (blocks.md §14) with faults one after another; rows at t = 0, 1, ... t_stop.
+
+    Returns the DGen-column structured array (t [s], CV, P1', P2', X', F', T1', f [1]) and
+    the per-row fault label (the fault whose FGen segment the row belongs to; 0 if none).
+    With one fault this equals :func:`dablib_fmi.sim.blocks.cordgen` bit for bit.
+    ``as_wired=True``: the actuator gets the zero vector (DABLib v1.22 as wired); ``f`` is
+    still the profile.
+    """
+    from dablib_fmi.sim.blocks import DGEN_COLUMNS
+    from dablib_fmi.sim.engine import Engine
+
+    faults = sorted(faults, key=lambda s: s.start)
+    for a, b in zip(faults, faults[1:]):
+        if math.isinf(a.end) or _boundary(a, b, step_size) is None:
+            raise ValueError(f"faults f{a.fault} and f{b.fault} overlap; CorDGen drives one "
+                             "fault at a time")
+    segments = [(0.0, faults[0] if faults else FaultSchedule())]
+    for a, b in zip(faults, faults[1:]):
+        segments.append((_boundary(a, b, step_size), b))
+    eng = Engine("Act", noise=True, schedule=FaultSchedule() if as_wired else segments[0][1],
+                 solver=solver, step_size=step_size, noise_seed=noise_seed, sources="dgen")
+    parts, labels = [], []
+    for i, (_, sched) in enumerate(segments):
+        t_end = segments[i + 1][0] if i + 1 < len(segments) else float(t_stop)
+        t_end = min(t_end, float(t_stop))
+        if t_end <= eng.time and i:
+            continue
+        if i and not as_wired:  # switch the FGen profile for the next fault
+            eng.set_schedule(sched)
+        rows = eng.run(t_end, 1.0, progress=progress)
+        if parts and len(rows) and len(parts[-1]) and rows[0, 0] == parts[-1][-1, 0]:
+            parts[-1] = parts[-1][:-1]  # the boundary row: keep the continuing run's sample
+            labels[-1] = labels[-1][:-1]
+        parts.append(rows)
+        labels.append(np.full(len(rows), sched.fault, dtype=np.int64))
+        if t_end >= t_stop:
+            break
+    res = eng.result(np.concatenate(parts), DGEN_COLUMNS)
+    data = res.data
+    if as_wired:
+        data["f"] = [sum(s.value(t) for s in faults) for t in data["t"]]
+    return data, np.concatenate(labels)
+
+
+# --------------------------------------------------------------------------------------------
+# Plans: custom scenarios (labelled) and hidden sets (unlabelled)
+# --------------------------------------------------------------------------------------------
+
+
+def custom_plan(scenarios: Sequence[CustomScenario], seeds: Sequence[int], *,
+                t_stop: float | None = None, labels: bool = True) -> list:
+    """Run specs of custom scenarios: each with its own noise_seed, else each seed of ``seeds``."""
+    from dablib_fmi.io import json_safe
+    from dablib_fmi.workbench.plans import RunSpec, run_id_for
+
+    plan = []
+    for sc in scenarios:
+        ts = t_stop or sc.t_stop
+        rec = sc.record()
+        for seed in ([sc.noise_seed] if sc.noise_seed is not None else list(seeds)):
+            first = sc.faults[0].fault if sc.faults else 0
+            definition = json_safe({**rec, "kind": "cordgen", "seed": seed, "t_stop": ts})
+            plan.append(RunSpec(
+                run_id=run_id_for(sc.name, seed), scenario_id=sc.name, kind="cordgen",
+                fault=first, mode="custom", seed=seed, t_stop=ts,
+                faults=tuple(rec["faults"]), as_wired=sc.as_wired, labels=labels,
+                zone={"benchmark": "Other", "t_on": sc.t_on, "t_hor": sc.t_hor},
+                definition=definition))
+    return plan
+
+
+def _key_path(out: Path, key: str | os.PathLike | None) -> Path:
+    path = Path(key) if key is not None else out.parent / f"{out.name}-answer-key.json"
+    try:
+        inside = path.resolve().is_relative_to(out.resolve())
+    except AttributeError:  # pragma: no cover - Python < 3.9
+        inside = str(path.resolve()).startswith(str(out.resolve()) + os.sep)
+    if inside:
+        raise ValueError(f"--key {str(path)!r} lies inside the data directory; keep the answer "
+                         "key apart from the data you hand out")
+    if path.suffix.lower() != ".json":
+        raise ValueError(f"--key must be a .json file, got {str(path)!r}")
+    if not path.parent.exists():
+        raise ValueError(f"--key: directory {str(path.parent)!r} does not exist")
+    return path
+
+
+def load_answer_key(path: str | os.PathLike) -> dict:
+    """Read an answer key written by :func:`generate_hidden`."""
+    path = Path(path)
+    try:
+        key = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"answer key {str(path)!r} does not exist") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"answer key {str(path)!r} is not readable JSON: {exc}") from None
+    if not isinstance(key, dict) or key.get("format") != KEY_FORMAT:
+        raise ValueError(f"{str(path)!r} is not a dablib-fmi answer key")
+    return key
+
+
+def key_schedules(entry: dict) -> list[FaultSchedule]:
+    """The FaultSchedules of one answer-key scenario entry."""
+    return [FaultSchedule(f["fault"], f["strength"], f["start"],
+                          math.inf if f["end"] is None else f["end"],
+                          f["development_time"], f["direction"]) for f in entry["faults"]]
+
+
+def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
+                    key: str | os.PathLike | None = None, formats: Sequence[str] = ("parquet",),
+                    solver: str = "ode4", step_size: float = 0.0025, jobs: int | None = None,
+                    scheduler: str | None = None, progress: bool | None = None,
+                    command: dict | None = None):
+    """Generate a Step II (hidden-fault) data set and its answer key.
+
+    Data: ``out/data/<name>.parquet`` (or .csv) with t, CV, P1', P2', X', F', T1' only; the
+    public ``out/manifest.json`` holds names, t_stop, t_on, file hashes, but no fault and no
+    seed.  Answer key (default ``<out>-answer-key.json`` beside ``out``): every scenario's
+    faults, noise seed (drawn at random unless given, so the noise cannot be regenerated) and
+    zone [s].  Started again with the same file, the set is resumed with the key's seeds.
+    Returns the :class:`~dablib_fmi.workbench.manifest.GenerationReport`.
+    """
+    from dablib_fmi import __version__
+    from dablib_fmi.io import json_safe, write_json
+    from dablib_fmi.sim.engine import SOLVERS, check_step
+    from dablib_fmi.workbench.manifest import generate, preflight
+    from dablib_fmi.workbench.plans import GenConfig, RunSpec
+    from dablib_fmi.workbench.runs import model_digest
+
+    if solver not in SOLVERS:
+        raise ValueError(f"--solver must be one of ode4, ode5, got {solver!r}")
+    check_step(step_size, 1.0, "DGen's 1 s sample time")
+    out = Path(out)
+    scs = load_scenarios(scenario_file, step_size=step_size)
+    key_path = _key_path(out, key)
+    cfg = GenConfig(kind="hidden", step="hidden", engine="core", solver=solver,
+                    step_size=step_size, formats=tuple(formats), subdir="data")
+    old = load_answer_key(key_path) if key_path.exists() else None
+    old_seeds = {e["name"]: e["noise_seed"] for e in old["scenarios"]} if old else {}
+    entries, plan = [], []
+    for sc in scs:
+        seed = sc.noise_seed
+        if seed is None:
+            seed = old_seeds.get(sc.name)
+            if seed is None:
+                seed = secrets.randbits(62)
+        rec = {**sc.record(), "noise_seed": seed}
+        secret = hashlib.sha256(json.dumps(json_safe(rec), sort_keys=True).encode()).hexdigest()
+        fmt0 = cfg.formats[0]
+        entries.append({**rec, "file": f"data/{sc.name}.{fmt0}", "secret_sha256": secret,
+                        "zone": {"benchmark": "Other", "t_on": sc.t_on, "t_hor": sc.t_hor}})
+        plan.append(RunSpec(
+            run_id=sc.name, scenario_id=sc.name, kind="cordgen",
+            fault=sc.faults[0].fault if sc.faults else 0, mode="hidden", seed=seed,
+            t_stop=sc.t_stop, faults=tuple(rec["faults"]), as_wired=sc.as_wired, labels=False,
+            zone={"t_on": sc.t_on},
+            definition={"name": sc.name, "t_stop": sc.t_stop, "t_on": sc.t_on,
+                        "secret_sha256": secret}))
+    key_doc = {"format": KEY_FORMAT, "format_version": 1,
+               "package": {"name": "dablib-fmi", "version": __version__,
+                           "model_digest": model_digest()},
+               "data_dir": str(out.resolve()), "solver": solver, "step_size": step_size,
+               "scenarios": entries}
+    if old is not None:
+        if json_safe(old.get("scenarios")) != json_safe(entries) or old.get(
+                "data_dir") != key_doc["data_dir"]:
+            raise ValueError(f"answer key {str(key_path)!r} exists and belongs to another "
+                             "scenario file or data directory; choose another --key or --out")
+    preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before the key exists
+    if old is None:
+        write_json(key_path, key_doc)
+    report = generate(plan, out, cfg, jobs=jobs, scheduler=scheduler, progress=progress,
+                      command=command, extra={"answer_key": "kept apart (not in this directory)"})
+    report.results["answer_key"] = str(key_path)
+    return report

@@ -1,0 +1,264 @@
+"""Worker side of a data set: simulate one run and encode its files (writes nothing).
+
+:func:`execute` runs one :class:`~dablib_fmi.workbench.plans.RunSpec` and returns the encoded
+file bytes; :func:`read_run` reads such a file back.  Column units are in :data:`COLUMNS`; file
+formats are described in ``docs/workbench.md``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import platform
+import socket
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from dablib_fmi import __version__
+from dablib_fmi.workbench.plans import GenConfig, RunSpec
+
+__all__ = ["COLUMNS", "LABEL_COLUMNS", "SIGNAL_COLUMNS", "model_digest", "worker_info", "execute",
+           "encode_table", "read_run", "read_csv_table"]
+
+#: Signal columns: (name, unit, description).  Spans: blocks.md §4.2.
+SIGNAL_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("t", "s", "simulation time, one row per second (t = 0, 1, ..., t_stop)"),
+    ("CV", "1", "controller output CV, DGen's clean sine 0.25..0.75, held 1 s"),
+    ("P1_meas", "1", "P1' valve inlet pressure, span 4 MPa (P1 = 4e6*P1' Pa), held 1 s"),
+    ("P2_meas", "1", "P2' valve outlet pressure, span 4 MPa (P2 = 4e6*P2' Pa), held 1 s"),
+    ("X_meas", "1", "X' rod displacement, relative stroke 0..1 (1 = 38.1 mm), held 1 s"),
+    ("F_meas", "1", "F' flow, span 40 t/h (F = 40*F' t/h), held 1 s"),
+    ("T1_meas", "1", "T1' medium temperature, span 200 degC (T1 = 200*T1' degC), held 1 s"),
+    ("f", "1", "signed fault strength of the scheduled fault (FGen output at t, not held)"),
+)
+#: Label columns of a labelled run: (name, type, description).
+LABEL_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("scenario_id", "string", "scenario, e.g. f13-incipient (Step I) or a custom name"),
+    ("run_id", "string", "run = scenario and noise realisation, e.g. f13-incipient_seed0"),
+    ("fault", "int32", "scheduled fault number 1..19, 0 = none (custom: fault of the "
+                       "FGen segment the row belongs to)"),
+    ("mode", "string", "abrupt-small, abrupt-medium, abrupt-large, incipient or custom"),
+    ("seed", "int64", "noise_seed of the run (0 = DABLib's channel seeds)"),
+)
+COLUMNS = SIGNAL_COLUMNS + LABEL_COLUMNS
+_UNITS = {c[0]: c[1] for c in SIGNAL_COLUMNS}
+
+
+def model_digest() -> str:
+    """Digest of the installed model sources (the numba cache key; same as the FMUs' check)."""
+    from dablib_fmi.model import _jit
+
+    return _jit._package_digest()
+
+
+
+def worker_info() -> dict:
+    """Identity of a worker process: host, package version and model digest."""
+    return {"host": socket.gethostname(), "version": __version__, "digest": model_digest(),
+            "python": platform.python_version()}
+
+
+def _throttled(sink: Callable | None, run_id: str, period: float = 0.3):
+    if sink is None:
+        return None
+    last = [0.0]
+
+    def progress(t_now: float, t_stop: float) -> None:
+        now = time.monotonic()
+        if now - last[0] >= period or t_now >= t_stop:
+            last[0] = now
+            try:
+                sink((run_id, float(t_now), float(t_stop)))
+            except Exception:  # noqa: BLE001 - the display must never break a run
+                pass
+
+    return progress
+
+
+def execute(spec: RunSpec, cfg: GenConfig, sink: Callable | None = None) -> dict:
+    """Simulate one run and encode its files; returns bytes and facts, writes nothing.
+
+    ``sink((run_id, t_now, t_stop))`` receives progress (at most every 0.3 s wall).
+    """
+    t0 = time.perf_counter()
+    progress = _throttled(sink, spec.run_id)
+    fmu_guid = None
+    if spec.kind == "dgen":
+        if cfg.engine == "fmu":
+            from dablib_fmi.fmi.host import default_fmu, fmu_info, run_dgen_fmu
+
+            path = cfg.fmu_path if cfg.fmu_path and Path(cfg.fmu_path).is_file() else None
+            path = Path(path) if path else default_fmu("DGen")
+            data = run_dgen_fmu(spec.fault, spec.mode, spec.t_stop, solver=cfg.solver,
+                                step_size=cfg.step_size, noise_seed=spec.seed,
+                                fmu_path=path, progress=progress)
+            fmu_guid = fmu_info(path)["guid"]
+        else:
+            from dablib_fmi.sim.blocks import dgen
+
+            data = dgen(spec.fault, spec.mode, spec.t_stop, solver=cfg.solver,
+                        step_size=cfg.step_size, noise_seed=spec.seed, progress=progress).data
+        fault_col: int | np.ndarray = spec.fault
+    elif spec.kind == "cordgen":
+        from dablib_fmi.model.faults import FaultSchedule
+        from dablib_fmi.workbench.hidden import run_cordgen
+
+        scheds = [FaultSchedule(**{**d, "end": math.inf if d["end"] is None else d["end"]})
+                  for d in spec.faults]
+        data, fault_col = run_cordgen(scheds, spec.t_stop, as_wired=spec.as_wired,
+                                      solver=cfg.solver, step_size=cfg.step_size,
+                                      noise_seed=spec.seed, progress=progress)
+    else:  # pragma: no cover - plans are built by this package
+        raise ValueError(f"unknown run kind {spec.kind!r}")
+    sim_wall = time.perf_counter() - t0
+    labels = None
+    if spec.labels:
+        labels = {"scenario_id": spec.scenario_id, "run_id": spec.run_id, "fault": fault_col,
+                  "mode": spec.mode, "seed": spec.seed}
+    else:
+        data = data[[n for n in data.dtype.names if n != "f"]]
+    meta = {"run_id": spec.run_id, "package": "dablib-fmi", "version": __version__,
+            "solver": cfg.solver, "step_size": cfg.step_size}
+    if spec.labels:
+        meta.update(scenario_id=spec.scenario_id, seed=spec.seed)
+    files = {fmt: encode_table(data, labels, fmt, meta) for fmt in cfg.formats}
+    info = worker_info()
+    return {
+        "run_id": spec.run_id, "files": files, "rows": int(len(data)),
+        "t_start": float(data["t"][0]), "t_end": float(data["t"][-1]),
+        "wall_s": round(time.perf_counter() - t0, 3), "sim_wall_s": round(sim_wall, 3),
+        "host": info["host"], "version": info["version"], "digest": info["digest"],
+        "fmu_guid": fmu_guid,
+    }
+
+
+def encode_table(data: np.ndarray, labels: dict | None, fmt: str, meta: dict) -> bytes:
+    """Encode a run as Parquet or CSV bytes.
+
+    ``data`` is the structured float array (t, signals, f); ``labels`` maps the label columns
+    to a scalar or a per-row array.  Parquet: units and descriptions as field metadata,
+    ``meta`` as the schema's ``dablib_fmi`` metadata (JSON).  CSV: a header line, floats as
+    ``repr`` (exact), labels as plain text.
+    """
+    names = list(data.dtype.names)
+    n = len(data)
+    lab = {}
+    if labels:
+        for name, kind, _ in LABEL_COLUMNS:
+            v = labels[name]
+            lab[name] = (np.full(n, v) if np.ndim(v) == 0 else np.asarray(v), kind)
+    if fmt == "parquet":
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        desc = {c[0]: c[2] for c in COLUMNS}
+        fields, arrays = [], []
+        for name in names:
+            fields.append(pa.field(name, pa.float64(), metadata={
+                "unit": _UNITS.get(name, ""), "description": desc.get(name, "")}))
+            arrays.append(pa.array(data[name]))
+        for name, (arr, kind) in lab.items():
+            typ = {"string": pa.string(), "int32": pa.int32(), "int64": pa.int64()}[kind]
+            fields.append(pa.field(name, typ, metadata={"description": desc[name]}))
+            arrays.append(pa.array(arr.tolist(), type=typ))
+        schema = pa.schema(fields, metadata={"dablib_fmi": json.dumps(meta, sort_keys=True)})
+        buf = io.BytesIO()
+        pq.write_table(pa.Table.from_arrays(arrays, schema=schema), buf, compression="zstd")
+        return buf.getvalue()
+    if fmt == "csv":
+        cols = [data[nm].tolist() for nm in names]
+        header = ",".join(names + list(lab))
+        if lab:
+            const = all(np.all(a == a[0]) for a, _ in lab.values()) if n else True
+            if const:
+                tail = "," + ",".join(str(a[0].item() if hasattr(a[0], "item") else a[0])
+                                      for a, _ in lab.values())
+                body = [",".join(map(repr, row)) + tail for row in zip(*cols)]
+            else:
+                lcols = [[str(x) for x in a.tolist()] for a, _ in lab.values()]
+                body = [",".join(map(repr, row)) + "," + ",".join(lrow)
+                        for row, lrow in zip(zip(*cols), zip(*lcols))]
+        else:
+            body = [",".join(map(repr, row)) for row in zip(*cols)]
+        return ("\n".join([header] + body) + "\n").encode()
+    raise ValueError(f"unknown format {fmt!r}; use parquet or csv")
+
+
+def read_run(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read a run table (.parquet or .csv, labelled or not, or a ``dablib-fmi dgen`` CSV).
+
+    Returns ``{column: array}``: float64 for signals, int64 for ``fault``/``seed``, str for
+    the other label columns.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"run file {str(path)!r} does not exist")
+    suffix = path.suffix.lower()
+    if suffix == ".parquet":
+        try:
+            import pyarrow.parquet as pq
+        except ImportError:  # pragma: no cover
+            raise ValueError("reading .parquet needs pyarrow (pip install pyarrow)") from None
+        try:
+            table = pq.read_table(path)
+        except Exception as exc:  # noqa: BLE001 - any decoding problem is a bad input
+            raise ValueError(f"cannot read {str(path)!r} as Parquet: {exc}") from None
+        out = {}
+        for name in table.column_names:
+            col = table.column(name).to_numpy(zero_copy_only=False)
+            out[name] = col.astype(str) if col.dtype == object else col
+        return out
+    if suffix == ".csv":
+        return read_csv_table(path)
+    raise ValueError(f"run file must end in .parquet or .csv, got {str(path)!r}")
+
+
+def read_csv_table(path: Path, *, what: str = "run file") -> dict[str, np.ndarray]:
+    import csv
+
+    try:
+        with open(path, newline="") as fh:
+            rows = [r for r in csv.reader(fh) if any(c.strip() for c in r)]
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"{what} {str(path)!r} is not a readable CSV file: {exc}") from None
+    if not rows:
+        raise ValueError(f"{what} {str(path)!r} is empty")
+    header = [h.strip() for h in rows[0]]
+    if len(set(header)) != len(header):
+        raise ValueError(f"{what} {str(path)!r}: duplicate column names in the header")
+    rows = rows[1:]
+    for i, r in enumerate(rows):
+        if len(r) != len(header):
+            raise ValueError(f"{what} {str(path)!r}: data row {i + 1} has {len(r)} fields, the "
+                             f"header has {len(header)}")
+    cols = list(zip(*rows)) if rows else [()] * len(header)
+    out: dict[str, np.ndarray] = {}
+    strings = {"scenario_id", "run_id", "mode"}
+    for name, col in zip(header, cols):
+        if name in strings:
+            out[name] = np.array(col, dtype=str)
+            continue
+        try:
+            if name in ("fault", "seed"):  # integers (a 62-bit seed does not fit a float)
+                out[name] = np.array([int(v) for v in col], dtype=np.int64)
+            else:
+                out[name] = np.array([float(v) for v in col], dtype=np.float64)
+        except ValueError:
+            bad = next(i for i, v in enumerate(col) if not _is_float(v))
+            raise ValueError(f"{what} {str(path)!r}: column {name!r}, data row {bad + 1}: "
+                             f"{col[bad]!r} is not a number") from None
+    return out
+
+
+def _is_float(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
+
