@@ -143,9 +143,12 @@ def test_example2_full_hour_baselines(tmp_path, capsys):
     assert value(out, "baseline X'=CV(t-1 s): RMS(e_X)", 4) == pytest.approx(0.042, abs=5e-4)
     assert value(out, "baseline X'=CV(t-1 s): corr", 4) == pytest.approx(0.77, abs=5e-3)
     assert value(out, "mean(P1'-P2') model") == pytest.approx(0.2350, abs=0.001)
-    # The model is at least comparable to the CV(t - 1 s) baseline (examples.md §2 step 3).
-    assert value(out, "RMS(e_X)") <= 0.042
-    assert value(out, "corr(X'_model, X_meas)") >= 0.77
+    # The model beats the CV(t - 1 s) baseline clearly: the bounds that the two-line fake model
+    # fails, derived from the faithful figures (+25 % error) in test_example2_lublin.py.
+    assert value(out, "RMS(e_X)") <= 0.025  # fake model 0.042
+    assert value(out, "corr(X'_model, X_meas)") >= 0.88  # fake model 0.77
+    assert value(out, "RMS(e_F)") <= 0.065  # fake model 0.081
+    assert value(out, "corr(F'_model, F_meas)") >= 0.79  # fake model 0.71
 
 
 def test_example2_missing_data(tmp_path):
