@@ -68,7 +68,7 @@ def test_negative_direction_and_abrupt_onset():
     assert r["F_meas"][901] >= min(1.0, r["F_meas"][899])
 
 
-def test_reproducible_bit_for_bit():
+def test_consistency_reproducible_bit_for_bit():
     a = dgen(4, "incipient", t_stop=120.0)
     b = dgen(4, "incipient", t_stop=120.0)
     assert a.data.tobytes() == b.data.tobytes()

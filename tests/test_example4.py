@@ -113,12 +113,35 @@ def test_bounds_and_span1_quirk(noisy, clean):
     assert np.std(np.diff(noisy["PV_meas"])) > 1e-3  # the noise is on
 
 
-def test_memory_breaks_the_algebraic_loop(clean):
-    """P1, P2 at t_k use the total flow of t_(k-1) (Memory, initial output 0)."""
-    assert clean["P1"][0] == 3.5e6 and clean["P2"][0] == 2.2e6 + 10000.0 * (0.9 + 5.0)
-    for k in (1, 100, 12345):
-        assert (clean["P1"][k], clean["P2"][k]) == pipes(clean["F"][k - 1], clean["h"][k])
-    assert np.allclose(clean["F"], clean["Fv"] + clean["Fv3"], rtol=0, atol=0)
+def test_pipes_by_hand():
+    """examples.md §4 Setup: P1 = 3 500 000 - 1000 F, P2 = 2 200 000 + 10 000 (h + 5) + 100 F
+    [Pa] (F [t/h], h [m]); values worked by hand."""
+    assert pipes(0.0, 0.9) == (3.5e6, 2_259_000.0)
+    assert pipes(10.0, 1.0) == (3_490_000.0, 2_261_000.0)
+    assert pipes(20.5, 2.0) == (3_479_500.0, 2_272_050.0)
+
+
+@pytest.mark.parametrize("which", ["clean", "noisy"])
+def test_memory_breaks_the_algebraic_loop(which, request):
+    """P1, P2 at t_k use the total flow of t_(k-1) (Memory, initial output 0), with the
+    installations of examples.md §4 Setup written out here."""
+    d = request.getfixturevalue(which)
+    assert d["P1"][0] == 3.5e6 and d["P2"][0] == 2.2e6 + 10000.0 * (0.9 + 5.0)
+    k = np.arange(1, d["F"].size)
+    f_prev, h = d["F"][k - 1], d["h"][k]
+    assert np.array_equal(d["P1"][k], 3.5e6 - 1000.0 * f_prev)
+    assert np.array_equal(d["P2"][k], 2.2e6 + 10000.0 * (h + 5.0) + 100.0 * f_prev)
+
+
+@pytest.mark.parametrize("which", ["clean", "noisy"])
+def test_total_flow_with_closed_bypass(which, request):
+    """F = Fv + Fv3 with f18 = 0: Xb = 1, so Kv = 19.75 (1 - Xb) = 0 and Fv3 = 0 exactly
+    (blocks.md §6 notes, §15.2, §15.4); F is the ProcAct flow Fv bit for bit, and the valve
+    does pass flow (F' = 1 at the start, examples.md §4 Figure 32)."""
+    d = request.getfixturevalue(which)
+    assert np.all(d["Fv3"] == 0.0)
+    assert np.array_equal(d["F"], d["Fv"])
+    assert d["F"][: _at(d, 20.0)].min() >= 40.0  # valve wide open: F' clipped at 1
 
 
 def test_noise_streams_use_example4_seeds(noisy):
@@ -225,7 +248,7 @@ def test_ssp_is_valid_ssp10(ssp):
         65487986798 % 2**32 >= 2**31)
 
 
-def test_proctran_fmu_equals_core(dist):
+def test_consistency_proctran_fmu_equals_core(dist):
     from fmpy import simulate_fmu
 
     res = simulate_fmu(str(dist / "ProcTran.fmu"), stop_time=0.1, step_size=STEP,
@@ -237,7 +260,7 @@ def test_proctran_fmu_equals_core(dist):
 
 
 @pytest.mark.parametrize("name, inputs", [("Tank", {}), ("ProcTran", {"x": 0.7})])
-def test_plant_fmu_state_replays_bit_identically(dist, name, inputs):
+def test_consistency_plant_fmu_state_replays_bit_identically(dist, name, inputs):
     # fmi2Get/Set/(De)SerializeFMUstate of a plant FMU: continuing from a saved state gives
     # the same outputs, bit for bit, as the first continuation (the plant's own state only)
     import shutil
@@ -297,7 +320,7 @@ def test_master_meets_example4_checks(master, fmpy_rows, request, clean):
 
 
 @pytest.mark.parametrize("master", ["fmpy", "libcosim"])
-def test_master_agrees_with_single_process(master, fmpy_rows, request, clean):
+def test_consistency_master_agrees_with_single_process(master, fmpy_rows, request, clean):
     rows = fmpy_rows if master == "fmpy" else request.getfixturevalue("cosim_rows")
     core = _core_on_grid(clean)
     assert np.allclose(rows["t"], core["t"], rtol=0, atol=1e-9)
@@ -312,14 +335,14 @@ def test_master_agrees_with_single_process(master, fmpy_rows, request, clean):
         assert abs(t_master - t_core) <= 10 * COMM_STEP
 
 
-def test_masters_agree(fmpy_rows, cosim_rows):
+def test_consistency_masters_agree(fmpy_rows, cosim_rows):
     late = fmpy_rows["t"] >= 1.0
     for name, tol in TOL_MASTERS.items():
         diff = float(np.max(np.abs(fmpy_rows[name][late] - cosim_rows[name][late])))
         assert diff <= tol, f"{name}: {diff}"
 
 
-def test_fmpy_noise_on_aligned_with_core(ssp, noisy):
+def test_consistency_fmpy_noise_on_aligned_with_core(ssp, noisy):
     """ProcTran FMUs draw one sample per 0.0025 s: the noise streams line up with the core."""
     rows = run_fmpy(ssp, 20.0)
     core = _core_on_grid(noisy)[: len(rows)]

@@ -170,7 +170,7 @@ def _outs(name: str) -> list[str]:
 @pytest.mark.parametrize("name,dt,t_stop", [
     ("ACT", 1.0, 40.0), ("ACT", 0.0025, 3.0), ("ExtAct", 1.0, 30.0), ("ExtAct", 0.0025, 2.0),
     ("ProcAct", 1.0, 30.0), ("ProcAct", 0.0025, 2.0)])
-def test_held_input_bit_exact(fmus, name, dt, t_stop):
+def test_consistency_held_input_bit_exact(fmus, name, dt, t_stop):
     params = dict(PARAMS)
     noise = name != "ProcAct"
     if name == "ExtAct":
@@ -186,7 +186,7 @@ def test_held_input_bit_exact(fmus, name, dt, t_stop):
 @pytest.mark.parametrize("fault,mode,t_stop,solver,seed", [
     (13, "incipient", 30, "ode4", 0), (19, "abrupt-large", 905, "ode5", 7),
     (None, "abrupt-small", 5, "ode4", 0)])
-def test_dgen_fmu_equals_core(fmus, fault, mode, t_stop, solver, seed):
+def test_consistency_dgen_fmu_equals_core(fmus, fault, mode, t_stop, solver, seed):
     got = run_dgen_fmu(fault, mode, t_stop, solver, 0.0025, seed, fmu_path=fmus["DGen"])
     ref = dgen(fault, mode, t_stop, solver=solver, noise_seed=seed).data
     assert got.dtype == ref.dtype
@@ -379,7 +379,7 @@ def test_instances_independent_and_fmus_load_together(fmus):
     assert _bits(rows[0]) != _bits(rows[1])
 
 
-def test_reset_and_reinstantiate_identical(fmus):
+def test_consistency_reset_and_reinstantiate_identical(fmus):
     def run(r):
         out = [r.get()]
         for i in range(10):
@@ -404,7 +404,7 @@ def test_reset_and_reinstantiate_identical(fmus):
 
 
 @pytest.mark.parametrize("name", ["ACT", "DGen"])
-def test_fmu_state_replays_bit_identically(fmus, name):
+def test_consistency_fmu_state_replays_bit_identically(fmus, name):
     block = BLOCK.get(name, "Act")
     params = dict(PARAMS) if name != "DGen" else {"fault": 13, "mode": 4}
     r = Runner(fmus[name], params)
@@ -607,7 +607,7 @@ print("ROWS", json.dumps(rows), flush=True)
 
 @pytest.mark.parametrize("importer,script,first", [("libcosimpy", _LIBCOSIM, 1),
                                                    ("ecospy", _ECOS, 0)])
-def test_third_party_importer_agrees_with_fmpy(fmus, importer, script, first):
+def test_consistency_third_party_importer_agrees_with_fmpy(fmus, importer, script, first):
     """libcosimpy (libcosim) and ecospy run ACT.fmu in a process of their own."""
     if not _importable(importer):
         hint = " (it needs Debian's libtbb12)" if importer == "ecospy" else ""
@@ -622,7 +622,7 @@ def test_third_party_importer_agrees_with_fmpy(fmus, importer, script, first):
     np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
 
 
-def test_cli_engine_fmu_file_equals_engine_core(fmus, tmp_path):
+def test_consistency_cli_engine_fmu_file_equals_engine_core(fmus, tmp_path):
     """interface.md §1: `dablib-fmi dgen --engine fmu` and `--engine core` write identical files."""
     from dablib_fmi.cli import main
 

@@ -55,11 +55,50 @@ def pulse(a: float, b: float) -> np.ndarray:
 FS = np.select([K <= 250, K < 500, K < 750], [0.0, (K - 250) / 250, 1.0], 0.0)
 
 
+#: PI-spec §6.2: which decision signal drives each isolation element f1..f19
+EX_V_F_SOURCE = {**dict.fromkeys((1, 2, 3), "FFID"), **dict.fromkeys((4, 5, 6, 7), "DGN1"),
+                 **dict.fromkeys(range(8, 15), "PID"), **dict.fromkeys(range(15, 20), "DGN3")}
+
+
 def example_i_inputs() -> tuple[np.ndarray, ...]:
-    """ExV "Exemplary FDI Decision" (PI-spec §6.2, examples.md §5), as the library builds it."""
+    """ExV "Exemplary FDI Decision", built here from PI-spec §6.2 (examples.md §5)."""
+    dd = pulse(35, 45) + pulse(50, 80) + pulse(90, 95)
+    pid = pulse(45, 50)
+    src = {"PID": pid, "DGN1": pulse(25, 35), "DGN3": pulse(30, 40)}
+    cid = src["DGN1"] + src["DGN3"]
+    src["FFID"] = np.where((pid == 0) & (cid == 0), 1.0, 0.0)
+    f = np.empty((K.size, 19))
+    for i in range(1, 20):
+        f[:, i - 1] = src[EX_V_F_SOURCE[i]]
+    return FS, dd, pid, cid, src["FFID"], f
+
+
+def test_example_v_signals_match_spec():
+    """picalc.example_v_signals (the library's ExV inputs) equals PI-spec §6.2 signal by
+    signal, the fault vector f column by column."""
     s = example_v_signals()
-    assert np.array_equal(s["t"], T) and np.array_equal(s["fs"], FS)
-    return s["fs"], s["DD"], s["PID"], s["CID"], s["FFID"], s["f"]
+    fs, dd, pid, cid, ffid, f = example_i_inputs()
+    assert np.array_equal(s["t"], T) and np.array_equal(s["fs"], fs)
+    for name, want in (("DD", dd), ("PID", pid), ("CID", cid), ("FFID", ffid)):
+        assert np.array_equal(s[name], want), name
+    assert s["f"].shape == (1001, 19)
+    for i in range(19):
+        assert np.array_equal(s["f"][:, i], f[:, i]), f"f{i + 1}"
+
+
+@pytest.mark.parametrize("t,ones", [
+    (10.0, (1, 2, 3)),                        # no decision: FFID only
+    (27.0, (4, 5, 6, 7)),                     # DGN1 (25-35 s)
+    (32.0, (4, 5, 6, 7, 15, 16, 17, 18, 19)),  # DGN1 and DGN3 (30-40 s)
+    (37.0, (15, 16, 17, 18, 19)),             # DGN3 only
+    (47.0, tuple(range(8, 15))),              # PID (45-50 s)
+    (60.0, (1, 2, 3)),
+])
+def test_example_v_fault_vector_by_hand(t, ones):
+    """f at chosen instants, read off PI-spec §6.2 by hand (pulse edges excluded)."""
+    f = example_v_signals()["f"][round(t * 10)]
+    assert {i + 1 for i in np.flatnonzero(f == 1.0)} == set(ones)
+    assert np.all((f == 0.0) | (f == 1.0))
 
 
 def run_ex(dd, pid, cid, ffid, f):

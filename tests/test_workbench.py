@@ -111,7 +111,7 @@ def test_run_files_are_the_dgen_data_with_labels(subset):
     assert not read_run(subset / "runs" / "none-abrupt-small_seed0.parquet")["f"].any()
 
 
-def test_jobs_2_gives_identical_files(subset, tmp_path):
+def test_consistency_jobs_2_gives_identical_files(subset, tmp_path):
     out = tmp_path / "j2"
     assert bench(out, "--jobs", "2", "--csv") == 0
     assert tree(out / "runs") == tree(subset / "runs")
@@ -173,7 +173,7 @@ def test_resume_after_a_real_kill(tmp_path):
         assert sha(out / r["files"]["parquet"]["path"]) == r["files"]["parquet"]["sha256"]
 
 
-def test_engine_fmu_writes_the_same_files(subset, tmp_path):
+def test_consistency_engine_fmu_writes_the_same_files(subset, tmp_path):
     pytest.importorskip("fmpy")
     pytest.importorskip("pythonfmu")
     try:
@@ -234,7 +234,8 @@ def dask_cluster(tmp_path):
                 p.wait()
 
 
-def test_dask_cluster_gives_the_same_files_and_resumes(dask_cluster, subset, tmp_path, capsys):
+def test_consistency_dask_cluster_gives_the_same_files_and_resumes(dask_cluster, subset, tmp_path,
+                                                                   capsys):
     out = tmp_path / "dask"
     assert bench(out, "--scheduler", dask_cluster, "--csv") == 0
     assert tree(out / "runs") == tree(subset / "runs")
@@ -270,7 +271,7 @@ t_on = 50
 """
 
 
-def test_run_cordgen_single_fault_equals_cordgen_and_segments_switch_exactly():
+def test_consistency_run_cordgen_single_fault_equals_cordgen_and_segments_switch_exactly():
     a = FaultSchedule(16, 0.4, 400.0, 600.0)
     b = FaultSchedule(18, 1.0, 700.0, math.inf, 200.0)
     one, lab1 = run_cordgen([a], 1000.0, noise_seed=3)
