@@ -1,9 +1,30 @@
-"""Shared fixtures: the data directory ../shared/data beside the repository (never copied)."""
+"""Shared fixtures and helpers of the test suite.
+
+* ``DATA``: the data directory ../shared/data beside the repository (never copied; env
+  ``DABLIB_SHARED_DATA`` overrides).
+* :func:`require`: import an optional package, skipping (with its name) only when it is not
+  installed.  An installed package that fails to import fails the test.
+* ``fmu_dist``: every FMU and Example4.ssp, built once per session by ``build_fmu.py`` (in a
+  subprocess, as a user would) into a temporary folder.  A build failure fails every test that
+  needs it.  ``DABLIB_FMI_FMU_DIR`` points at a session temporary folder for the whole session,
+  so no test ever builds into the user's ``~/.cache``.
+* Markers (declared in pyproject.toml, ``--strict-markers``): ``fmu`` is added here to every
+  test that uses ``fmu_dist``; ``workbench`` and ``slow`` are set in the test files.
+* Spec helpers: :func:`spec` (a number as the spec prints it), :data:`STROKE`, the Example V
+  grid :data:`EXV_K`, :data:`EXV_T`, :data:`EXV_FS` and :func:`pulse` (PI-spec §6.1).
+"""
 
 from __future__ import annotations
 
+import ctypes
+import importlib
+import importlib.util
 import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -11,7 +32,65 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("DABLIB_SHARED_DATA", REPO.parent / "shared" / "data"))
 
+# ---- optional packages ----------------------------------------------------------------------
+def installed(module: str) -> bool:
+    """True if ``module`` is installed (found on the path), whether or not it imports."""
+    if module in sys.modules:
+        return sys.modules[module] is not None
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):  # a parent package missing
+        return False
 
+
+def require(module: str, *, native: str | None = None) -> ModuleType:
+    """Import the optional package ``module`` or skip the calling test, naming it.
+
+    Skips only when the package is not installed, or when ``native`` (a shared library the
+    package loads, e.g. ``"libtbb.so.12"``) is not on the system.  Any other exception on
+    import propagates: a broken install fails.
+    """
+    if not installed(module):
+        pytest.skip(f"optional package {module!r} is not installed")
+    if native is not None:
+        try:
+            ctypes.CDLL(native)
+        except OSError:
+            pytest.skip(f"{module!r} needs the system library {native}, which is not installed")
+    return importlib.import_module(module)
+
+
+@pytest.fixture()
+def pyarrow() -> ModuleType:
+    """pyarrow (workbench extra) for tests that write or read Parquet; skips if not installed."""
+    return require("pyarrow")
+
+
+# ---- spec helpers -----------------------------------------------------------------------------
+#: rod stroke [m]: X' = 1 is 38.1 mm ('Scalling factor 1=0.0381m', core-actuator.md)
+STROKE = 0.0381
+
+#: Example V / PI-spec §6.1 grid: k = 0..1000, t = k * 0.1 s
+EXV_K = np.arange(1001)
+EXV_T = EXV_K * 0.1
+#: PI-spec §6.1 fault strength (FGen From 25, To 75, max 1, development 25 s)
+EXV_FS = np.select([EXV_K <= 250, EXV_K < 500, EXV_K < 750], [0.0, (EXV_K - 250) / 250, 1.0], 0.0)
+
+
+def spec(text: str, units: float = 1.0):
+    """pytest.approx for a number printed in the spec: +-``units`` in its last printed digit."""
+    t = text.replace("\u2212", "-").replace(" ", "")
+    mant, _, exp = t.lower().partition("e")
+    decimals = len(mant.split(".")[1]) if "." in mant else 0
+    return pytest.approx(float(t), abs=units * 10.0 ** ((int(exp) if exp else 0) - decimals))
+
+
+def pulse(a: float, b: float) -> np.ndarray:
+    """FGen abrupt pulse From a To b on the Example V grid: 1 iff 10a < k < 10b (PI-spec §6.1)."""
+    return ((10 * a < EXV_K) & (EXV_K < 10 * b)).astype(float)
+
+
+# ---- data -----------------------------------------------------------------------------------
 def _read(name: str) -> np.ndarray:
     path = DATA / name
     if not path.exists():
@@ -29,3 +108,47 @@ def example1_record() -> np.ndarray:
 def lublin() -> np.ndarray:
     """One hour of Actuator 3 plant data, 2001-10-11 (3600 rows)."""
     return _read("lublin-actuator3-2001-10-11.csv")
+
+
+# ---- FMUs -------------------------------------------------------------------------------------
+@pytest.fixture(scope="session", autouse=True)
+def fmu_cache_dir(tmp_path_factory):
+    """``DABLIB_FMI_FMU_DIR`` for the session (subprocesses inherit it): FMUs that the code
+    builds on first use (``--engine fmu`` without ``--fmu``) go to a temporary folder."""
+    path = tmp_path_factory.mktemp("fmu-cache")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("DABLIB_FMI_FMU_DIR", str(path))
+        yield path
+
+
+@pytest.fixture(scope="session")
+def fmu_dist(tmp_path_factory, fmu_cache_dir) -> Path:
+    """All FMUs (``build_fmu.py --out DIR``) and Example4.ssp, built once per session.
+
+    The same files are placed where the code's first-use build would put them
+    (``$DABLIB_FMI_FMU_DIR/<source digest>/``), so that path does not build again.
+    """
+    require("fmpy")
+    require("pythonfmu")
+    out = tmp_path_factory.mktemp("dist")
+    proc = subprocess.run([sys.executable, str(REPO / "build_fmu.py"), "--out", str(out)],
+                          capture_output=True, text=True, cwd=REPO)
+    if proc.returncode != 0:
+        pytest.fail(f"build_fmu.py failed (exit {proc.returncode}):\n{proc.stdout}\n"
+                    f"{proc.stderr}", pytrace=False)
+    if not (out / "Example4.ssp").is_file():
+        pytest.fail(f"build_fmu.py wrote no Example4.ssp:\n{proc.stdout}", pytrace=False)
+    from dablib_fmi.fmu_slave import source_digest
+
+    cached = fmu_cache_dir / source_digest()
+    cached.mkdir()
+    for p in out.glob("*.fmu"):
+        shutil.copy(p, cached / p.name)
+    return out
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Mark every test that uses the built FMUs with ``fmu``."""
+    for item in items:
+        if "fmu_dist" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.fmu)

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import STROKE, spec
 
 from dablib_fmi.blocks import Inputs, act, procact
 from dablib_fmi.faults import FaultSchedule
@@ -26,16 +27,7 @@ from dablib_fmi.kernel import OUT_NAMES
 from dablib_fmi.simulation import Engine
 
 H = 0.0025
-STROKE = 0.0381
 IDX = {n: i for i, n in enumerate(OUT_NAMES)}
-
-
-def spec(text: str, units: float = 1.0):
-    """pytest.approx for a number printed in the spec: +-``units`` in its last printed digit."""
-    t = text.replace("−", "-").replace(" ", "")
-    mant, _, exp = t.lower().partition("e")
-    decimals = len(mant.split(".")[1]) if "." in mant else 0
-    return pytest.approx(float(t), abs=units * 10.0 ** ((int(exp) if exp else 0) - decimals))
 
 
 class Run:

@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import STROKE, spec
 
 from dablib_fmi import faults, noise, positioner, scenarios, servomotor, valve
 from dablib_fmi.blocks import Inputs, act, dgen, extact
@@ -26,17 +27,7 @@ from dablib_fmi.kernel import OUT_NAMES
 from dablib_fmi.simulation import Engine
 from dablib_fmi.transducer import tranducer
 
-STROKE = 0.0381  # m, 'Scalling factor 1=0.0381m'
 SIGMA = math.sqrt(5e-9 / 0.0025)  # blocks.md §3.1: 1.414214e-3
-
-
-def spec(text: str, units: float = 1.0):
-    """pytest.approx for a number printed in the spec: +-``units`` in its last printed digit."""
-    t = text.replace("−", "-").replace(" ", "")
-    mant = t.lower().split("e")[0]
-    exp = int(t.lower().split("e")[1]) if "e" in t.lower() else 0
-    decimals = len(mant.split(".")[1]) if "." in mant else 0
-    return pytest.approx(float(t), abs=units * 10.0 ** (exp - decimals))
 
 
 # ------------------------------------------------------------------------------------------

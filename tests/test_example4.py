@@ -1,7 +1,7 @@
 """Example IV (examples.md §4): the single-process loop, the plant FMUs, the SSP and two masters.
 
 Expected behaviour is asserted from examples.md §4 (Figure 32 readings and the "Python test"
-bands).  The FMU system is built once per session (``python -m dablib_fmi.fmu_build`` in a
+bands).  The FMU system is built once per session (conftest.py ``fmu_dist``: build_fmu.py in a
 subprocess, which also writes Example4.ssp) and run with fmpy.ssp and libcosim; both are
 compared with the single-process loop (tolerances justified in docs/example4.md).
 """
@@ -11,13 +11,12 @@ from __future__ import annotations
 import importlib.util
 import math
 import re
-import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require
 
 from dablib_fmi.example4 import STEP, checks, pipes, run_example4
 from dablib_fmi.process import ProcTran
@@ -175,10 +174,7 @@ def test_example_script_fast(tmp_path, capsys):
     assert "no.ssp does not exist" in capsys.readouterr().out
 
 
-# ---- the FMU system ----
-pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu")
-
+# ---- the FMU system (needs the fmu extra: the fixture fmu_dist skips, naming it, if absent) ----
 from dablib_fmi.ssp import (  # noqa: E402
     COMM_STEP,
     SSP_FMUS,
@@ -195,13 +191,10 @@ TOL_MASTERS = {k: v / 2 for k, v in TOL_CORE.items()}
 
 
 @pytest.fixture(scope="module")
-def dist(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("dist4")
-    proc = subprocess.run([sys.executable, "-m", "dablib_fmi.fmu_build", "--out", str(out),
-                           *SSP_FMUS], capture_output=True, text=True, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
-    assert (out / "Example4.ssp").is_file(), proc.stdout
-    return out
+def dist(fmu_dist) -> Path:
+    """The plant FMUs and Example4.ssp, built once per session (conftest.py fmu_dist)."""
+    assert all((fmu_dist / f"{n}.fmu").is_file() for n in SSP_FMUS)
+    return fmu_dist
 
 
 @pytest.fixture(scope="module")
@@ -216,10 +209,7 @@ def fmpy_rows(ssp):
 
 @pytest.fixture(scope="module")
 def cosim_rows(ssp):
-    try:
-        import libcosimpy  # noqa: F401
-    except Exception:  # noqa: BLE001 - a missing native library raises OSError
-        pytest.skip("libcosimpy is not installed or does not load here")
+    require("libcosimpy")
     return run_libcosim(ssp, 150.0, noise=False)
 
 
@@ -307,6 +297,7 @@ def test_consistency_plant_fmu_state_replays_bit_identically(dist, name, inputs)
         shutil.rmtree(unzip, ignore_errors=True)
 
 
+@pytest.mark.slow  # a 150 s co-simulation per master
 @pytest.mark.parametrize("master", ["fmpy", "libcosim"])
 def test_master_meets_example4_checks(master, fmpy_rows, request, clean):
     rows = fmpy_rows if master == "fmpy" else request.getfixturevalue("cosim_rows")
@@ -319,6 +310,7 @@ def test_master_meets_example4_checks(master, fmpy_rows, request, clean):
     assert c["PV_end"] == pytest.approx(0.504, abs=0.004)
 
 
+@pytest.mark.slow  # a 150 s co-simulation per master
 @pytest.mark.parametrize("master", ["fmpy", "libcosim"])
 def test_consistency_master_agrees_with_single_process(master, fmpy_rows, request, clean):
     rows = fmpy_rows if master == "fmpy" else request.getfixturevalue("cosim_rows")
@@ -335,6 +327,7 @@ def test_consistency_master_agrees_with_single_process(master, fmpy_rows, reques
         assert abs(t_master - t_core) <= 10 * COMM_STEP
 
 
+@pytest.mark.slow
 def test_consistency_masters_agree(fmpy_rows, cosim_rows):
     late = fmpy_rows["t"] >= 1.0
     for name, tol in TOL_MASTERS.items():

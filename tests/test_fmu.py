@@ -19,9 +19,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require
 
-fmpy = pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu")
+fmpy = require("fmpy")  # skips only if not installed; a failing import fails
+require("pythonfmu")
+pytestmark = pytest.mark.fmu
 
 from fmpy import read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
@@ -67,12 +69,9 @@ BLOCK = {"ACT": "Act", "ExtAct": "ExtAct", "ProcAct": "ProcAct"}
 
 
 @pytest.fixture(scope="session")
-def fmus(tmp_path_factory) -> dict[str, Path]:
-    out = tmp_path_factory.mktemp("dist")
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--out", str(out)],
-                          capture_output=True, text=True, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
-    return {n: out / f"{n}.fmu" for n in INTERFACE}
+def fmus(fmu_dist) -> dict[str, Path]:
+    """The FMUs built once per session by build_fmu.py (conftest.py fmu_dist)."""
+    return {n: fmu_dist / f"{n}.fmu" for n in INTERFACE}
 
 
 def _bits(a) -> bytes:
@@ -452,6 +451,13 @@ def _doc_blocks(kind: str) -> list[str]:
     return re.findall(rf"```{kind}\n(.*?)```", text, flags=re.S)
 
 
+#: ```sh blocks not run here (a text they contain -> why); tests/test_docs.py checks that
+#: every documentation block is run or listed
+DOC_SH_NOT_RUN = {
+    "build_fmu.py": "the build itself: the session fixture fmu_dist runs build_fmu.py --out DIR",
+}
+
+
 @pytest.fixture()
 def doc_dir(fmus, tmp_path) -> Path:
     """A folder with dist/ holding the built FMUs, as the docs assume."""
@@ -467,12 +473,13 @@ def _env() -> dict:
     return env
 
 
+@pytest.mark.slow
 def test_docs_shell_commands_run(doc_dir):
     blocks = _doc_blocks("sh")
     assert blocks, "docs/fmu.md has no ```sh blocks"
     for block in blocks:
-        if "build_fmu.py" in block:
-            continue  # building is what the fixture does
+        if any(key in block for key in DOC_SH_NOT_RUN):
+            continue  # listed in DOC_SH_NOT_RUN with the reason
         refused = block.startswith("! ")  # a command that must fail cleanly
         proc = subprocess.run(["bash", "-e", "-c", block[2:] if refused else block],
                               cwd=doc_dir, env=_env(), capture_output=True, text=True,
@@ -486,20 +493,28 @@ def test_docs_shell_commands_run(doc_dir):
     assert out[0].startswith('"time","F"') and len(out) == 62
 
 
-def test_docs_python_examples_run(doc_dir):
-    blocks = _doc_blocks("python")
-    assert blocks, "docs/fmu.md has no ```python blocks"
-    for block in blocks:
-        for importer in ("libcosimpy", "ecospy"):
-            if f"from {importer}" in block and not _importable(importer):
-                block = ""  # tested where the importer installs (see the importer tests)
-        if not block:
-            continue
-        proc = subprocess.run([sys.executable, "-c", block], cwd=doc_dir, env=_env(),
-                              capture_output=True, text=True, timeout=300)
-        assert proc.returncode == 0, f"{block}\n{proc.stdout}\n{proc.stderr}"
+DOC_PYTHON_BLOCKS = _doc_blocks("python")
 
 
+def test_docs_have_python_blocks():
+    assert DOC_PYTHON_BLOCKS, "docs/fmu.md has no ```python blocks"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("block", DOC_PYTHON_BLOCKS,
+                         ids=[f"block{i}" for i in range(len(DOC_PYTHON_BLOCKS))])
+def test_docs_python_examples_run(doc_dir, block):
+    """Every ```python block of docs/fmu.md and the README runs; a block that imports a
+    third-party importer skips, naming it, only where that importer is not installed."""
+    for importer in ("libcosimpy", "ecospy"):
+        if f"from {importer}" in block or f"import {importer}" in block:
+            _require_importer(importer)
+    proc = subprocess.run([sys.executable, "-c", block], cwd=doc_dir, env=_env(),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, f"{block}\n{proc.stdout}\n{proc.stderr}"
+
+
+@pytest.mark.slow
 def test_consecutive_fmpy_processes_exit_cleanly(doc_dir):
     """The exit crash: N consecutive `fmpy simulate` processes all exit with code 0."""
     n = int(os.environ.get("DABLIB_FMI_EXIT_RUNS", "10"))
@@ -546,12 +561,9 @@ def test_native_host_without_python(fmus, tmp_path):
 
 
 # ---- third-party importers ----
-def _importable(module: str) -> bool:
-    try:
-        __import__(module)
-    except Exception:  # noqa: BLE001 - a missing native library raises OSError
-        return False
-    return True
+def _require_importer(module: str) -> None:
+    """libcosimpy / ecospy (test extra); ecospy also needs Debian's libtbb12 (.ci/run)."""
+    require(module, native="libtbb.so.12" if module == "ecospy" else None)
 
 
 def _fmpy_reference(path: Path, t_stop: float = 20.0) -> np.ndarray:
@@ -609,9 +621,7 @@ print("ROWS", json.dumps(rows), flush=True)
                                                    ("ecospy", _ECOS, 0)])
 def test_consistency_third_party_importer_agrees_with_fmpy(fmus, importer, script, first):
     """libcosimpy (libcosim) and ecospy run ACT.fmu in a process of their own."""
-    if not _importable(importer):
-        hint = " (it needs Debian's libtbb12)" if importer == "ecospy" else ""
-        pytest.skip(f"{importer} is not installed or does not load here{hint}")
+    _require_importer(importer)
     outs = list(INTERFACE["ACT"][1])
     proc = subprocess.run([sys.executable, "-c", script, str(fmus["ACT"]), ",".join(outs)],
                           capture_output=True, text=True, timeout=300)

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import EXV_FS, EXV_K, EXV_T, pulse
 
 from dablib_fmi.picalc import (
     INDEX_NAMES,
@@ -43,16 +44,7 @@ def check(result: PerformanceIndexes, expected: dict[str, float]) -> None:
 # Common inputs of PI-spec §6.1 (ExV configuration, h = 0.1 s, k = 0..1000)
 # --------------------------------------------------------------------------------------------
 
-K = np.arange(1001)
-T = K * 0.1
-
-
-def pulse(a: float, b: float) -> np.ndarray:
-    """FGen abrupt pulse From a To b: 1 iff 10a < k < 10b (PI-spec §6.1)."""
-    return ((10 * a < K) & (K < 10 * b)).astype(float)
-
-
-FS = np.select([K <= 250, K < 500, K < 750], [0.0, (K - 250) / 250, 1.0], 0.0)
+K, T, FS = EXV_K, EXV_T, EXV_FS  # the grid and fault strength of PI-spec §6.1 (conftest.py)
 
 
 #: PI-spec §6.2: which decision signal drives each isolation element f1..f19

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXV_FS, EXV_K, EXV_T, pulse, require
 
 from dablib_fmi.blocks import cordgen, dgen
 from dablib_fmi.cli import main
@@ -27,8 +28,7 @@ from dablib_fmi.faults import FaultSchedule
 from dablib_fmi.hidden import load_scenarios, run_cordgen
 from dablib_fmi.progress import Progress
 
-pa = pytest.importorskip("pyarrow")  # a test dependency (pyproject extras)
-import pyarrow.parquet as pq  # noqa: E402
+pytestmark = pytest.mark.workbench
 
 REPO = Path(__file__).resolve().parents[1]
 SUBSET = ["--faults", "13,16", "--modes", "abrupt-medium,incipient", "--t-stop", "930",
@@ -54,6 +54,7 @@ def bench(out: Path, *extra: str) -> int:
 @pytest.fixture(scope="module")
 def subset(tmp_path_factory) -> Path:
     """The reference subset, generated in this process (--jobs 1), Parquet + CSV."""
+    require("pyarrow")
     out = tmp_path_factory.mktemp("sets") / "s1"
     assert bench(out, "--jobs", "1", "--csv") == 0
     return out
@@ -92,6 +93,7 @@ def test_manifest_records_every_run_with_hashes(subset):
 
 def test_run_files_are_the_dgen_data_with_labels(subset):
     ref = dgen(13, "incipient", 930.0, noise_seed=1).data
+    pq = require("pyarrow.parquet")
     table = pq.read_table(subset / "runs" / "f13-incipient_seed1.parquet")
     assert table.column_names == list(ref.dtype.names) + [
         "scenario_id", "run_id", "fault", "mode", "seed"]
@@ -141,6 +143,7 @@ def test_resume_regenerates_only_missing_or_damaged_runs(subset, tmp_path, capsy
     assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "runs"]
 
 
+@pytest.mark.usefixtures("pyarrow")
 def test_resume_after_a_real_kill(tmp_path):
     out = tmp_path / "killed"
     args = ["benchmark", "--out", str(out), "--faults", "4,17", "--modes", "incipient",
@@ -173,15 +176,8 @@ def test_resume_after_a_real_kill(tmp_path):
         assert sha(out / r["files"]["parquet"]["path"]) == r["files"]["parquet"]["sha256"]
 
 
-def test_consistency_engine_fmu_writes_the_same_files(subset, tmp_path):
-    pytest.importorskip("fmpy")
-    pytest.importorskip("pythonfmu")
-    try:
-        from dablib_fmi.fmu_engine import default_fmu
-
-        default_fmu("DGen")
-    except Exception as exc:  # noqa: BLE001
-        pytest.skip(f"DGen.fmu cannot be built here: {exc}")
+def test_consistency_engine_fmu_writes_the_same_files(subset, tmp_path, fmu_dist):
+    """--engine fmu (DGen.fmu found where the first-use build puts it, see conftest.py)."""
     out = tmp_path / "fmu"
     assert main(["benchmark", "--out", str(out), "--faults", "13", "--modes", "incipient",
                  "--t-stop", "930", "--no-reference", "--engine", "fmu", "--jobs", "1"]) == 0
@@ -200,7 +196,7 @@ def test_consistency_engine_fmu_writes_the_same_files(subset, tmp_path):
 
 @pytest.fixture
 def dask_cluster(tmp_path):
-    pytest.importorskip("distributed", reason="dask[distributed] is not installed")
+    require("distributed")
     from distributed import Client
 
     sched_file = tmp_path / "scheduler.json"
@@ -287,6 +283,7 @@ def test_consistency_run_cordgen_single_fault_equals_cordgen_and_segments_switch
     assert all(wired[n].tobytes() == free[n].tobytes() for n in ("X_meas", "F_meas", "P1_meas"))
 
 
+@pytest.mark.usefixtures("pyarrow")
 def test_custom_scenarios_are_labelled_and_scored_in_zone_other(tmp_path):
     sc = tmp_path / "custom.toml"
     sc.write_text(TOML)
@@ -310,6 +307,7 @@ def test_custom_scenarios_are_labelled_and_scored_in_zone_other(tmp_path):
     assert res["indexes"]["t_dt"] == 303.0  # last leading edge 704 s: f18 (701 s) + 3 s
 
 
+@pytest.mark.usefixtures("pyarrow")
 def test_hidden_data_without_labels_and_separate_key(tmp_path, capsys):
     sc = tmp_path / "s2.toml"
     sc.write_text(TOML)
@@ -410,13 +408,7 @@ def check(got: dict, expected: dict) -> None:
             assert got[k] == pytest.approx(v, abs=1e-6), k
 
 
-K = np.arange(1001)
-T01 = K * 0.1
-FS_EXV = np.select([K <= 250, K < 500, K < 750], [0.0, (K - 250) / 250, 1.0], 0.0)
-
-
-def pulse(a, b):
-    return ((10 * a < K) & (K < 10 * b)).astype(float)
+K, T01, FS_EXV = EXV_K, EXV_T, EXV_FS  # the grid and fault strength of PI-spec §6.1 (conftest.py)
 
 
 def test_score_example_i(tmp_path):
@@ -560,6 +552,8 @@ BAD_BENCH = [
 
 @pytest.mark.parametrize("args, message", BAD_BENCH, ids=[m for _, m in BAD_BENCH])
 def test_benchmark_bad_input(tmp_path, capsys, args, message):
+    if "--scheduler" in args:
+        require("pyarrow")  # the Parquet check comes first
     out = tmp_path / "out"
     assert main(["benchmark", "--out", str(out), "--engine", "core", *args]
                 if "--engine" not in args else ["benchmark", "--out", str(out), *args]) == 2
@@ -721,6 +715,7 @@ class _Stream:
         pass
 
 
+@pytest.mark.usefixtures("pyarrow")
 def test_progress_only_on_a_terminal(tmp_path, capsys):
     tty = _Stream(True)
     p = Progress(3000.0, 2, stream=tty)
@@ -742,6 +737,7 @@ def test_progress_only_on_a_terminal(tmp_path, capsys):
     assert capsys.readouterr().err == ""  # stderr is not a terminal here
 
 
+@pytest.mark.usefixtures("pyarrow")
 def test_reference_detector_example_end_to_end(tmp_path, capsys):
     import importlib.util
 
