@@ -1,12 +1,17 @@
-"""The command line (interface.md §1): output format, exit codes, nothing written on error."""
+"""The command line (interface.md §1): output format, exit codes 0, 1, 2 and 130 (cli.main),
+nothing written on error."""
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
+from conftest import require
 
 from dablib_fmi import dgen
 from dablib_fmi.cli import main
@@ -63,3 +68,44 @@ def test_plot_writes_png(tmp_path):
     png = tmp_path / "run.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert np.isfinite(read_csv(csv)["X_meas"]).all()
+
+
+# ---- exit codes 1 and 130 (cli.main: RuntimeError -> 1, KeyboardInterrupt -> 130) ----------
+_MAIN = "import sys\nfrom dablib_fmi.cli import main\nprint('READY', flush=True)\n" \
+        "sys.exit(main(sys.argv[1:]))"
+
+
+def test_exit_1_when_a_step_fails_real_process(tmp_path):
+    """`dablib-fmi build` without a C compiler: a failure (not a usage error) exits 1 with
+    one message, no traceback, and builds nothing."""
+    require("pythonfmu")  # the build's dependency (fmu extra)
+    out = tmp_path / "dist"
+    env = {**os.environ, "CC": str(tmp_path / "no-such-cc")}
+    r = subprocess.run([sys.executable, "-m", "dablib_fmi", "build", "--out", str(out)],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 1, r.stderr
+    assert "dablib-fmi build: failed:" in r.stderr and "needs a C compiler" in r.stderr
+    assert "Traceback" not in r.stderr
+    assert not out.exists() or not list(out.glob("*.fmu"))
+
+
+def test_exit_130_on_sigint_real_process(tmp_path):
+    """SIGINT during a long dgen run (f2 incipient, 85 500 s): exit 130, a one-line message,
+    and no output file or partial file left behind."""
+    out = tmp_path / "f2.csv"
+    p = subprocess.Popen([sys.executable, "-c", _MAIN, "dgen", "--fault", "f2", "--mode",
+                          "incipient", "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "READY"
+        time.sleep(3.0)  # past argument parsing, inside the run (which takes > 20 s)
+        assert p.poll() is None, "the run ended before the interrupt"
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 130, err
+    assert "interrupted; no partial output was kept" in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
