@@ -71,8 +71,16 @@ def test_plot_writes_png(tmp_path):
 
 
 # ---- exit codes 1 and 130 (cli.main: RuntimeError -> 1, KeyboardInterrupt -> 130) ----------
-_MAIN = "import sys\nfrom dablib_fmi.cli import main\nprint('READY', flush=True)\n" \
-        "sys.exit(main(sys.argv[1:]))"
+#: the console script's body, with the parser built (its imports done) before READY, so that
+#: once READY is printed the process is within a few ms of main's try block
+_MAIN = ("import sys\nfrom dablib_fmi.cli import build_parser, main\nbuild_parser()\n"
+         "print('READY', flush=True)\nsys.exit(main(sys.argv[1:]))")
+
+
+def _sigint_default() -> None:
+    """In the child before exec: SIGINT as a terminal gives it.  A shell's background job
+    inherits SIGINT ignored, and Python then installs no KeyboardInterrupt handler."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def test_exit_1_when_a_step_fails_real_process(tmp_path):
@@ -95,10 +103,11 @@ def test_exit_130_on_sigint_real_process(tmp_path):
     out = tmp_path / "f2.csv"
     p = subprocess.Popen([sys.executable, "-c", _MAIN, "dgen", "--fault", "f2", "--mode",
                           "incipient", "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=_sigint_default)
     try:
         assert p.stdout.readline().strip() == "READY"
-        time.sleep(3.0)  # past argument parsing, inside the run (which takes > 20 s)
+        time.sleep(1.0)  # inside the run (which takes > 20 s)
         assert p.poll() is None, "the run ended before the interrupt"
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=120)
