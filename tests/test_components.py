@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import STROKE, spec
 
 from dablib_fmi.model import faults, noise, positioner, servomotor, valve
 from dablib_fmi.model.faults import FaultSchedule
@@ -27,17 +28,7 @@ from dablib_fmi.sim import scenarios
 from dablib_fmi.sim.blocks import Inputs, act, dgen, extact
 from dablib_fmi.sim.engine import Engine
 
-STROKE = 0.0381  # m, 'Scalling factor 1=0.0381m'
 SIGMA = math.sqrt(5e-9 / 0.0025)  # blocks.md §3.1: 1.414214e-3
-
-
-def spec(text: str, units: float = 1.0):
-    """pytest.approx for a number printed in the spec: +-``units`` in its last printed digit."""
-    t = text.replace("−", "-").replace(" ", "")
-    mant = t.lower().split("e")[0]
-    exp = int(t.lower().split("e")[1]) if "e" in t.lower() else 0
-    decimals = len(mant.split(".")[1]) if "." in mant else 0
-    return pytest.approx(float(t), abs=units * 10.0 ** (exp - decimals))
 
 
 # ------------------------------------------------------------------------------------------
