@@ -108,7 +108,7 @@ def assert_bits_equal(got, ref: dict[str, np.ndarray], n_rows: int, label: str) 
         g = float(np.asarray(got[c])[i])
         r = float(ref[c][i])
         pytest.fail(
-            f"{label}: first difference at row {i} (t = {ref['t'][i]!r} s), column {c}: "
+            f"{label}: first difference at row {i} (t = {float(ref['t'][i])!r} s), column {c}: "
             f"ours {g!r}, reference {r!r} (|d| = {abs(g - r):.3g}); {n} rows of {c} differ"
         )
 
