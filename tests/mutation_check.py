@@ -234,8 +234,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-k", default="", help="only mutations whose description contains this")
     ap.add_argument("--no-baseline", action="store_true", help="skip the unmutated run")
     ap.add_argument("--markdown", type=Path, help="also write the result table here")
+    ap.add_argument("--shard", default="1/1",
+                    help="I/N: run only every N-th mutation starting at the I-th (parallel runs)")
     args = ap.parse_args(argv)
-    chosen = [m for m in MUTATIONS if args.k in m[0]]
+    shard, n_shards = (int(v) for v in args.shard.split("/"))
+    numbered = [(i, m) for i, m in enumerate(MUTATIONS, 1) if args.k in m[0]]
+    numbered = numbered[shard - 1::n_shards]
+    chosen = [m for _, m in numbered]
     if not (DATA / "dgen-reference").is_dir():
         raise SystemExit(f"no reference data under {DATA} (set DABLIB_SHARED_DATA)")
     rows = []
@@ -269,17 +274,17 @@ def main(argv: list[str] | None = None) -> int:
                         killer, result = node, res
                         break
             dt = time.perf_counter() - t0
-            rows.append((desc, old, new, killer, result, dt))
+            rows.append((numbered[i][0], desc, killer, result, dt))
             print(f"[{i + 1}/{len(chosen)}] {result:8s} {dt:6.1f} s  {desc}  <- {killer}",
                   flush=True)
             shutil.rmtree(copy, ignore_errors=True)
-    n_killed = sum(r[4] == "killed" for r in rows)
+    n_killed = sum(r[3] == "killed" for r in rows)
     print(f"\n{n_killed} of {len(rows)} mutations killed")
     if args.markdown:
         lines = ["| # | mutation | killing test | result | time |", "|---|---|---|---|---|"]
-        for i, (desc, _old, _new, killer, result, dt) in enumerate(rows, 1):
+        for num, desc, killer, result, dt in rows:
             short = killer.replace("tests/", "")
-            lines.append(f"| {i} | {desc} | `{short}` | {result} | {dt:.0f} s |")
+            lines.append(f"| {num} | {desc} | `{short}` | {result} | {dt:.0f} s |")
         args.markdown.write_text("\n".join(lines) + "\n")
     return 0 if n_killed == len(rows) else 1
 
