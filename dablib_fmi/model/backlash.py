@@ -17,7 +17,7 @@ from dablib_fmi.model._jit import njit
 from dablib_fmi.model.blockmath import sgn
 
 __all__ = [
-    "BACKLASH_STATE", "backlash_init", "backlash_major", "backlash_output", "backlash_commit",
+    "BACKLASH_STATE", "backlash_init", "backlash_major", "backlash_output",
 ]
 
 BACKLASH_STATE = 11
@@ -93,10 +93,3 @@ def backlash_output(st, o: int, s: float, w: float) -> float:
     a = s + 0.5 * w
     h = st[o + _HIST]
     return a if a <= h else h
-
-
-@njit(inline="always")
-def backlash_commit(st, o: int, s: float, y: float) -> None:
-    """End of a major step: the Memory blocks take the step's input and output (§4.11 step 5)."""
-    st[o + _HIST] = y
-    st[o + _SPREV] = s

@@ -14,6 +14,8 @@ from dablib_fmi.model.blockmath import clip
 
 __all__ = [
     "N_FAULTS",
+    "F1", "F2", "F3", "F4", "F5", "F6", "F7", "F8", "F9", "F10",
+    "F11", "F12", "F13", "F14", "F15", "F16", "F17", "F18", "F19",
     "FAULT_NAMES",
     "FaultSchedule",
     "fgen",
@@ -24,6 +26,9 @@ __all__ = [
 ]
 
 N_FAULTS = 19
+#: Index of fault fi in a fault vector ``f``/``fv`` (0-based: ``fv[F13]`` is f13).
+(F1, F2, F3, F4, F5, F6, F7, F8, F9, F10,
+ F11, F12, F13, F14, F15, F16, F17, F18, F19) = range(N_FAULTS)
 #: Fault names of the DABLib fault selector (blocks.md §0), index i-1 for fault fi.
 FAULT_NAMES = (
     "Valve clogging",
@@ -116,6 +121,22 @@ class FaultSchedule:
         """(index 0..18 or -1, From, To, MFS, FDS, FSD) for the compiled kernel."""
         return (int(self.fault) - 1, float(self.start), self.end_time, float(self.strength),
                 self.slope, float(self.direction))
+
+    def record(self) -> dict:
+        """The schedule as a JSON-able dict (``end`` = None for never); :meth:`from_record`
+        reads it back."""
+        return {"fault": int(self.fault), "strength": float(self.strength),
+                "start": float(self.start),
+                "end": None if math.isinf(self.end) else float(self.end),
+                "development_time": float(self.development_time),
+                "direction": int(self.direction)}
+
+    @classmethod
+    def from_record(cls, d: dict) -> FaultSchedule:
+        """The schedule of a :meth:`record` dict (``end`` None = never)."""
+        return cls(d["fault"], d["strength"], d["start"],
+                   math.inf if d["end"] is None else d["end"], d["development_time"],
+                   d["direction"])
 
     def value(self, t: float) -> float:
         """Signed fault value y(t) [1] of FGen (blocks.md §11)."""

@@ -11,6 +11,38 @@ three flat arrays so that a simulation can be paused, copied and resumed exactly
 * ``ist`` int64[IST_SIZE]   step counter k, noise-generator states, source-table cursor
 
 The model is configured by ``cfg`` (int64) and ``par`` (float64) arrays, see the indices below.
+
+Faults.  ``fv`` is the fault vector of the current stage: the external ``f_ext`` plus the
+scheduled FGen fault (:func:`_faults`); ``fv[F13]`` is f13 (:mod:`dablib_fmi.model.faults`).
+Where each fault acts (core-actuator.md §4, blocks.md §5, §9):
+
+=====  ===========================================  ==============================================
+fault  name                                         applied by
+=====  ===========================================  ==============================================
+f1     valve clogging                               servomotor.travel_bound
+f2     valve plug or seat sedimentation             servomotor.travel_bound, valve.valve_opening
+f3     valve plug or seat erosion                   servomotor.travel_bound, valve.valve_opening
+f4     increased valve or bushing friction          servomotor.dead_band
+f5     external leakage                             valve.valve_flow_rate
+f6     internal leakage                             valve.valve_opening
+f7     medium evaporation or critical flow          faults.evaporation_f7
+f8     twisted servo-motor piston rod               servomotor.dead_band
+f9     servo-motor housing or terminals tightness   servomotor.chamber_mass_rate
+f10    servo-motor diaphragm perforation            servomotor.diaphragm_area, chamber_mass_rate
+f11    servo-motor spring fault                     servomotor.net_force
+f12    electro-pneumatic transducer fault           positioner.ep_transducer
+f13    rod displacement sensor fault                positioner.rod_sensor
+f14    pressure sensor fault                        servomotor.chamber_measurement
+f15    positioner feedback fault                    positioner.feedback_backlash_f15
+f16    positioner supply pressure drop              faults.supply_drop_f16
+f17    unexpected pressure change across the valve  faults.pressure_change_f17
+f18    fully or partly opened bypass valves         faults.bypass_opening_f18, valve.bypass_flow
+f19    flow rate sensor fault                       transducer.flow_measurement_f19
+=====  ===========================================  ==============================================
+
+ProcAct ignores f7, f16, f17, f18 and f19: in a process model they act outside the actuator
+(blocks.md §15; the process blocks are in :mod:`dablib_fmi.sim.process`).  The controller's
+ZOH hits every :data:`~dablib_fmi.model.positioner.ZOH_STEPS` steps.
 """
 
 from __future__ import annotations
@@ -24,6 +56,26 @@ from dablib_fmi.model._jit import njit
 from dablib_fmi.model.backlash import BACKLASH_STATE, backlash_major, backlash_output
 from dablib_fmi.model.blockmath import clip, gate, memo_hit, memo_store
 from dablib_fmi.model.faults import (
+    F1,
+    F2,
+    F3,
+    F4,
+    F5,
+    F6,
+    F7,
+    F8,
+    F9,
+    F10,
+    F11,
+    F12,
+    F13,
+    F14,
+    F15,
+    F16,
+    F17,
+    F18,
+    F19,
+    N_FAULTS,
     bypass_opening_f18,
     evaporation_f7,
     fgen,
@@ -34,10 +86,12 @@ from dablib_fmi.model.noise import NOISE_GAIN, SINE_AMPLITUDE, SINE_OMEGA, accep
 from dablib_fmi.model.positioner import (
     FILTER_A,
     FILTER_C,
+    ZOH_STEPS,
     angle_to_pv,
     controller,
     ep_transducer,
     feedback_angle,
+    feedback_backlash_f15,
     rod_sensor,
 )
 from dablib_fmi.model.servomotor import (
@@ -55,7 +109,7 @@ from dablib_fmi.model.servomotor import (
     supply_measurement,
     travel_bound,
 )
-from dablib_fmi.model.transducer import tranducer
+from dablib_fmi.model.transducer import flow_measurement_f19, tranducer
 from dablib_fmi.model.valve import (
     CACHE_SIZE,
     bypass_flow,
@@ -86,7 +140,7 @@ DS_SIZE = BL_FEEDBACK + BACKLASH_STATE
 CH_CV, CH_P1, CH_P2, CH_T1, CH_X, CH_F, CH_PZ, CH_CVI, CH_PS = range(N_CH)
 
 # ---- integer state (ist) -------------------------------------------------------------------
-K = 0  # step counter
+I_STEP = 0  # step counter k
 GEN = 1  # generator states, N_CH entries
 CURSOR = GEN + N_CH  # source-table segment cursor
 IST_SIZE = CURSOR + 1
@@ -249,9 +303,9 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
         Pzf = Pz
         CVn = CV
     else:
-        P1f, P2f = pressure_change_f17(P1, P2, fv[16])
-        T1f = evaporation_f7(T1, fv[6])
-        Pzf = supply_drop_f16(Pz, fv[15])
+        P1f, P2f = pressure_change_f17(P1, P2, fv[F17])
+        T1f = evaporation_f7(T1, fv[F7])
+        Pzf = supply_drop_f16(Pz, fv[F16])
         CVn = tranducer(CV, 1.0, 0.0, en, sine, ds[NOISE_CV])
     # ---- limited integrators: clamp the state (§6.4) ----
     p = clip(xs[2], 0.0, P_HI)
@@ -263,8 +317,8 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
     X_mem = ds[X_MEM]
     Ps_mem = ds[PS_MEM]
     # ---- servo-motor part 1 (§4.2) ----
-    Hb = travel_bound(fv[0], fv[1], fv[2])
-    Dbf = dead_band(fv[3], fv[7], X_mem)
+    Hb = travel_bound(fv[F1], fv[F2], fv[F3])
+    Dbf = dead_band(fv[F4], fv[F8], X_mem)
     if major:
         backlash_major(ds, BL_SERVO, x)
     ys = backlash_output(ds, BL_SERVO, x, Dbf)
@@ -280,14 +334,14 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
     v = xs[4]
     v_out = clip(v, -0.02, 0.02)
     # ---- rod sensor, feedback, controller (§4.3-§4.5) ----
-    Xm, Xfb = rod_sensor(X, fv[12])
+    Xm, Xfb = rod_sensor(X, fv[F13])
     xh = clip(Xfb, -0.01, 0.05)
-    Df = 0.0381 * 1.0 * clip(fv[14], 0.0, 1.0)
+    Df = feedback_backlash_f15(fv[F15])
     if major:
         backlash_major(ds, BL_FEEDBACK, xh)
     yp = backlash_output(ds, BL_FEEDBACK, xh, Df)
     z2 = xs[1]
-    if major and k % 14 == 0:
+    if major and k % ZOH_STEPS == 0:
         # SP and PV feed only the 0.035 s ZOH of the controller: evaluated when it samples
         if yp != memo[MEMO_YP]:
             memo[MEMO_YP] = yp
@@ -296,23 +350,23 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
         ds[ZOH] = controller(SP, memo[MEMO_PV])
     CVI = ds[ZOH]
     # ---- E/P transducer, diaphragm, valve, chamber, forces (§4.6-§4.12) ----
-    Aef = diaphragm_area(fv[9])
+    Aef = diaphragm_area(fv[F10])
     # the plug force enters the dynamics; the flow Fv only the recorded outputs
-    Kv, Km = valve_opening(X, fv[1], fv[2], fv[5], memo)
+    Kv, Km = valve_opening(X, fv[F2], fv[F3], fv[F6], memo)
     P1e, pv = valve_inlet(P1f, T1f, memo)
     Fvc = plug_force(P1e, P2f, Km)
     # CVP is a function of CVI and f12 and used only here
-    keys = (Pzf, CVI, Ps_mem, fv[8], fv[9], fv[11])
+    keys = (Pzf, CVI, Ps_mem, fv[F9], fv[F10], fv[F12])
     if memo_hit(memo, MEMO_MDOT, keys):
         mdot = memo[MEMO_MDOT + 6]
     else:
-        CVP = ep_transducer(CVI, fv[11])
-        mdot = chamber_mass_rate(Pzf, CVP, Ps_mem, fv[8], fv[9])
+        CVP = ep_transducer(CVI, fv[F12])
+        mdot = chamber_mass_rate(Pzf, CVP, Ps_mem, fv[F9], fv[F10])
         memo_store(memo, MEMO_MDOT, keys)
         memo[MEMO_MDOT + 6] = mdot
     dpdt = chamber_pressure_rate(p, m, mdot, Aef, X, v_out)
     Ps = p - P_ATM
-    Fnet = net_force(Ps, Aef, Fvc, X_mem, v, fv[10], lb, hb)
+    Fnet = net_force(Ps, Aef, Fvc, X_mem, v, fv[F11], lb, hb)
     z1 = xs[0]
     dx[row, 0] = FILTER_A * z1 + clip(CVn, 0.0, 1.024)
     dx[row, 1] = FILTER_A * z2 + clip(FILTER_C * z1, -128.0, 127.0)
@@ -335,7 +389,7 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
         y[O_P2] = P2f
         y[O_T1] = T1f
         y[O_PZ] = Pzf
-        Fv = valve_flow_rate(P1e, P2f, pv, Kv, Km, fv[4], memo)
+        Fv = valve_flow_rate(P1e, P2f, pv, Kv, Km, fv[F5], memo)
         y[O_FV] = Fv
         y[O_X] = X
         y[O_PS] = Ps
@@ -343,12 +397,11 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
         y[O_XM] = Xm
         y[O_PZM] = supply_measurement(Pzf)
         y[O_CVIM] = 0.5 * (CVI + 1.0)
-        y[O_PSM] = chamber_measurement(Ps, fv[13])
-        y[O_P1M] = sine  # scratch: the 50 Hz value at t, used by _measure
+        y[O_PSM] = chamber_measurement(Ps, fv[F14])
         if block == BLOCK_PROCACT:
             y[O_F] = Fv
         else:
-            Fv3 = bypass_flow(bypass_opening_f18(fv[17]), P1f, P2f, T1f, memo)
+            Fv3 = bypass_flow(bypass_opening_f18(fv[F18]), P1f, P2f, T1f, memo)
             y[O_F] = Fv + Fv3
 
 
@@ -358,8 +411,10 @@ def _channel_noise(ds, c):
 
 
 @njit(_nrt=False)
-def _measure(cfg, ds, fv, y):
-    """Transducer outputs of a major step (blocks.md §4, §9, §10); only needed when recorded."""
+def _measure(cfg, ds, fv, sine, y):
+    """Transducer outputs of a major step (blocks.md §4, §9, §10); only needed when recorded.
+
+    ``sine`` is the 50 Hz disturbance at the step's time (0 without noise)."""
     block = cfg[C_BLOCK]
     if block == BLOCK_PROCACT:
         y[O_P1M] = np.nan
@@ -368,7 +423,7 @@ def _measure(cfg, ds, fv, y):
         y[O_FM] = np.nan
         return
     en = cfg[C_NOISE] == 1
-    s = y[O_P1M]
+    s = sine
     n_p1 = _channel_noise(ds, CH_P1) if en else 0.0
     n_p2 = _channel_noise(ds, CH_P2) if en else 0.0
     n_t1 = _channel_noise(ds, CH_T1) if en else 0.0
@@ -378,7 +433,7 @@ def _measure(cfg, ds, fv, y):
     y[O_P2M] = tranducer(y[O_P2], 1.0 / 4000000.0, 0.0, en, s, n_p2)
     y[O_T1M] = tranducer(y[O_T1], 1.0 / 200.0, 0.0, en, s, n_t1)
     y[O_XM] = tranducer(y[O_XM], 1.0, 0.0, en, s, n_x)
-    y[O_FM] = tranducer(y[O_F], 1.0 / 40.0, fv[18], en, s, n_f)
+    y[O_FM] = flow_measurement_f19(y[O_F], fv[F19], en, s, n_f)
     if block == BLOCK_EXTACT:
         n_pz = _channel_noise(ds, CH_PZ) if en else 0.0
         n_cvi = _channel_noise(ds, CH_CVI) if en else 0.0
@@ -401,7 +456,7 @@ def _commit(ds):
 
 @njit
 def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out, row):
-    """Run ``n_steps`` solver steps from step ``ist[K]``.
+    """Run ``n_steps`` solver steps from step ``ist[I_STEP]``.
 
     The major evaluation of every step k with ``k % rec_every == 0`` (if ``rec_every > 0``) is
     recorded in ``out[row]`` (columns :data:`OUT_NAMES`), ``row`` counting up.  Returns the
@@ -414,7 +469,7 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
         hb5[j] = h * _B5[j]
         for i in range(5):
             ha5[j, i] = h * _A5[j, i]
-    work = (np.empty(6), np.empty((6, 6)), np.empty(19), np.empty(5), np.empty(N_OUT),
+    work = (np.empty(6), np.empty((6, 6)), np.empty(N_FAULTS), np.empty(5), np.empty(N_OUT),
             np.empty(N_OUT), _new_memo(), hb5, ha5)
     return _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out,
                   row, work)
@@ -435,7 +490,7 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
     h2 = 0.5 * h
     h6 = h / 6.0
     en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
-    for j in range(19):
+    for j in range(N_FAULTS):
         fv[j] = f_ext[j]
     # The last stage of step k is at t_{k+1} = (k+1)*h, the time of the next major step:
     # its inputs (fv, u5, sine) are reused there instead of being evaluated twice.
@@ -443,9 +498,9 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
     fval = 0.0
     sine = 0.0
     # phase = k % rec_every of the current step, counted up instead of divided each step
-    phase = ist[K] % rec_every if rec_every > 0 else 0
+    phase = ist[I_STEP] % rec_every if rec_every > 0 else 0
     for _ in range(n_steps):
-        k = ist[K]
+        k = ist[I_STEP]
         tk = k * h
         t_next = (k + 1) * h
         # ---- major evaluation ----
@@ -457,7 +512,7 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
         _evaluate(True, rec, k, tk, xc, ds, ist, cfg, fv, u5, sine, memo, f, 0, y)
         if rec:
             y[O_FV_SCHED] = fval
-            _measure(cfg, ds, fv, y)
+            _measure(cfg, ds, fv, sine, y)
             for j in range(N_OUT):
                 out[row, j] = y[j]
             row += 1
@@ -499,7 +554,7 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
                     acc = acc + f[i, j] * hb5[i]
                 xc[j] = xc[j] + acc
         _commit(ds)
-        ist[K] = k + 1
+        ist[I_STEP] = k + 1
         have_next = True
         phase += 1
         if phase == rec_every:
@@ -509,7 +564,7 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
 
 @njit
 def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
-    """Record the major evaluation of step ``ist[K]`` without changing the state."""
+    """Record the major evaluation of step ``ist[I_STEP]`` without changing the state."""
     work = (xc.copy(), ds.copy(), ist.copy(), f_ext.copy(), np.empty(5), np.empty(N_OUT),
             np.empty((1, 6)), _new_memo())
     return _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work)
@@ -519,15 +574,16 @@ def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
 def _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work):
     """:func:`peek` on copies of the state (no reference counting, as :func:`_steps`)."""
     xs, d2, i2, fv, u5, y, dx, memo = work
-    k = i2[K]
+    k = i2[I_STEP]
     tk = k * par[P_H]
     fval = _faults(tk, cfg, par, f_ext, fv)
     _sources(tk, cfg, i2, u_held, src_t, src_u, u5)
     en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
     rec = row >= 0  # always true; a run-time bool shares the compiled major evaluation
-    _evaluate(True, rec, k, tk, xs, d2, i2, cfg, fv, u5, _mains(tk, en), memo, dx, 0, y)
+    sine = _mains(tk, en)
+    _evaluate(True, rec, k, tk, xs, d2, i2, cfg, fv, u5, sine, memo, dx, 0, y)
     y[O_FV_SCHED] = fval
-    _measure(cfg, d2, fv, y)
+    _measure(cfg, d2, fv, sine, y)
     for j in range(N_OUT):
         out[row, j] = y[j]
     return row + 1

@@ -10,14 +10,16 @@ from __future__ import annotations
 from dablib_fmi.model import fdlibm
 from dablib_fmi.model._jit import njit
 from dablib_fmi.model.blockmath import clip, lookup, table
+from dablib_fmi.model.servomotor import INV_STROKE, STROKE
 
 __all__ = [
     "FILTER_A",
     "FILTER_C",
+    "ZOH_STEPS",
     "rod_sensor",
     "feedback_angle",
     "angle_to_pv",
-    "feedback_pv",
+    "feedback_backlash_f15",
     "controller",
     "ep_transducer",
 ]
@@ -25,10 +27,11 @@ __all__ = [
 #: Set-point filter 1/(0.30 s + 1), Simulink state-space realisation x' = A x + u, y = C x (§3.1).
 FILTER_A = -1.0 / 0.30
 FILTER_C = 1.0 / 0.30
-STROKE = 0.0381
-INV_STROKE = 1.0 / 0.0381
-_SENSOR_LO = -0.25 * 0.0381
-_SENSOR_HI = 1.25 * 0.0381
+#: The P-controller's ZOH (sample time 0.035 s) hits at the major steps k = 0 (mod ZOH_STEPS)
+#: of the 0.0025 s solver step (core-actuator.md §4.5, §6.5: an integer step count).
+ZOH_STEPS = 14
+_SENSOR_LO = -0.25 * STROKE
+_SENSOR_HI = 1.25 * STROKE
 _PI_DABLIB = 3.1415926  # the constant of the feedback angle block (not pi)
 _IDENTITY = table([-2.0, 2.0], [-2.0, 2.0])
 _EP = table([-1.00, -0.94, -0.54, 0.46, 0.86, 1.00], [-0.55, -0.55, -0.02, 0.02, 1.00, 1.00])
@@ -59,9 +62,10 @@ def angle_to_pv(phi: float) -> float:
 
 
 @njit(inline="always")
-def feedback_pv(yp: float) -> float:
-    """Positioner feedback PV [1] from the lever position yp [m] after the f15 backlash (§4.4)."""
-    return angle_to_pv(feedback_angle(yp))
+def feedback_backlash_f15(f15: float) -> float:
+    """Positioner feedback fault f15: width [m] of the feedback backlash, STROKE*clamp(f15, 0, 1)
+    (§4.4); 0 without the fault."""
+    return STROKE * 1.0 * clip(f15, 0.0, 1.0)
 
 
 @njit(inline="always")

@@ -12,6 +12,8 @@ from dablib_fmi.model._jit import njit
 from dablib_fmi.model.blockmath import clip, sgn
 
 __all__ = [
+    "STROKE",
+    "INV_STROKE",
     "P_ATM",
     "V0",
     "M0",
@@ -20,22 +22,25 @@ __all__ = [
     "travel_bound",
     "dead_band",
     "diaphragm_area",
-    "chamber",
+    "chamber_mass_rate",
+    "chamber_pressure_rate",
     "net_force",
     "supply_measurement",
     "chamber_measurement",
 ]
 
+#: Rated stroke of the rod [m] ('Scalling factor 1=0.0381m') and its reciprocal gain
+#: (core-actuator.md §3.1, §6.8 rule 3).  The one home of this number.
 STROKE = 0.0381
-INV_STROKE = 1.0 / 0.0381
+INV_STROKE = 1.0 / STROKE
 #: Atmospheric pressure [Pa] and chamber dead volume [m^3].
 P_ATM = 101325.0
 V0 = 0.0055
 #: Initial air mass [kg] = ((1/287)/293)*0.0055*101325 (§3.1, order of §6.8 rule 4).
 M0 = 1.0 / 287.0 / 293.0 * 0.0055 * 101325.0
 #: Limits of the position integrator x [m] (§3.1).
-X_LO = -0.05 * 0.0381
-X_HI = 1.25 * 0.0381
+X_LO = -0.05 * STROKE
+X_HI = 1.25 * STROKE
 #: Limits of the chamber pressure p [Pa] and air mass m [kg] integrators.
 P_HI = 700000.0
 M_HI = 0.1
@@ -65,18 +70,8 @@ def diaphragm_area(f10: float) -> float:
 
 
 @njit(inline="always")
-def chamber(
-    p: float, m: float, Pz: float, CVP: float, Ps_mem: float, Aef: float, X: float,
-    v_out: float, f9: float, f10: float,
-) -> tuple[float, float]:
-    """Chamber air-mass rate dm/dt [kg/s] and pressure rate dp/dt [Pa/s] (§4.10, §6.8 rule 4)."""
-    mdot = chamber_mass_rate(Pz, CVP, Ps_mem, f9, f10)
-    return mdot, chamber_pressure_rate(p, m, mdot, Aef, X, v_out)
-
-
-@njit(inline="always")
 def chamber_mass_rate(Pz: float, CVP: float, Ps_mem: float, f9: float, f10: float) -> float:
-    """Chamber air-mass rate dm/dt [kg/s] (first part of :func:`chamber`)."""
+    """Chamber air-mass rate dm/dt [kg/s] with the leaks f9, f10 (§4.10)."""
     Psrc = 0.0
     if CVP > 0.0 and Pz >= 120000.0:
         Psrc = Pz
@@ -92,7 +87,7 @@ def chamber_mass_rate(Pz: float, CVP: float, Ps_mem: float, f9: float, f10: floa
 def chamber_pressure_rate(
     p: float, m: float, mdot: float, Aef: float, X: float, v_out: float
 ) -> float:
-    """Chamber pressure rate dp/dt [Pa/s] for the mass rate ``mdot`` (part 2 of :func:`chamber`)."""
+    """Chamber pressure rate dp/dt [Pa/s] for the mass rate ``mdot`` (§4.10, §6.8 rule 4)."""
     V = V0 + Aef * X
     return p * (mdot / m * V - Aef * v_out) * 1.0 / V
 

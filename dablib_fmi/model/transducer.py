@@ -9,7 +9,7 @@ from __future__ import annotations
 from dablib_fmi.model._jit import njit
 from dablib_fmi.model.blockmath import clip
 
-__all__ = ["tranducer"]
+__all__ = ["tranducer", "flow_measurement_f19"]
 
 
 @njit(inline="always")
@@ -25,3 +25,10 @@ def tranducer(x: float, inv_span: float, fs: float, en: bool, sine: float, noise
     if en:
         return clip((v + sine) + noise, 0.0, 1.0)
     return clip(v, 0.0, 1.0)
+
+
+@njit(inline="always")
+def flow_measurement_f19(F: float, f19: float, en: bool, sine: float, noise: float) -> float:
+    """Flow rate sensor fault f19: the measured flow F' [1] of F [t/h] (span 40 t/h) through a
+    Tranducer whose sensor fault is f19 (blocks.md §4.2, §9)."""
+    return tranducer(F, 1.0 / 40.0, f19, en, sine, noise)

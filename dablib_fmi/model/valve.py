@@ -13,10 +13,11 @@ import numpy as np
 from dablib_fmi.model import fdlibm
 from dablib_fmi.model._jit import njit
 from dablib_fmi.model.blockmath import clip, lookup, memo_hit, memo_store, table
+from dablib_fmi.model.servomotor import INV_STROKE
 
 __all__ = [
     "LN10", "vapour_pressure", "water_density", "valve_opening", "valve_inlet", "plug_force",
-    "valve_flow_rate", "valve_flow", "control_valve", "bypass_flow", "bypass_valve", "new_cache",
+    "valve_flow_rate", "valve_flow", "control_valve", "bypass_flow", "bypass_valve",
 ]
 
 #: ln(10) with fdlibm's log, as the vapour-pressure block forms it (§6.8 rule 1); the literal
@@ -26,9 +27,6 @@ LN10 = 2.302585092994046
 _EXP5 = 148.4131591025766
 #: Plug force (u1-u2)*pi*D*D/4e6 with D = 50 mm, left to right as the Fcn block writes it (§4.8).
 _PI = math.pi
-#: Stroke [m] and its reciprocal gain (§6.8 rule 3).
-STROKE = 0.0381
-INV_STROKE = 1.0 / 0.0381
 
 # Recovery coefficient Km over 100*X (§4.8 'Km').
 _KM = table([0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 99.0, 100.0],
@@ -77,11 +75,6 @@ CACHE_SIZE = 12
 _C_T1, _C_PV, _C_XE, _C_KEQ, _C_RHOT, _C_COMP = 0, 1, 2, 3, 4, 5
 # valve_opening: keys X, f2, f3, f6 at 6..9 (compared bit for bit) -> Kv, Km
 _C_KX, _C_KV, _C_KM = 6, 10, 11
-
-
-def new_cache() -> np.ndarray:
-    """An empty memo array for :func:`valve_flow`."""
-    return np.full(CACHE_SIZE, np.nan)
 
 
 @njit(inline="always")
@@ -172,7 +165,7 @@ def valve_flow(
     """Control valve: plug force Fvc [N] and flow Fv [t/h] (§4.8, §4.9).
 
     X is the true rod position [m] (0 = fully open); P1, P2 [Pa] absolute; T1 [degC];
-    f2, f3, f5, f6 the fault strengths (clipped here).  ``cache`` (see :func:`new_cache`)
+    f2, f3, f5, f6 the fault strengths (clipped here).  ``cache`` (CACHE_SIZE NaNs at first)
     memoises exp() and the temperature terms on their exact arguments, which changes no bit
     of the result.  The parts (:func:`valve_opening`, :func:`valve_inlet`,
     :func:`plug_force`, :func:`valve_flow_rate`) let the solver skip the flow where only

@@ -231,12 +231,12 @@ class Engine:
     @property
     def time(self) -> float:
         """Current simulation time t_k = k*h [s]."""
-        return int(self.ist[K.K]) * self.step_size
+        return int(self.ist[K.I_STEP]) * self.step_size
 
     @property
     def steps(self) -> int:
         """Solver steps taken so far (k)."""
-        return int(self.ist[K.K])
+        return int(self.ist[K.I_STEP])
 
     # ---- held-input stepping (FMI co-simulation) ----
     def set_inputs(self, CV=None, P1=None, P2=None, T1=None, Pz=None, f=None) -> None:

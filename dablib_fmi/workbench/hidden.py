@@ -66,11 +66,9 @@ class CustomScenario:
 
     def record(self) -> dict:
         """JSON-able description (end = None for never)."""
-        from dablib_fmi.workbench.plans import _schedule_record
-
         return {"name": self.name, "t_stop": self.t_stop, "t_on": self.t_on,
                 "t_hor": self.t_hor, "noise_seed": self.noise_seed, "as_wired": self.as_wired,
-                "faults": [_schedule_record(f) for f in self.faults]}
+                "faults": [f.record() for f in self.faults]}
 
 
 # --------------------------------------------------------------------------------------------
@@ -358,9 +356,7 @@ def load_answer_key(path: str | os.PathLike) -> dict:
 
 def key_schedules(entry: dict) -> list[FaultSchedule]:
     """The FaultSchedules of one answer-key scenario entry."""
-    return [FaultSchedule(f["fault"], f["strength"], f["start"],
-                          math.inf if f["end"] is None else f["end"],
-                          f["development_time"], f["direction"]) for f in entry["faults"]]
+    return [FaultSchedule.from_record(f) for f in entry["faults"]]
 
 
 def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,

@@ -164,7 +164,7 @@ def step1_plan(faults=None, modes=None, *, runs: int = 1, first_seed: int = 0,
             definition = {
                 "kind": "dgen", "scenario_id": sc.name, "fault": sc.fault, "mode": sc.mode,
                 "seed": seed, "t_stop": ts, "horizon": sc.horizon,
-                "fault_schedule": _schedule_record(sched) if sc.fault else None,
+                "fault_schedule": sched.record() if sc.fault else None,
             }
             plan.append(RunSpec(
                 run_id=run_id_for(sc.name, seed), scenario_id=sc.name, kind="dgen",
@@ -172,11 +172,3 @@ def step1_plan(faults=None, modes=None, *, runs: int = 1, first_seed: int = 0,
                 zone={"benchmark": "I", "t_on": t_on, "t_hor": t_hor},
                 definition=definition))
     return plan
-
-
-def _schedule_record(s) -> dict:
-    """A FaultSchedule as JSON-able dict (end = None for never)."""
-    return {"fault": int(s.fault), "strength": float(s.strength), "start": float(s.start),
-            "end": None if math.isinf(s.end) else float(s.end),
-            "development_time": float(s.development_time), "direction": int(s.direction)}
-

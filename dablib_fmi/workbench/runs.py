@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import io
 import json
-import math
 import os
 import platform
 import socket
@@ -108,8 +107,7 @@ def execute(spec: RunSpec, cfg: GenConfig, sink: Callable | None = None) -> dict
         from dablib_fmi.model.faults import FaultSchedule
         from dablib_fmi.workbench.hidden import run_cordgen
 
-        scheds = [FaultSchedule(**{**d, "end": math.inf if d["end"] is None else d["end"]})
-                  for d in spec.faults]
+        scheds = [FaultSchedule.from_record(d) for d in spec.faults]
         data, fault_col = run_cordgen(scheds, spec.t_stop, as_wired=spec.as_wired,
                                       solver=cfg.solver, step_size=cfg.step_size,
                                       noise_seed=spec.seed, progress=progress)
