@@ -406,8 +406,9 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
 
 
 @njit(inline="always")
-def _channel_noise(ds, c):
-    return _noise_value(ds[NOISE_V1 + c], ds[NOISE_W + c])
+def _noise(ds, c, en):
+    """The held white-noise value of channel ``c`` at this step, 0 without disturbances."""
+    return _noise_value(ds[NOISE_V1 + c], ds[NOISE_W + c]) if en else 0.0
 
 
 @njit(_nrt=False)
@@ -423,24 +424,15 @@ def _measure(cfg, ds, fv, sine, y):
         y[O_FM] = np.nan
         return
     en = cfg[C_NOISE] == 1
-    s = sine
-    n_p1 = _channel_noise(ds, CH_P1) if en else 0.0
-    n_p2 = _channel_noise(ds, CH_P2) if en else 0.0
-    n_t1 = _channel_noise(ds, CH_T1) if en else 0.0
-    n_x = _channel_noise(ds, CH_X) if en else 0.0
-    n_f = _channel_noise(ds, CH_F) if en else 0.0
-    y[O_P1M] = tranducer(y[O_P1], 1.0 / 4000000.0, 0.0, en, s, n_p1)
-    y[O_P2M] = tranducer(y[O_P2], 1.0 / 4000000.0, 0.0, en, s, n_p2)
-    y[O_T1M] = tranducer(y[O_T1], 1.0 / 200.0, 0.0, en, s, n_t1)
-    y[O_XM] = tranducer(y[O_XM], 1.0, 0.0, en, s, n_x)
-    y[O_FM] = flow_measurement_f19(y[O_F], fv[F19], en, s, n_f)
+    y[O_P1M] = tranducer(y[O_P1], 1.0 / 4000000.0, 0.0, en, sine, _noise(ds, CH_P1, en))
+    y[O_P2M] = tranducer(y[O_P2], 1.0 / 4000000.0, 0.0, en, sine, _noise(ds, CH_P2, en))
+    y[O_T1M] = tranducer(y[O_T1], 1.0 / 200.0, 0.0, en, sine, _noise(ds, CH_T1, en))
+    y[O_XM] = tranducer(y[O_XM], 1.0, 0.0, en, sine, _noise(ds, CH_X, en))
+    y[O_FM] = flow_measurement_f19(y[O_F], fv[F19], en, sine, _noise(ds, CH_F, en))
     if block == BLOCK_EXTACT:
-        n_pz = _channel_noise(ds, CH_PZ) if en else 0.0
-        n_cvi = _channel_noise(ds, CH_CVI) if en else 0.0
-        n_ps = _channel_noise(ds, CH_PS) if en else 0.0
-        y[O_PZM] = tranducer(y[O_PZM], 1.0, 0.0, en, s, n_pz)
-        y[O_CVIM] = tranducer(y[O_CVIM], 1.0, 0.0, en, s, n_cvi)
-        y[O_PSM] = tranducer(y[O_PSM], 1.0, 0.0, en, s, n_ps)
+        y[O_PZM] = tranducer(y[O_PZM], 1.0, 0.0, en, sine, _noise(ds, CH_PZ, en))
+        y[O_CVIM] = tranducer(y[O_CVIM], 1.0, 0.0, en, sine, _noise(ds, CH_CVI, en))
+        y[O_PSM] = tranducer(y[O_PSM], 1.0, 0.0, en, sine, _noise(ds, CH_PS, en))
 
 
 @njit(inline="always")

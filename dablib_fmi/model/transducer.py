@@ -30,5 +30,5 @@ def tranducer(x: float, inv_span: float, fs: float, en: bool, sine: float, noise
 @njit(inline="always")
 def flow_measurement_f19(F: float, f19: float, en: bool, sine: float, noise: float) -> float:
     """Flow rate sensor fault f19: the measured flow F' [1] of F [t/h] (span 40 t/h) through a
-    Tranducer whose sensor fault is f19 (blocks.md §4.2, §9)."""
+    Tranducer whose sensor fault is f19: F' = F'(1 - f19) (blocks.md §4.2, §9.3)."""
     return tranducer(F, 1.0 / 40.0, f19, en, sine, noise)
