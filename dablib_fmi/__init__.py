@@ -14,8 +14,7 @@ from dablib_fmi.model.faults import FaultSchedule
 from dablib_fmi.sim.blocks import Inputs, act, cordgen, dgen, extact, procact
 from dablib_fmi.sim.engine import Engine, Result
 from dablib_fmi.sim.scenarios import MODES, all_scenarios, scenario, valid_modes
-
-__version__ = "0.1.0"
+from dablib_fmi.version import __version__
 
 __all__ = [
     "Engine",

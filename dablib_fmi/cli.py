@@ -1,7 +1,10 @@
-"""Command line: ``dablib-fmi dgen | plot | build`` (interface.md §1).
+"""Command line: ``dablib-fmi dgen | plot | build | benchmark | hidden | score`` (interface.md §1).
 
-Errors in the arguments exit with code 2 and a message naming the parameter; nothing is
-written then.  The sub-commands mirror the Python API (:func:`dablib_fmi.sim.blocks.dgen`).
+``dgen`` runs one DGen scenario (:func:`dablib_fmi.sim.blocks.dgen`, or DGen.fmu), ``plot``
+draws a run, ``build`` builds the FMUs; ``benchmark``, ``hidden`` and ``score`` are the
+workbench's (:mod:`dablib_fmi.workbench.commands`, docs/workbench.md).  Errors in the arguments
+exit with code 2 and a message naming the parameter; nothing is written then.  The
+sub-commands import what they need when they run, so that ``--help`` stays fast.
 """
 
 from __future__ import annotations

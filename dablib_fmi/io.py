@@ -11,6 +11,7 @@ import json
 import math
 import os
 import tempfile
+import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -18,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["atomic_path", "write_csv", "read_csv", "write_table", "sha256_file",
-           "json_safe", "write_json"]
+           "json_safe", "write_json", "write_zip",
+           "read_json_document"]
 
 
 @contextmanager
@@ -107,3 +109,38 @@ def write_json(path: str | os.PathLike, obj) -> None:
     text = json.dumps(json_safe(obj), indent=1, allow_nan=False) + "\n"
     with atomic_path(path) as tmp:
         tmp.write_text(text)
+
+
+#: Time stamp of every zip member: reproducible archives (identical content, identical bytes).
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+def write_zip(path: str | os.PathLike, members: dict[str, bytes], *,
+              executable: tuple[str, ...] = ()) -> None:
+    """Write a deflated zip archive (an FMU, an SSP) atomically, members in sorted order.
+
+    Every member has the time stamp :data:`ZIP_DATE`; members whose name starts with one of
+    ``executable`` get mode 0755, the others 0644.
+    """
+    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(members):
+            zi = zipfile.ZipInfo(name, ZIP_DATE)
+            zi.compress_type = zipfile.ZIP_DEFLATED
+            zi.external_attr = (0o755 if name.startswith(executable) else 0o644) << 16
+            zf.writestr(zi, members[name])
+
+
+def read_json_document(path: str | os.PathLike, format_id: str, what: str, *,
+                       missing_hint: str = "") -> dict:
+    """Read a dablib-fmi JSON document whose ``format`` is ``format_id`` (a manifest, an answer
+    key); ValueError naming the file and ``what`` it should be otherwise."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{what} {str(path)!r} does not exist{missing_hint}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{what} {str(path)!r} is not readable JSON: {exc}") from None
+    if not isinstance(doc, dict) or doc.get("format") != format_id:
+        raise ValueError(f"{str(path)!r} is not a dablib-fmi {what}")
+    return doc

@@ -36,7 +36,6 @@ RECORDED_COLUMNS = (("CV", "CV"), ("F_t_per_h", "F"), ("P1_meas", "P1_meas"),
                     ("F_meas", "F_meas"))
 STEP = 0.0025  # solver step and output interval [s]
 T_STOP = 50.0  # [s]
-SCOPE_COLOURS = ("#e6c200", "magenta", "cyan", "red", "green")  # Simulink scope order
 
 
 def simulate(noise: bool = True) -> Result:
@@ -117,27 +116,18 @@ def compare_recorded(res: Result, path: Path) -> tuple[bool, float, int]:
 
 def plot(res: Result, path: Path) -> None:
     """Write the Figure 29 scope: [CV, X', P1'-P2', F', CV-X'] over 0-50 s."""
-    import matplotlib
+    from dablib_fmi.workbench.plots import pyplot, save_figure, scope
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    t = res["t"]
     traces = (("CV", res["CV"]), ("X'", res["X_meas"]),
               ("P1' - P2'", res["P1_meas"] - res["P2_meas"]), ("F'", res["F_meas"]),
               ("CV - X'", res["CV"] - res["X_meas"]))
-    fig, ax = plt.subplots(figsize=(9, 5))
-    ax.set_facecolor("black")
-    for (label, y), colour in zip(traces, SCOPE_COLOURS):
-        ax.plot(t, y, color=colour, lw=0.9, label=label)
+    fig, ax = pyplot().subplots(figsize=(9, 5))
+    scope(ax, res["t"], traces)
     ax.axvline(15.0, color="white", lw=0.5, ls=":")
     ax.set(xlim=(0, T_STOP), ylim=(-0.02, 1.05), xlabel="t [s]", ylabel="normalised [1]",
            title="Example I: Act, CV 0.5 -> 1.0 at 25 s, f2 abrupt at 15 s (noise on)")
-    ax.grid(color="0.4", lw=0.4)
-    ax.legend(loc="center right", fontsize=8, facecolor="0.15", labelcolor="white")
     fig.tight_layout()
-    fig.savefig(path, dpi=100, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -34,7 +34,6 @@ LUBLIN = "lublin-actuator3-2001-10-11.csv"
 T_SKIP = 30.0  # start-up transient left out of the statistics [s]
 WINDOW = (1680.0, 1800.0)  # Figure 30 [s]
 DP_DATA = "mean((P1-P2)/4 MPa) data (spec, 1 h: 0.2350)"
-SCOPE_COLOURS = ("#e6c200", "magenta", "cyan")  # model, error, measurement (Simulink order)
 
 
 def load(data_dir: Path) -> np.ndarray:
@@ -167,10 +166,7 @@ def write_report(path: Path, table: list[Metric], extra: dict[str, float], noise
 
 def plot(data: np.ndarray, res: Result, path: Path) -> None:
     """Write the Figure 30 window (1680-1800 s): X and F panels, model / error / measured."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from dablib_fmi.workbench.plots import pyplot, save_figure, scope
 
     t = res["t"]
     sel = (t >= WINDOW[0]) & (t <= WINDOW[1])
@@ -178,23 +174,20 @@ def plot(data: np.ndarray, res: Result, path: Path) -> None:
     # The scopes sample the measurement, linearly interpolated as From File does, every 0.1 s.
     x_meas = np.interp(t_w, data["t_s"], data["X_pct"] / 100.0)
     f_meas = np.interp(t_w, data["t_s"], data["F_t_per_h"] / 40.0)
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(9, 7))
+    fig, axes = pyplot().subplots(2, 1, sharex=True, figsize=(9, 7))
     panels = (("X'", res["X_meas"][sel], x_meas, "L74_20X"),
               ("F'", res["F_meas"][sel], f_meas, "F74_00"))
     for ax, (name, model, meas, tag) in zip(axes, panels):
-        ax.set_facecolor("black")
-        ax.plot(t_w, model, color=SCOPE_COLOURS[0], lw=0.9, label=f"{name} model")
-        ax.plot(t_w, meas - model, color=SCOPE_COLOURS[1], lw=0.9,
-                label="modelling error (measured - model)")
-        ax.plot(t_w, meas, color=SCOPE_COLOURS[2], lw=0.9, label=f"{tag} process")
+        scope(ax, t_w, ((f"{name} model", model),
+                        ("modelling error (measured - model)", meas - model),
+                        (f"{tag} process", meas)),
+              legend={"loc": "upper right", "fontsize": 8, "facecolor": "0.15",
+                      "labelcolor": "white"})
         ax.set(ylim=(-0.2, 1.0), ylabel=f"{name} [1]")
-        ax.grid(color="0.4", lw=0.4)
-        ax.legend(loc="upper right", fontsize=8, facecolor="0.15", labelcolor="white")
     axes[0].set_title("Example II: Act vs. Lublin Actuator 3 data, 11.10.2001 (Figure 30)")
     axes[1].set(xlabel="t [s]", xlim=WINDOW)
     fig.tight_layout()
-    fig.savefig(path, dpi=100, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -30,10 +30,9 @@ from dablib_fmi.io import write_csv
 #: Per-cycle minimum of F' read from Figure 31: cycle start [s] -> value
 FIG31_F_MIN = {900: 0.16, 1000: 0.26, 1100: 0.40, 1200: 0.45, 1300: 0.61, 1400: 0.79,
                1500: 0.93}
-#: Simulink scope colours in the scope's input order CV, P1', P2', X', F', T1', f
-SCOPE = (("CV", "CV", "#e6c200"), ("P1_meas", "P1'", "magenta"), ("P2_meas", "P2'", "cyan"),
-         ("X_meas", "X'", "red"), ("F_meas", "F'", "green"), ("T1_meas", "T1'", "#4060ff"),
-         ("f", "f13", "#fff27a"))
+#: The scope's inputs in order (colours: dablib_fmi.workbench.plots.SCOPE_COLOURS)
+SCOPE = (("CV", "CV"), ("P1_meas", "P1'"), ("P2_meas", "P2'"), ("X_meas", "X'"),
+         ("F_meas", "F'"), ("T1_meas", "T1'"), ("f", "f13"))
 
 Check = tuple[str, str, str, bool]
 
@@ -118,24 +117,18 @@ def checks(res: Result) -> list[Check]:
 
 def plot(res: Result, path: Path) -> None:
     """Write the Figure 31 scope: CV, P1', P2', X', F', T1', f over the run (at most 2100 s)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from dablib_fmi.workbench.plots import pyplot, save_figure, scope
 
     t = res["t"]
-    fig, ax = plt.subplots(figsize=(10, 5.5))
-    ax.set_facecolor("black")
-    for name, label, colour in SCOPE:
-        ax.plot(t, res[name], color=colour, lw=0.6, label=label)
+    fig, ax = pyplot().subplots(figsize=(10, 5.5))
+    scope(ax, t, [(label, res[name]) for name, label in SCOPE], lw=0.6,
+          legend={"loc": "upper center", "bbox_to_anchor": (0.5, -0.12), "ncol": 7,
+                  "fontsize": 8})
     ax.set(xlim=(0.0, min(2100.0, float(t[-1]))), ylim=(0.0, 1.02), xlabel="t [s]",
            ylabel="normalised [1]",
            title="Example III: DGen, f13 incipient (900 s -> 1800 s), noise on, 1-s samples")
-    ax.grid(color="0.4", lw=0.4)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=7, fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=100, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -30,7 +30,6 @@ from dablib_fmi.sim.example4 import checks, run_example4
 
 T_STOP = 150.0  # [s]
 T_FAST = 50.0  # [s]
-SCOPE_COLOURS = ("#e6c200", "magenta", "cyan", "red", "green")  # Simulink scope order
 #: check name -> (label, Figure 32 reading, band low, band high) from examples.md §4.
 CHECKS = {
     "PV_0": ("PV'(0)", "0.45", 0.448, 0.452),
@@ -62,24 +61,15 @@ def _print_checks(title: str, values: dict[str, float]) -> None:
 
 def plot(data: np.ndarray, path: Path, t_stop: float) -> None:
     """Write the Figure 32 scope: [SP, CV, X', F', PV'] over the run."""
-    import matplotlib
+    from dablib_fmi.workbench.plots import pyplot, save_figure, scope
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    t = data["t"]
-    fig, ax = plt.subplots(figsize=(9, 5))
-    ax.set_facecolor("black")
-    for (label, name), colour in zip((("SP", "SP"), ("CV", "CV"), ("X'", "X_meas"),
-                                      ("F'", "F_meas"), ("PV'", "PV_meas")), SCOPE_COLOURS):
-        ax.plot(t, data[name], color=colour, lw=0.9, label=label)
+    fig, ax = pyplot().subplots(figsize=(9, 5))
+    scope(ax, data["t"], [(label, data[name]) for label, name in (
+        ("SP", "SP"), ("CV", "CV"), ("X'", "X_meas"), ("F'", "F_meas"), ("PV'", "PV_meas"))])
     ax.set(xlim=(0, t_stop), ylim=(0, 1.02), xlabel="t [s]", ylabel="normalised [1]",
            title="Example IV: tank level control with ProcAct, ProcBV, ProcTran (noise on)")
-    ax.grid(color="0.4", lw=0.4)
-    ax.legend(loc="center right", fontsize=8, facecolor="0.15", labelcolor="white")
     fig.tight_layout()
-    fig.savefig(path, dpi=100, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def compare_masters(ssp: Path, t_stop: float) -> int:

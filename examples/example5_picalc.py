@@ -54,15 +54,12 @@ def run(sig: dict[str, np.ndarray]) -> PICalcTrace:
 
 def plot(sig: dict[str, np.ndarray], trace: PICalcTrace, path: Path) -> None:
     """Write the scopes of Figure 33: decision signals and running indexes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from dablib_fmi.workbench.plots import pyplot, save_figure
 
     t = sig["t"]
     names_in = ("fs", "DD", "PID", "CID", "FFID")
     names_out = ("t_dt", "t_drt", "r_fd", "r_td", "fs_d", "dacc")
-    fig, axes = plt.subplots(len(names_in) + len(names_out), 1, sharex=True, figsize=(8, 12))
+    fig, axes = pyplot().subplots(len(names_in) + len(names_out), 1, sharex=True, figsize=(8, 12))
     for ax, name in zip(axes, names_in):
         ax.step(t, sig[name], where="post", lw=0.9, color="tab:blue")
         ax.set_ylabel(name)
@@ -74,8 +71,7 @@ def plot(sig: dict[str, np.ndarray], trace: PICalcTrace, path: Path) -> None:
     axes[0].set_title("Example V: PICalc on the exemplary FDI decision (Figure 33)")
     axes[-1].set(xlabel="t [s]", xlim=(0, 100))
     fig.tight_layout()
-    fig.savefig(path, dpi=90, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
 
 
 def main(argv: list[str] | None = None) -> int:

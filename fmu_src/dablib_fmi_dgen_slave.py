@@ -5,12 +5,12 @@ A thin adapter: the variables and the model live in the installed dablib_fmi pac
 Python.  Build with `dablib-fmi build`.
 """
 
-from dablib_fmi.fmi.slave import FmuSlave, pin_module
+from dablib_fmi.fmi.slave import DGenSlave, pin_module
 
 pin_module(globals())  # works around pythonfmu 0.7.0's exit crash, see pin_module
 
 
-class DGen(FmuSlave):
+class DGen(DGenSlave):
     """FMI 2.0 co-simulation slave DGen (interface.md §2)."""
 
     model = "DGen"

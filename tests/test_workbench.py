@@ -22,8 +22,8 @@ import pytest
 
 from dablib_fmi.cli import main
 from dablib_fmi.model.faults import FaultSchedule
-from dablib_fmi.sim.blocks import cordgen, dgen
-from dablib_fmi.workbench.hidden import load_scenarios, run_cordgen
+from dablib_fmi.sim.blocks import cordgen, dgen, run_cordgen
+from dablib_fmi.workbench.hidden import load_scenarios
 from dablib_fmi.workbench.manifest import load_manifest
 from dablib_fmi.workbench.progress import Progress
 from dablib_fmi.workbench.runs import read_run

@@ -34,8 +34,11 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from dablib_fmi import __version__
-from dablib_fmi.fmi.variables import BUILD_INFO, FMUS, FmuSpec, source_digest
+from dablib_fmi.digest import model_digest
+from dablib_fmi.fmi.ssp import SSP_FMUS, write_example4_ssp
+from dablib_fmi.fmi.variables import BUILD_INFO, DISPLAY_UNITS, FMUS, UNITS, FmuSpec
+from dablib_fmi.io import write_zip
+from dablib_fmi.version import __version__
 
 __all__ = ["FMU_NAMES", "FMU_SRC", "build_all", "build_fmu", "model_description", "main"]
 
@@ -46,17 +49,6 @@ SHIM_SOURCE = "dablib_fmi_shim.c"
 INNER_LIB = "libpythonfmu-export.so"
 #: DefaultExperiment of every FMU [s].
 DEFAULT_EXPERIMENT = {"startTime": "0", "stopTime": "1500", "stepSize": "1"}
-_UNITS = {
-    "1": {},
-    "s": {"s": "1"},
-    "Pa": {"kg": "1", "m": "-1", "s": "-2"},
-    "degC": {"K": "1", "offset": "273.15"},
-    "t/h": {"kg": "1", "s": "-1", "factor": repr(1000.0 / 3600.0)},
-    "m": {"m": "1"},
-    "m2": {"m": "2"},
-    "m3/h": {"m": "3", "s": "-1", "factor": repr(1.0 / 3600.0)},
-}
-_DISPLAY_UNITS = {"Pa": (("kPa", "0.001"), ("MPa", "1e-06"), ("bar", "1e-05"))}
 _LOG_CATEGORIES = (
     ("logStatusWarning", "Log messages with fmi2Warning status."),
     ("logStatusDiscard", "Log messages with fmi2Discard status."),
@@ -64,7 +56,6 @@ _LOG_CATEGORIES = (
     ("logStatusFatal", "Log messages with fmi2Fatal status."),
     ("logAll", "Log all messages."),
 )
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 def _pythonfmu_version() -> str:
@@ -110,11 +101,11 @@ def model_description(spec: FmuSpec, guid: str) -> bytes:
     })
     used = {v.unit for v in spec.variables if v.unit}
     units = ET.SubElement(root, "UnitDefinitions")
-    for name, base in _UNITS.items():
+    for name, base in UNITS.items():
         if name in used:
             u = ET.SubElement(units, "Unit", {"name": name})
             ET.SubElement(u, "BaseUnit", base)
-            for dname, factor in _DISPLAY_UNITS.get(name, ()):
+            for dname, factor in DISPLAY_UNITS.get(name, ()):
                 ET.SubElement(u, "DisplayUnit", {"name": dname, "factor": factor})
     cats = ET.SubElement(root, "LogCategories")
     for name, text in _LOG_CATEGORIES:
@@ -264,17 +255,6 @@ def _guid(spec: FmuSpec, members: dict[str, bytes]) -> str:
     return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "dablib-fmi:" + h.hexdigest())) + "}"
 
 
-def _write_zip(path: Path, members: dict[str, bytes]) -> None:
-    tmp = path.with_suffix(".fmu.part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name in sorted(members):
-            zi = zipfile.ZipInfo(name, _ZIP_DATE)
-            zi.compress_type = zipfile.ZIP_DEFLATED
-            zi.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
-            zf.writestr(zi, members[name])
-    os.replace(tmp, path)
-
-
 def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
               validate: bool = True) -> Path:
     """Build one FMU into ``out_dir`` (see the module docstring); returns its path."""
@@ -282,7 +262,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
     stage.mkdir(parents=True, exist_ok=True)
     info = stage / BUILD_INFO
     info.write_text(json.dumps({"model": spec.name, "version": __version__,
-                                "digest": source_digest(),
+                                "digest": model_digest(),
                                 "pythonfmu": _pythonfmu_version()}, indent=1) + "\n")
     raw = _pythonfmu_build(spec, work, info)
     with zipfile.ZipFile(raw) as zf:
@@ -297,7 +277,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
     members["modelDescription.xml"] = model_description(spec, _guid(spec, members))
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{spec.name}.fmu"
-    _write_zip(path, members)
+    write_zip(path, members, executable=("binaries/",))
     if validate:
         from fmpy.validation import validate_fmu
 
@@ -330,7 +310,6 @@ def build_all(out_dir: str | os.PathLike = "dist", names: tuple[str, ...] | None
         work = Path(tmp)
         shim = _compile_shim(work)
         paths = [build_fmu(FMUS[n], out, shim, work, validate=validate) for n in names]
-    from dablib_fmi.fmi.ssp import SSP_FMUS, write_example4_ssp
 
     if set(SSP_FMUS) <= set(names):  # every FMU of the Example IV system was built
         paths.append(write_example4_ssp(out / "Example4.ssp", out))

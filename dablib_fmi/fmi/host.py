@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dablib_fmi.digest import model_digest
+from dablib_fmi.fmi.build import build_all
 from dablib_fmi.io import sha256_file
 from dablib_fmi.sim.blocks import DGEN_COLUMNS
 from dablib_fmi.sim.engine import SOLVERS, check_step
@@ -35,12 +37,9 @@ def default_fmu(name: str) -> Path:
     Built on first use into ``$DABLIB_FMI_FMU_DIR`` or ``~/.cache/dablib-fmi/fmu/<digest>/``
     (the digest of the installed sources, so a changed package builds afresh).
     """
-    from dablib_fmi.fmi.build import build_all
-    from dablib_fmi.fmi.variables import source_digest
-
     base = os.environ.get("DABLIB_FMI_FMU_DIR") or os.path.join(
         os.path.expanduser("~"), ".cache", "dablib-fmi", "fmu")
-    folder = Path(base) / source_digest()
+    folder = Path(base) / model_digest()
     path = folder / f"{name}.fmu"
     if not path.exists():
         build_all(folder, (name,))

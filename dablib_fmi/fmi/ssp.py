@@ -21,7 +21,6 @@ wrong causality, mismatched units) and raises :class:`SspError` naming the culpr
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import subprocess
@@ -33,7 +32,10 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
+from dablib_fmi.fmi.variables import UNITS, signed32
+from dablib_fmi.io import write_zip
 from dablib_fmi.sim.example4 import TRANSDUCERS
+from dablib_fmi.version import __version__
 
 __all__ = ["SspError", "COMPONENTS", "CONNECTIONS", "SSP_FMUS", "SIGNALS", "COMM_STEP",
            "write_example4_ssp", "check_ssp", "run_fmpy", "run_libcosim"]
@@ -49,11 +51,6 @@ class SspError(ValueError):
     """An SSP archive that does not match its FMUs (the message names the file or variable)."""
 
 
-def _signed32(v: int) -> int:
-    v = int(v) % (1 << 32)
-    return v - (1 << 32) if v >= (1 << 31) else v
-
-
 #: component name -> (FMU model, {parameter: value}).  Names are never prefixes of each other
 #: (fmpy matches parameters by name prefix).
 COMPONENTS: dict[str, tuple[str, dict[str, float | int]]] = {
@@ -63,7 +60,7 @@ COMPONENTS: dict[str, tuple[str, dict[str, float | int]]] = {
     "Controller": ("Controller", {"SP": 0.5, "gain": 100.0, "time_constant": 0.5}),
     "ProcAct": ("ProcAct", {}),
     "ProcBV": ("ProcBV", {}),
-    **{f"{n}_tran": ("ProcTran", {"scale": span, "seed": _signed32(seed), "EN": 1,
+    **{f"{n}_tran": ("ProcTran", {"scale": span, "seed": signed32(seed), "EN": 1,
                                   "fault": fault})
        for n, (span, seed, fault) in TRANSDUCERS.items()},
 }
@@ -118,9 +115,6 @@ def _connector_kinds() -> dict[tuple[str, str], str]:
 
 
 def _ssd(fmu_vars: dict[str, dict]) -> bytes:
-    from dablib_fmi import __version__
-    from dablib_fmi.fmi.build import _UNITS
-
     for p, u in NS.items():
         ET.register_namespace(p, u)
     q = {p: (lambda t, u=u: f"{{{u}}}{t}") for p, u in NS.items()}
@@ -165,7 +159,7 @@ def _ssd(fmu_vars: dict[str, dict]) -> bytes:
     units = ET.SubElement(root, ssd("Units"))
     for uname in sorted(used_units):
         u = ET.SubElement(units, ssc("Unit"), {"name": uname})
-        ET.SubElement(u, ssc("BaseUnit"), _UNITS[uname])
+        ET.SubElement(u, ssc("BaseUnit"), UNITS[uname])
     ET.SubElement(root, ssd("DefaultExperiment"), {"startTime": "0.0", "stopTime": "150.0"})
     ET.indent(root, "  ")
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, "utf-8") + b"\n"
@@ -187,12 +181,7 @@ def write_example4_ssp(path: str | os.PathLike, fmu_dir: str | os.PathLike) -> P
     members = {"SystemStructure.ssd": _ssd(fmu_vars)}
     for model in SSP_FMUS:
         members[f"resources/{model}.fmu"] = (fmu_dir / f"{model}.fmu").read_bytes()
-    tmp = path.with_suffix(".ssp.part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name, data in members.items():
-            zf.writestr(zipfile.ZipInfo(name, (1980, 1, 1, 0, 0, 0)), data,
-                        zipfile.ZIP_DEFLATED)
-    os.replace(tmp, path)
+    write_zip(path, members)
     check_ssp(path)
     return path
 
@@ -369,7 +358,3 @@ def run_libcosim(ssp: str | os.PathLike, t_stop: float = 150.0, step: float = CO
                                + (proc.stdout + proc.stderr)[-3000:])
         return np.load(out)
 
-
-def summary(rows: np.ndarray) -> str:
-    """A one-line JSON of the last row (for logs)."""
-    return json.dumps({n: float(rows[n][-1]) for n in rows.dtype.names})

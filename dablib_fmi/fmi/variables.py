@@ -12,20 +12,30 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from dablib_fmi.model import kernel as K
-from dablib_fmi.model._jit import _package_digest
 from dablib_fmi.model.faults import N_FAULTS
 from dablib_fmi.sim.engine import DEFAULT_SEEDS
 from dablib_fmi.sim.scenarios import MODES
 
-__all__ = ["Var", "FmuSpec", "FMUS", "PLANT_FMUS", "BUILD_INFO", "source_digest"]
+__all__ = ["Var", "FmuSpec", "FMUS", "PLANT_FMUS", "BUILD_INFO", "UNITS", "DISPLAY_UNITS",
+           "signed32"]
 
 #: Build information file in every FMU's resources/ (written by dablib_fmi.fmi.build).
 BUILD_INFO = "dablib_fmi_build.json"
 
 
-def source_digest() -> str:
-    """SHA-256 prefix over the installed dablib_fmi sources (the FMU/package version check)."""
-    return _package_digest()
+#: FMI unit definitions of the units in :data:`FMUS` (and the SSP): name -> BaseUnit attributes.
+UNITS = {
+    "1": {},
+    "s": {"s": "1"},
+    "Pa": {"kg": "1", "m": "-1", "s": "-2"},
+    "degC": {"K": "1", "offset": "273.15"},
+    "t/h": {"kg": "1", "s": "-1", "factor": repr(1000.0 / 3600.0)},
+    "m": {"m": "1"},
+    "m2": {"m": "2"},
+    "m3/h": {"m": "3", "s": "-1", "factor": repr(1.0 / 3600.0)},
+}
+#: Display units offered for a unit: (name, factor).
+DISPLAY_UNITS = {"Pa": (("kPa", "0.001"), ("MPa", "1e-06"), ("bar", "1e-05"))}
 
 
 @dataclass(frozen=True)
@@ -72,7 +82,7 @@ class FmuSpec:
         raise KeyError(name)
 
 
-def _signed32(value: int) -> int:
+def signed32(value: int) -> int:
     """``value`` reduced modulo 2**32 and stored as a signed 32-bit integer."""
     v = int(value) % (1 << 32)
     return v - (1 << 32) if v >= (1 << 31) else v
@@ -144,7 +154,7 @@ def _noise_params(channels: tuple[str, ...], default_on: bool) -> list[Var]:
               "measurement disturbances on (50 Hz sine + white noise); DABLib 'Disable noise' "
               "inverted")]
     vs += [
-        Var(f"seed_{ch}", "Integer", "parameter", _signed32(DEFAULT_SEEDS[ch]),
+        Var(f"seed_{ch}", "Integer", "parameter", signed32(DEFAULT_SEEDS[ch]),
             f"noise seed of the {ch} transducer (DABLib default, mod 2^32 as signed 32-bit)")
         for ch in channels
     ]
@@ -249,7 +259,7 @@ PLANT_FMUS: dict[str, FmuSpec] = {
          *_f_inputs(),
          _r("y", "output", None, "measurement, normalised 0..1", "1", 0.0, 1.0),
          _r("scale", "parameter", 1.0, "ScFact: the span, in the physical unit of x", None, 0.0),
-         Var("seed", "Integer", "parameter", _signed32(546547567568),
+         Var("seed", "Integer", "parameter", signed32(546547567568),
              "noise seed Sd (mod 2^32 as signed 32-bit)"),
          Var("EN", "Integer", "parameter", 1, "Enable disturbances: 1 = on, 0 = off", min=0,
              max=1),

@@ -42,8 +42,10 @@ def _package_sources() -> list[tuple[str, bytes]]:
     return sorted(out)
 
 
-def _package_digest() -> str:
-    """SHA-256 over the package modules that hold compiled code: the cache key of all kernels."""
+def _cache_key() -> str:
+    """The numba cache key of all kernels: SHA-256 over the package modules that hold compiled
+    code (those that import this module, in any subfolder).  Not the model digest
+    (:mod:`dablib_fmi.digest`), which covers every source that affects results."""
     import hashlib
 
     h = hashlib.sha256()
@@ -56,7 +58,7 @@ def _package_digest() -> str:
 if JIT:
     from numba.core import caching as _caching
 
-    _DIGEST = _package_digest()
+    _DIGEST = _cache_key()
 
     class _PackageCacheLocator(_caching._SourceFileBackedLocatorMixin, _caching._CacheLocator):
         """Cache kernels under a key of the whole package's source.

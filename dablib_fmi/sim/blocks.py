@@ -3,11 +3,14 @@
 Each function builds an :class:`~dablib_fmi.sim.engine.Engine`, runs it and returns a
 :class:`~dablib_fmi.sim.engine.Result` sampled every ``output_interval`` seconds.
 Spec: blocks.md §9 (Act), §10 (ExtAct), §15.1 (ProcAct), §13 (DGen), §14 (CorDGen).
+:func:`run_cordgen` runs CorDGen with several faults one after another (the workbench's
+custom and hidden scenarios).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -15,7 +18,8 @@ from dablib_fmi.model.faults import FaultSchedule
 from dablib_fmi.sim.engine import Engine, Result
 from dablib_fmi.sim.scenarios import Scenario, scenario
 
-__all__ = ["Inputs", "act", "extact", "procact", "dgen", "cordgen", "DGEN_COLUMNS",
+__all__ = ["Inputs", "act", "extact", "procact", "dgen", "cordgen", "run_cordgen",
+           "segment_boundary", "DGEN_COLUMNS",
            "ACT_COLUMNS", "EXTACT_COLUMNS", "PROCACT_COLUMNS"]
 
 #: DGen outputs 1-7 (blocks.md §13.1) with the time column, as written by ``dablib-fmi dgen``.
@@ -165,3 +169,54 @@ def cordgen(schedule: FaultSchedule, t_stop: float, *, as_wired: bool = False,
     if as_wired:
         res.data["f"] = [schedule.value(t) for t in res.data["t"]]
     return res
+
+
+def segment_boundary(a: FaultSchedule, b: FaultSchedule, h: float) -> float | None:
+    """A solver-grid time in [a.end, b.start] (both profiles are 0 there), or None."""
+    k = math.ceil(a.end / h - 1e-9)
+    t = k * h
+    return t if t <= b.start + 1e-9 * max(b.start, 1.0) else None
+
+
+def run_cordgen(faults: Sequence[FaultSchedule], t_stop: float, *, as_wired: bool = False,
+                solver: str = "ode4", step_size: float = 0.0025, noise_seed: int = 0,
+                progress=None) -> tuple[np.ndarray, np.ndarray]:
+    """CorDGen (blocks.md §14) with faults one after another; rows at t = 0, 1, ... t_stop.
+
+    Returns the DGen-column structured array (t [s], CV, P1', P2', X', F', T1', f [1]) and
+    the per-row fault label (the fault whose FGen segment the row belongs to; 0 if none).
+    With one fault this equals :func:`cordgen` bit for bit.
+    ``as_wired=True``: the actuator gets the zero vector (DABLib v1.22 as wired); ``f`` is
+    still the profile.
+    """
+    faults = sorted(faults, key=lambda s: s.start)
+    for a, b in zip(faults, faults[1:]):
+        if math.isinf(a.end) or segment_boundary(a, b, step_size) is None:
+            raise ValueError(f"faults f{a.fault} and f{b.fault} overlap; CorDGen drives one "
+                             "fault at a time")
+    segments = [(0.0, faults[0] if faults else FaultSchedule())]
+    for a, b in zip(faults, faults[1:]):
+        segments.append((segment_boundary(a, b, step_size), b))
+    eng = Engine("Act", noise=True, schedule=FaultSchedule() if as_wired else segments[0][1],
+                 solver=solver, step_size=step_size, noise_seed=noise_seed, sources="dgen")
+    parts, labels = [], []
+    for i, (_, sched) in enumerate(segments):
+        t_end = segments[i + 1][0] if i + 1 < len(segments) else float(t_stop)
+        t_end = min(t_end, float(t_stop))
+        if t_end <= eng.time and i:
+            continue
+        if i and not as_wired:  # switch the FGen profile for the next fault
+            eng.set_schedule(sched)
+        rows = eng.run(t_end, 1.0, progress=progress)
+        if parts and len(rows) and len(parts[-1]) and rows[0, 0] == parts[-1][-1, 0]:
+            parts[-1] = parts[-1][:-1]  # the boundary row: keep the continuing run's sample
+            labels[-1] = labels[-1][:-1]
+        parts.append(rows)
+        labels.append(np.full(len(rows), sched.fault, dtype=np.int64))
+        if t_end >= t_stop:
+            break
+    res = eng.result(np.concatenate(parts), DGEN_COLUMNS)
+    data = res.data
+    if as_wired:
+        data["f"] = [sum(s.value(t) for s in faults) for t in data["t"]]
+    return data, np.concatenate(labels)

@@ -8,21 +8,28 @@ from dablib_fmi.model.faults import FaultSchedule
 
 __all__ = [
     "MODES", "Scenario", "scenario", "valid_modes", "all_scenarios", "parse_fault", "parse_mode",
+    "T_FROM", "T_ON", "INCIPIENT_FDT", "NO_ABRUPT", "LARGE_ONLY", "NEGATIVE", "HORIZON_ABRUPT",
+    "HORIZON_INCIPIENT",
 ]
 
 #: Failure modes in DGen's popup order (FType 1..4).
 MODES = ("abrupt-small", "abrupt-medium", "abrupt-large", "incipient")
-#: Fault start of every DGen scenario [s] and the end of the set-up zone.
+#: Fault start of every DGen scenario [s].
 T_FROM = 900.0
-#: Incipient development times as wired [s] (blocks.md §13.4; differences §16 item 4).
-_FDT = {2: 86400.0, 3: 86400.0, 5: 86400.0, 6: 86400.0, 9: 86400.0, 11: 86400.0,
+#: Start of the Step I benchmark zone t_on [s]: the end of the set-up zone (PI-spec §5.3).
+T_ON = 300.0
+#: Incipient development times as wired [s] (blocks.md §13.4; differences §16 item 4); the
+#: faults with an incipient scenario.
+INCIPIENT_FDT = {2: 86400.0, 3: 86400.0, 5: 86400.0, 6: 86400.0, 9: 86400.0, 11: 86400.0,
         18: 86400.0, 4: 3600.0, 17: 3600.0, 13: 900.0}
-_NO_ABRUPT = {3, 4, 5, 6, 9}
-_LARGE_ONLY = {2, 11, 15, 17}
-_NEGATIVE = {12, 14, 19}
+#: Faults without an abrupt scenario, faults with only the abrupt-large one (blocks.md §13.5).
+NO_ABRUPT = frozenset({3, 4, 5, 6, 9})
+LARGE_ONLY = frozenset({2, 11, 15, 17})
+#: Faults that DGen drives in the negative direction (FSD = -1, blocks.md §13.4).
+NEGATIVE = frozenset({12, 14, 19})
 #: Benchmark horizons t_hor [s] (blocks.md §13.6).
-_HORIZON_ABRUPT = 1500.0
-_HORIZON_INCIPIENT = {900.0: 2400.0, 3600.0: 5100.0, 86400.0: 85500.0}
+HORIZON_ABRUPT = 1500.0
+HORIZON_INCIPIENT = {900.0: 2400.0, 3600.0: 5100.0, 86400.0: 85500.0}
 
 
 def parse_fault(value: int | str | None) -> int:
@@ -57,11 +64,11 @@ def valid_modes(fault: int) -> tuple[str, ...]:
     if fault == 0:
         return MODES
     modes = []
-    if fault not in _NO_ABRUPT:
-        if fault not in _LARGE_ONLY:
+    if fault not in NO_ABRUPT:
+        if fault not in LARGE_ONLY:
             modes += ["abrupt-small", "abrupt-medium"]
         modes.append("abrupt-large")
-    if fault in _FDT:
+    if fault in INCIPIENT_FDT:
         modes.append("incipient")
     return tuple(modes)
 
@@ -96,14 +103,14 @@ def scenario(fault: int | str | None, mode: int | str) -> Scenario:
             + ", ".join(allowed)
         )
     if f == 0:
-        return Scenario(0, m, FaultSchedule(), _HORIZON_ABRUPT)
-    direction = -1 if f in _NEGATIVE else 1
+        return Scenario(0, m, FaultSchedule(), HORIZON_ABRUPT)
+    direction = -1 if f in NEGATIVE else 1
     if m == "incipient":
-        fdt = _FDT[f]
+        fdt = INCIPIENT_FDT[f]
         sched = FaultSchedule(f, 1.0, T_FROM, development_time=fdt, direction=direction)
-        return Scenario(f, m, sched, _HORIZON_INCIPIENT[fdt])
+        return Scenario(f, m, sched, HORIZON_INCIPIENT[fdt])
     mfs = 0.25 * (MODES.index(m) + 1)
-    return Scenario(f, m, FaultSchedule(f, mfs, T_FROM, direction=direction), _HORIZON_ABRUPT)
+    return Scenario(f, m, FaultSchedule(f, mfs, T_FROM, direction=direction), HORIZON_ABRUPT)
 
 
 def all_scenarios() -> list[Scenario]:

@@ -37,16 +37,21 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
+from dablib_fmi.digest import model_digest
+from dablib_fmi.io import json_safe, read_json_document, write_json
 from dablib_fmi.model.faults import FaultSchedule
+from dablib_fmi.sim.blocks import segment_boundary
+from dablib_fmi.sim.engine import SOLVERS, check_step
+from dablib_fmi.sim.scenarios import NEGATIVE, parse_fault
+from dablib_fmi.version import __version__
+from dablib_fmi.workbench.manifest import generate, preflight
+from dablib_fmi.workbench.plans import GenConfig, RunSpec, run_id_for
 
-__all__ = ["CustomScenario", "load_scenarios", "parse_scenarios", "run_cordgen",
+__all__ = ["CustomScenario", "load_scenarios", "parse_scenarios",
            "custom_plan", "generate_hidden", "load_answer_key", "KEY_FORMAT"]
 
 KEY_FORMAT = "dablib-fmi/hidden-answer-key"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
-_NEGATIVE = {12, 14, 19}  # DGen's fault directions (blocks.md §13.4)
 _SCENARIO_KEYS = {"name", "t_stop", "t_on", "t_hor", "noise_seed", "as_wired", "faults"}
 _DEFAULT_KEYS = _SCENARIO_KEYS - {"name", "faults"}
 _FAULT_KEYS = {"fault", "strength", "start", "development_time", "end", "direction"}
@@ -93,15 +98,10 @@ def _on_grid(t: float, h: float) -> bool:
 
 
 def _parse_fault(where: str, d) -> FaultSchedule:
-    from dablib_fmi.sim.scenarios import parse_fault
-
     if not isinstance(d, dict):
         raise ValueError(f"{where}: a fault must be a table/object with keys "
                          f"{', '.join(sorted(_FAULT_KEYS))}, got {d!r}")
-    unknown = sorted(set(d) - _FAULT_KEYS)
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: "
-                         f"{', '.join(sorted(_FAULT_KEYS))}")
+    _check_keys(where, d, _FAULT_KEYS)
     for key in ("fault", "strength", "start"):
         if key not in d:
             raise ValueError(f"{where}: missing key {key!r}")
@@ -120,10 +120,18 @@ def _parse_fault(where: str, d) -> FaultSchedule:
     end = math.inf if end is None else _num(where, "end", end, allow_inf=True)
     if end <= start:
         raise ValueError(f"{where}: end ({end:g} s) must be after start ({start:g} s)")
-    direction = d.get("direction", -1 if f in _NEGATIVE else 1)
+    direction = d.get("direction", -1 if f in NEGATIVE else 1)
     if direction not in (1, -1) or isinstance(direction, bool):
         raise ValueError(f"{where}: direction must be +1 or -1, got {direction!r}")
     return FaultSchedule(f, strength, start, end, fdt, int(direction))
+
+
+def _check_keys(where: str, d: dict, allowed: set[str], what: str = "") -> None:
+    """ValueError naming the keys of ``d`` that are not ``allowed``."""
+    bad = sorted(set(d) - allowed)
+    if bad:
+        raise ValueError(f"{where}: unknown key(s){what} {', '.join(bad)}; allowed: "
+                         f"{', '.join(sorted(allowed))}")
 
 
 def parse_scenarios(obj, source: str = "scenario file", *,
@@ -138,10 +146,7 @@ def parse_scenarios(obj, source: str = "scenario file", *,
     defaults = obj.get("defaults", {})
     if not isinstance(defaults, dict):
         raise ValueError(f"{source}: [defaults] must be a table/object")
-    bad = sorted(set(defaults) - _DEFAULT_KEYS)
-    if bad:
-        raise ValueError(f"{source}: unknown key(s) in defaults: {', '.join(bad)}; allowed: "
-                         f"{', '.join(sorted(_DEFAULT_KEYS))}")
+    _check_keys(source, defaults, _DEFAULT_KEYS, " in defaults:")
     items = obj.get("scenario", obj.get("scenarios"))
     if not isinstance(items, list) or not items:
         raise ValueError(f"{source}: no scenarios; add [[scenario]] tables (JSON: a "
@@ -152,10 +157,7 @@ def parse_scenarios(obj, source: str = "scenario file", *,
         where = f"{source}: scenario {i + 1}"
         if not isinstance(raw, dict):
             raise ValueError(f"{where}: must be a table/object")
-        bad = sorted(set(raw) - _SCENARIO_KEYS)
-        if bad:
-            raise ValueError(f"{where}: unknown key(s) {', '.join(bad)}; allowed: "
-                             f"{', '.join(sorted(_SCENARIO_KEYS))}")
+        _check_keys(where, raw, _SCENARIO_KEYS)
         d = {**defaults, **raw}
         name = d.get("name")
         if not isinstance(name, str) or not _NAME.match(name):
@@ -195,7 +197,7 @@ def parse_scenarios(obj, source: str = "scenario file", *,
                     f"{where}: faults f{a.fault} (from {a.start:g} s) and f{b.fault} (from "
                     f"{b.start:g} s) overlap: f{a.fault} {until}; CorDGen drives one fault at a "
                     "time, so each fault must end before the next one starts")
-            if _boundary(a, b, step_size) is None:
+            if segment_boundary(a, b, step_size) is None:
                 raise ValueError(
                     f"{where}: f{a.fault} ends at {a.end:g} s and f{b.fault} starts at "
                     f"{b.start:g} s with no solver step ({step_size:g} s) between them")
@@ -239,65 +241,6 @@ def load_scenarios(path: str | os.PathLike, *, step_size: float = 0.0025
 
 
 # --------------------------------------------------------------------------------------------
-# CorDGen with several faults in sequence
-# --------------------------------------------------------------------------------------------
-
-
-def _boundary(a: FaultSchedule, b: FaultSchedule, h: float) -> float | None:
-    """A solver-grid time in [a.end, b.start] (both profiles are 0 there), or None."""
-    k = math.ceil(a.end / h - 1e-9)
-    t = k * h
-    return t if t <= b.start + 1e-9 * max(b.start, 1.0) else None
-
-
-def run_cordgen(faults: Sequence[FaultSchedule], t_stop: float, *, as_wired: bool = False,
-                solver: str = "ode4", step_size: float = 0.0025, noise_seed: int = 0,
-                progress=None) -> tuple[np.ndarray, np.ndarray]:
-    """CorDGen (blocks.md §14) with faults one after another; rows at t = 0, 1, ... t_stop.
-
-    Returns the DGen-column structured array (t [s], CV, P1', P2', X', F', T1', f [1]) and
-    the per-row fault label (the fault whose FGen segment the row belongs to; 0 if none).
-    With one fault this equals :func:`dablib_fmi.sim.blocks.cordgen` bit for bit.
-    ``as_wired=True``: the actuator gets the zero vector (DABLib v1.22 as wired); ``f`` is
-    still the profile.
-    """
-    from dablib_fmi.sim.blocks import DGEN_COLUMNS
-    from dablib_fmi.sim.engine import Engine
-
-    faults = sorted(faults, key=lambda s: s.start)
-    for a, b in zip(faults, faults[1:]):
-        if math.isinf(a.end) or _boundary(a, b, step_size) is None:
-            raise ValueError(f"faults f{a.fault} and f{b.fault} overlap; CorDGen drives one "
-                             "fault at a time")
-    segments = [(0.0, faults[0] if faults else FaultSchedule())]
-    for a, b in zip(faults, faults[1:]):
-        segments.append((_boundary(a, b, step_size), b))
-    eng = Engine("Act", noise=True, schedule=FaultSchedule() if as_wired else segments[0][1],
-                 solver=solver, step_size=step_size, noise_seed=noise_seed, sources="dgen")
-    parts, labels = [], []
-    for i, (_, sched) in enumerate(segments):
-        t_end = segments[i + 1][0] if i + 1 < len(segments) else float(t_stop)
-        t_end = min(t_end, float(t_stop))
-        if t_end <= eng.time and i:
-            continue
-        if i and not as_wired:  # switch the FGen profile for the next fault
-            eng.set_schedule(sched)
-        rows = eng.run(t_end, 1.0, progress=progress)
-        if parts and len(rows) and len(parts[-1]) and rows[0, 0] == parts[-1][-1, 0]:
-            parts[-1] = parts[-1][:-1]  # the boundary row: keep the continuing run's sample
-            labels[-1] = labels[-1][:-1]
-        parts.append(rows)
-        labels.append(np.full(len(rows), sched.fault, dtype=np.int64))
-        if t_end >= t_stop:
-            break
-    res = eng.result(np.concatenate(parts), DGEN_COLUMNS)
-    data = res.data
-    if as_wired:
-        data["f"] = [sum(s.value(t) for s in faults) for t in data["t"]]
-    return data, np.concatenate(labels)
-
-
-# --------------------------------------------------------------------------------------------
 # Plans: custom scenarios (labelled) and hidden sets (unlabelled)
 # --------------------------------------------------------------------------------------------
 
@@ -305,9 +248,6 @@ def run_cordgen(faults: Sequence[FaultSchedule], t_stop: float, *, as_wired: boo
 def custom_plan(scenarios: Sequence[CustomScenario], seeds: Sequence[int], *,
                 t_stop: float | None = None, labels: bool = True) -> list:
     """Run specs of custom scenarios: each with its own noise_seed, else each seed of ``seeds``."""
-    from dablib_fmi.io import json_safe
-    from dablib_fmi.workbench.plans import RunSpec, run_id_for
-
     plan = []
     for sc in scenarios:
         ts = t_stop or sc.t_stop
@@ -326,11 +266,7 @@ def custom_plan(scenarios: Sequence[CustomScenario], seeds: Sequence[int], *,
 
 def _key_path(out: Path, key: str | os.PathLike | None) -> Path:
     path = Path(key) if key is not None else out.parent / f"{out.name}-answer-key.json"
-    try:
-        inside = path.resolve().is_relative_to(out.resolve())
-    except AttributeError:  # pragma: no cover - Python < 3.9
-        inside = str(path.resolve()).startswith(str(out.resolve()) + os.sep)
-    if inside:
+    if path.resolve().is_relative_to(out.resolve()):
         raise ValueError(f"--key {str(path)!r} lies inside the data directory; keep the answer "
                          "key apart from the data you hand out")
     if path.suffix.lower() != ".json":
@@ -342,16 +278,7 @@ def _key_path(out: Path, key: str | os.PathLike | None) -> Path:
 
 def load_answer_key(path: str | os.PathLike) -> dict:
     """Read an answer key written by :func:`generate_hidden`."""
-    path = Path(path)
-    try:
-        key = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"answer key {str(path)!r} does not exist") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"answer key {str(path)!r} is not readable JSON: {exc}") from None
-    if not isinstance(key, dict) or key.get("format") != KEY_FORMAT:
-        raise ValueError(f"{str(path)!r} is not a dablib-fmi answer key")
-    return key
+    return read_json_document(path, KEY_FORMAT, "answer key")
 
 
 def key_schedules(entry: dict) -> list[FaultSchedule]:
@@ -373,13 +300,6 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
     zone [s].  Started again with the same file, the set is resumed with the key's seeds.
     Returns the :class:`~dablib_fmi.workbench.manifest.GenerationReport`.
     """
-    from dablib_fmi import __version__
-    from dablib_fmi.io import json_safe, write_json
-    from dablib_fmi.sim.engine import SOLVERS, check_step
-    from dablib_fmi.workbench.manifest import generate, preflight
-    from dablib_fmi.workbench.plans import GenConfig, RunSpec
-    from dablib_fmi.workbench.runs import model_digest
-
     if solver not in SOLVERS:
         raise ValueError(f"--solver must be one of ode4, ode5, got {solver!r}")
     check_step(step_size, 1.0, "DGen's 1 s sample time")

@@ -18,7 +18,6 @@ Column units are in :data:`COLUMNS`; file formats are described in ``docs/workbe
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import platform
 import re
@@ -30,11 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi import __version__
-from dablib_fmi.io import atomic_path, json_safe, sha256_file, write_json
+from dablib_fmi.digest import model_digest
+from dablib_fmi.io import atomic_path, json_safe, read_json_document, sha256_file, write_json
+from dablib_fmi.version import __version__
 from dablib_fmi.workbench.executors import check_scheduler_address, run_dask, run_pool
 from dablib_fmi.workbench.plans import GenConfig, RunSpec
-from dablib_fmi.workbench.runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute, model_digest
+from dablib_fmi.workbench.runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute
 
 __all__ = ["MANIFEST", "GenerationReport", "generate", "preflight", "load_manifest",
            "iter_run_files"]
@@ -51,16 +51,8 @@ def _now() -> str:
 
 def load_manifest(out: str | os.PathLike) -> dict:
     """Read ``DIR/manifest.json`` (ValueError if it is missing or not a dablib-fmi manifest)."""
-    path = Path(out) / MANIFEST
-    try:
-        m = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"{str(path)!r} does not exist (not a dablib-fmi data set)") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{str(path)!r} is not a readable manifest: {exc}") from None
-    if not isinstance(m, dict) or m.get("format") != _FORMAT_ID:
-        raise ValueError(f"{str(path)!r} is not a dablib-fmi data-set manifest")
-    return m
+    return read_json_document(Path(out) / MANIFEST, _FORMAT_ID, "data-set manifest",
+                              missing_hint=" (not a dablib-fmi data set)")
 
 
 def _environment(cfg: GenConfig, scheduler: str | None) -> dict:

@@ -74,6 +74,17 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dablib_fmi.model.faults import N_FAULTS
+from dablib_fmi.sim.scenarios import (
+    HORIZON_ABRUPT,
+    HORIZON_INCIPIENT,
+    INCIPIENT_FDT,
+    LARGE_ONLY,
+    MODES,
+    NO_ABRUPT,
+    T_ON,
+)
+
 __all__ = [
     "FAILURE_MODES",
     "INDEX_NAMES",
@@ -92,27 +103,18 @@ INDEX_NAMES: tuple[str, ...] = (
 )  # fmt: skip
 
 #: Failure modes, in the order of PICalc's mask popup (indices 1..4, PI-spec §2).
-FAILURE_MODES: tuple[str, ...] = ("abrupt-small", "abrupt-medium", "abrupt-large", "incipient")
+FAILURE_MODES: tuple[str, ...] = MODES
 
 Benchmark = Literal["I", "II", "III", "Other"]
 FailureMode = Literal["abrupt-small", "abrupt-medium", "abrupt-large", "incipient"]
 
-N_FAULTS = 19
 CID_MAX = 20.0  # Manual Table 34: CID in 0..20 (PI-spec §1.1)
 _THRESHOLD = 0.5  # Treshold2 blocks, relational operator ">=" (PI-spec §3.1)
 _GATE = 0.5  # Treshold2 on t_dt / t_it before the true-rate integrators (§3.4 step 6, §8-Q4)
 _UNKNOWN = -1.0  # sentinel (PI-spec §1)
 
-# PI-spec §5.3: Step I horizons.
-_STEP_I_T_ON = 300.0
-_STEP_I_T_HOR_ABRUPT = 1500.0
-_STEP_I_T_HOR_INCIPIENT = {
-    **dict.fromkeys((2, 3, 5, 6, 9, 11, 18), 85500.0),
-    **dict.fromkeys((4, 17), 5100.0),
-    13: 2400.0,
-}
-_NO_ABRUPT = frozenset({3, 4, 5, 6, 9})
-_ABRUPT_LARGE_ONLY = frozenset({2, 11, 15, 17})
+# PI-spec §5.3: Step I horizons, from the scenario table (blocks.md §13.5, §13.6).
+_STEP_I_T_HOR_INCIPIENT = {f: HORIZON_INCIPIENT[fdt] for f, fdt in INCIPIENT_FDT.items()}
 
 
 # --------------------------------------------------------------------------------------------
@@ -338,13 +340,13 @@ def benchmark_zone(
                 f"mode='incipient' is not a Step I scenario for {name}; "
                 f"incipient scenarios exist for {allowed}"
             )
-        return _STEP_I_T_ON, _STEP_I_T_HOR_INCIPIENT[fault]
-    if fault in _NO_ABRUPT:
+        return T_ON, _STEP_I_T_HOR_INCIPIENT[fault]
+    if fault in NO_ABRUPT:
         raise ValueError(f"{name} has no abrupt Step I scenario; allowed mode: 'incipient'")
-    if fault in _ABRUPT_LARGE_ONLY and mode != "abrupt-large":
+    if fault in LARGE_ONLY and mode != "abrupt-large":
         allowed = "'abrupt-large', 'incipient'" if fault != 15 else "'abrupt-large'"
         raise ValueError(f"mode={mode!r} is not a Step I scenario for {name}; allowed: {allowed}")
-    return _STEP_I_T_ON, _STEP_I_T_HOR_ABRUPT
+    return T_ON, HORIZON_ABRUPT
 
 
 # --------------------------------------------------------------------------------------------

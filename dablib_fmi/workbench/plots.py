@@ -14,18 +14,54 @@ from pathlib import Path
 import numpy as np
 
 from dablib_fmi.io import atomic_path
+from dablib_fmi.workbench.runs import read_run
 
-__all__ = ["plot_run", "plot_table", "plot_score"]
+__all__ = ["plot_run", "plot_table", "plot_score", "SCOPE_COLOURS", "pyplot", "scope",
+           "save_figure"]
 
 _SIGNALS = (("CV", "CV"), ("X_meas", "X'"), ("F_meas", "F'"), ("P1_meas", "P1'"),
             ("P2_meas", "P2'"), ("T1_meas", "T1'"), ("f", "fault f"))
 
 
-def _figure(table: dict, zone: dict | None, decisions: dict | None, title: str, fs=None):
+#: Trace colours of a Simulink scope, in the order of its inputs (the manual's figures).
+SCOPE_COLOURS = ("#e6c200", "magenta", "cyan", "red", "green", "#4060ff", "#fff27a")
+
+
+def pyplot():
+    """``matplotlib.pyplot`` on the headless Agg backend (ImportError without matplotlib)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    return plt
+
+
+def scope(ax, t, traces, *, lw: float = 0.9, legend: dict | None = None) -> None:
+    """Draw ``traces`` (``(label, y)`` pairs) over ``t`` on ``ax`` as a Simulink scope shows
+    them: black background, :data:`SCOPE_COLOURS` in input order, grey grid, a legend
+    (``legend``: ``ax.legend`` arguments; default dark, centre right)."""
+    ax.set_facecolor("black")
+    for (label, y), colour in zip(traces, SCOPE_COLOURS):
+        ax.plot(t, y, color=colour, lw=lw, label=label)
+    ax.grid(color="0.4", lw=0.4)
+    ax.legend(**(legend or {"loc": "center right", "fontsize": 8, "facecolor": "0.15",
+                            "labelcolor": "white"}))
+
+
+def save_figure(fig, out: str | os.PathLike, *, dpi: int = 90) -> Path:
+    """Write ``fig`` as PNG to ``out`` atomically and close it; returns the path."""
+    out = Path(out)
+    if not out.parent.exists():
+        raise ValueError(f"plot: directory {str(out.parent)!r} does not exist")
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    pyplot().close(fig)
+    return out
+
+
+def _figure(table: dict, zone: dict | None, decisions: dict | None, title: str, fs=None):
+    plt = pyplot()
 
     t = np.asarray(table["t"], dtype=np.float64)
     sig = [(n, lab) for n, lab in _SIGNALS if n in table]
@@ -72,15 +108,6 @@ def _figure(table: dict, zone: dict | None, decisions: dict | None, title: str, 
     return fig, plt
 
 
-def _save(fig, plt, out: Path) -> Path:
-    if not out.parent.exists():
-        raise ValueError(f"plot: directory {str(out.parent)!r} does not exist")
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=90, format="png")
-    plt.close(fig)
-    return out
-
-
 def plot_run(run: str | Path, out: str | Path | None = None) -> Path:
     """Plot a run (``dablib-fmi dgen`` CSV or a workbench CSV/Parquet table).
 
@@ -98,15 +125,13 @@ def plot_table(run: str | os.PathLike, out: str | os.PathLike | None = None) -> 
 
     Grey: set-up zone (t < 300 s); red: fault present.  Default PNG: RUN with ``.png``.
     """
-    from dablib_fmi.workbench.runs import read_run
-
     run = Path(run)
     table = read_run(run)
     if "t" not in table:
         raise ValueError(f"run file {str(run)!r} has no column 't'")
     out = Path(out) if out is not None else run.with_suffix(".png")
     fig, plt = _figure(table, None, None, f"{run.stem}  (grey: set-up zone, red: fault present)")
-    return _save(fig, plt, out)
+    return save_figure(fig, out)
 
 
 def plot_score(score, out: str | os.PathLike) -> Path:
@@ -114,8 +139,6 @@ def plot_score(score, out: str | os.PathLike) -> Path:
     faults; zones shaded (grey set-up, blue after t_hor, red fault present); the main indexes
     in the title.  ``score`` is a :class:`dablib_fmi.workbench.scoring.RunScore` from
     ``score_run``."""
-    from dablib_fmi.workbench.runs import read_run
-
     table = read_run(score.run)
     ix = score.indexes
 
@@ -127,4 +150,4 @@ def plot_score(score, out: str | os.PathLike) -> Path:
              f"t_it {v('t_it')} s, r_fi {v('r_fi')}, r_ti {v('r_ti')}, dacc {v('dacc')}")
     fig, plt = _figure(table, score.zone, score.extra["decisions"], title,
                        fs=score.extra.get("fs"))
-    return _save(fig, plt, Path(out))
+    return save_figure(fig, out)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import os
 from collections.abc import Sequence
@@ -26,9 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from dablib_fmi.io import atomic_path, json_safe, write_json
-from dablib_fmi.workbench.manifest import MANIFEST, load_manifest
+from dablib_fmi.model.faults import FAULT_NAMES
+from dablib_fmi.sim.scenarios import MODES, parse_fault, parse_mode
+from dablib_fmi.workbench.hidden import key_schedules, load_answer_key
+from dablib_fmi.workbench.manifest import MANIFEST, iter_run_files, load_manifest
 from dablib_fmi.workbench.picalc import INDEX_NAMES, benchmark_zone, picalc_trace
-from dablib_fmi.workbench.runs import read_run
+from dablib_fmi.workbench.plots import plot_score
+from dablib_fmi.workbench.runs import read_csv_table, read_run
 
 __all__ = ["DECISION_COLUMNS", "INDEX_UNITS", "RunScore", "read_decisions", "score_run",
            "write_score", "score_directory", "summary_markdown", "SCORE_COLUMNS"]
@@ -100,8 +103,6 @@ def read_decisions(path: str | os.PathLike) -> dict[str, np.ndarray]:
         raise ValueError(f"decision file {str(path)!r} does not exist")
     suffix = path.suffix.lower()
     if suffix == ".csv":
-        from dablib_fmi.workbench.runs import read_csv_table
-
         table = read_csv_table(path, what="decision file")
     elif suffix == ".parquet":
         table = read_run(path)
@@ -159,7 +160,6 @@ def _key_entry(key: dict, run_path: Path, run_id: str | None) -> dict:
 def _resolve(run_path: Path, table: dict, *, key: dict | None, fault, mode: str | None,
              t_on: float | None, t_hor: float | None):
     """Zone (benchmark, t_on, t_hor [s]), ids, and the fault strength of a run."""
-    from dablib_fmi.sim.scenarios import parse_fault, parse_mode
 
     rec = _find_manifest_record(run_path)
     ids = {"run_id": run_path.stem, "scenario_id": run_path.stem, "fault": None, "mode": None,
@@ -192,8 +192,7 @@ def _resolve(run_path: Path, table: dict, *, key: dict | None, fault, mode: str 
         zone = dict(entry["zone"])
     elif fault is None and rec is not None and rec.get("zone", {}).get("benchmark") == "Other":
         zone = dict(rec["zone"])
-    elif ids["fault"] is not None and ids["mode"] in ("abrupt-small", "abrupt-medium",
-                                                      "abrupt-large", "incipient"):
+    elif ids["fault"] is not None and ids["mode"] in MODES:
         zone = {"benchmark": "I"}
     else:
         raise ValueError(
@@ -211,8 +210,6 @@ def _resolve(run_path: Path, table: dict, *, key: dict | None, fault, mode: str 
     if "f" in table:
         fs = np.asarray(table["f"], dtype=np.float64)
     else:
-        from dablib_fmi.workbench.hidden import key_schedules
-
         scheds = key_schedules(entry)
         fs = np.array([sum(s.value(float(x)) for s in scheds) for x in t], dtype=np.float64)
         if entry.get("faults"):
@@ -241,8 +238,6 @@ def score_run(run: str | os.PathLike, decisions: str | os.PathLike, *,
     if "t" not in table:
         raise ValueError(f"run file {run_path.name} has no column 't'")
     if isinstance(key, (str, os.PathLike)):
-        from dablib_fmi.workbench.hidden import load_answer_key
-
         key = load_answer_key(key)
     dec = read_decisions(decisions)
     zone, ids, fs = _resolve(run_path, table, key=key, fault=fault, mode=mode, t_on=t_on,
@@ -383,8 +378,6 @@ def aggregate(scores: Sequence[RunScore]) -> list[dict]:
 
 
 def _fault_title(fault: int | None) -> str:
-    from dablib_fmi.model.faults import FAULT_NAMES
-
     if not fault:
         return "NO FAULT (reference run)"
     return f"f{fault} — {FAULT_NAMES[fault - 1]}"
@@ -396,7 +389,6 @@ def summary_markdown(rows: Sequence[dict], title: str = "PICalc scores") -> str:
     Step I: one table per fault, indexes down, failure modes across ("S1-FF-fxx").  Custom
     and hidden scenarios: one table, a scenario per row, with the detection/isolation moments.
     """
-    from dablib_fmi.sim.scenarios import MODES
 
     mode_titles = {"abrupt-small": "Abrupt small", "abrupt-medium": "Abrupt medium",
                    "abrupt-large": "Abrupt big", "incipient": "Incipient"}
@@ -439,8 +431,6 @@ def _cell(name: str, row: dict) -> str:
 
 def _run_files(data_dir: Path) -> list[Path]:
     if (data_dir / MANIFEST).is_file():
-        from dablib_fmi.workbench.manifest import iter_run_files
-
         return [p for _, p in iter_run_files(data_dir)]
     files: dict[str, Path] = {}
     for p in sorted(data_dir.glob("*.csv")) + sorted(data_dir.glob("*.parquet")):
@@ -486,8 +476,6 @@ def score_directory(data_dir: str | os.PathLike, decisions_dir: str | os.PathLik
                          f"runs of {str(data_dir)!r} (e.g. {runs[0].stem}.csv)")
     keydoc = None
     if key is not None:
-        from dablib_fmi.workbench.hidden import load_answer_key
-
         keydoc = load_answer_key(key)
     scores = [score_run(by_stem[stem], decs[stem], key=keydoc) for stem in by_stem
               if stem in decs]  # everything is checked before anything is written
@@ -502,15 +490,8 @@ def score_directory(data_dir: str | os.PathLike, decisions_dir: str | os.PathLik
     _write_text(paths["summary_csv"], _csv_text(summary, sum_cols))
     _write_text(paths["summary_md"], summary_markdown(summary))
     if plot:
-        from dablib_fmi.workbench.plots import plot_score
-
         for s in scores:
             paths[f"plot:{s.run_id}"] = plot_score(s, out / f"{s.run_id}.png")
     skipped = sorted(set(by_stem) - set(decs))
     paths["_unscored"] = skipped  # type: ignore[assignment]
     return scores, summary, paths
-
-
-def scores_from_json(path: str | os.PathLike) -> list[dict]:
-    """Read scores.json back (for tools)."""
-    return json.loads(Path(path).read_text())
