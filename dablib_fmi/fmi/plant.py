@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from dablib_fmi.fmi.slave import FmuSlave, guarded
+from dablib_fmi.fmi.slave import FmuSlave
 from dablib_fmi.model.faults import N_FAULTS
 from dablib_fmi.sim.engine import check_step
 from dablib_fmi.sim.example4 import PController, Tank, pipes
@@ -153,40 +153,23 @@ class PlantSlave(FmuSlave):
     def _publish_model(self) -> None:
         self._v.update(self._model.outputs(self._v))
 
-    @guarded(None)
-    def exit_initialization_mode(self) -> None:
-        """fmi2ExitInitializationMode: check the parameters, create the model, outputs at 0."""
-        if self._build_error or self._error:
-            self._fail(self._build_error or self._error)
-            return
-        try:
-            check_step(self._v["step_size"])
-            self._model = MODELS[self.model](self._v)
-        except ValueError as exc:
-            self._fail(f"invalid parameters: {exc}")
-            return
-        self._running = True
+    # the callbacks are FmuSlave's; these hooks run the plant model instead of an Engine
+    def _create(self) -> None:
+        check_step(self._v["step_size"])
+        self._model = MODELS[self.model](self._v)
+
+    def _clock(self) -> tuple[float, float] | None:
+        if self._model is None:
+            return None
+        h = self._v["step_size"]
+        return h, self._model.k * h
+
+    def _start(self) -> None:
         self._publish_model()
 
-    @guarded(False)
-    def do_step(self, current_time: float, step_size: float) -> bool:
-        """fmi2DoStep: advance by ``step_size`` [s] (a multiple of the parameter step_size)."""
-        if self._model is None or self._error:
-            self._fail(self._error or "fmi2DoStep before a successful initialisation")
-            return False
-        h = self._v["step_size"]
-        try:
-            n = check_step(h, step_size, "communication step size")
-        except ValueError as exc:
-            self._fail(str(exc))
-            return False
-        if abs(current_time - self._model.k * h) > 1e-9 * max(1.0, abs(current_time)):
-            self._fail(f"communication point {current_time!r} s does not match the FMU time "
-                       f"{self._model.k * h!r} s")
-            return False
-        self._model.step(self._v, n, h)
+    def _advance(self, n: int) -> None:
+        self._model.step(self._v, n, self._v["step_size"])
         self._publish_model()
-        return True
 
     def _simulation_state(self) -> dict:
         """The plant model's state; empty before initialisation."""

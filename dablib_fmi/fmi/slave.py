@@ -177,16 +177,26 @@ class FmuSlave(Fmi2Slave):
         for name, i in self._outs:
             self._v[name] = float(y[i])
 
+    # ---- the simulation behind the callbacks (PlantSlave and DGenSlave override these) ----
+    def _create(self) -> None:
+        """Build the simulation from the parameters (ValueError for a bad one)."""
+        self._engine = self._make_engine()
+
+    def _clock(self) -> tuple[float, float] | None:
+        """(internal step [s], current time [s]) of the simulation; None before initialisation."""
+        eng = self._engine
+        return None if eng is None else (eng.step_size, eng.time)
+
     def _start(self) -> None:
         """The outputs at t = 0 from the initial inputs."""
         self._set_engine_inputs()
         self._publish(self._engine.outputs())
 
-    def _advance(self, eng: Engine, n: int) -> None:
+    def _advance(self, n: int) -> None:
         """One communication step of ``n`` solver steps with the inputs held over it."""
         self._set_engine_inputs()
-        eng.do_step(n)
-        self._publish(eng.outputs())
+        self._engine.do_step(n)
+        self._publish(self._engine.outputs())
 
     # ---- FMI callbacks ----
     @guarded(None)
@@ -198,7 +208,7 @@ class FmuSlave(Fmi2Slave):
 
     @guarded(None)
     def exit_initialization_mode(self) -> None:
-        """fmi2ExitInitializationMode: check the parameters, create the Engine, outputs at 0."""
+        """fmi2ExitInitializationMode: check the parameters, create the model, outputs at 0."""
         if self._build_error:
             self._fail(self._build_error)
             return
@@ -206,7 +216,7 @@ class FmuSlave(Fmi2Slave):
             self._fail(self._error)
             return
         try:
-            self._engine = self._make_engine()
+            self._create()
         except ValueError as exc:
             self._fail(f"invalid parameters: {exc}")
             return
@@ -216,23 +226,24 @@ class FmuSlave(Fmi2Slave):
     @guarded(False)
     def do_step(self, current_time: float, step_size: float) -> bool:
         """fmi2DoStep: advance by ``step_size`` [s] (a multiple of the parameter step_size)."""
-        eng = self._engine
-        if eng is None:
+        clock = self._clock()
+        if clock is None:
             self._fail(self._error or "fmi2DoStep before a successful initialisation")
             return False
         if self._error:
             self._fail(self._error)
             return False
+        h, now = clock
         try:
-            n = check_step(eng.step_size, step_size, "communication step size")
+            n = check_step(h, step_size, "communication step size")
         except ValueError as exc:
             self._fail(str(exc))
             return False
-        if abs(current_time - eng.time) > 1e-9 * max(1.0, abs(current_time)):
+        if abs(current_time - now) > 1e-9 * max(1.0, abs(current_time)):
             self._fail(f"communication point {current_time!r} s does not match the FMU time "
-                       f"{eng.time!r} s")
+                       f"{now!r} s")
             return False
-        self._advance(eng, n)
+        self._advance(n)
         return True
 
     # ---- variable access: never raises (pythonfmu's own raises on a bad value reference) ----
@@ -366,7 +377,8 @@ class DGenSlave(FmuSlave):
         self._held = self._engine.outputs()
         self._publish_held(self._held)
 
-    def _advance(self, eng: Engine, n: int) -> None:
+    def _advance(self, n: int) -> None:
+        eng = self._engine
         per = self._per_second
         k, end = eng.steps, eng.steps + n
         while k < end:
