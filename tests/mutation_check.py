@@ -62,43 +62,43 @@ def _w(fault: int) -> list[str]:
 
 
 # ---- 1. each fault's entry into the kernel (where the kernel hands fv[i] to a block) ----------
-_TB = "travel_bound(fv[0], fv[1], fv[2])"
-_VO = "valve_opening(X, fv[1], fv[2], fv[5], memo)"
-_DB = "dead_band(fv[3], fv[7], X_mem)"
-_MR = "chamber_mass_rate(Pzf, CVP, Ps_mem, fv[8], fv[9])"
+_TB = "travel_bound(fv[F1], fv[F2], fv[F3])"
+_VO = "valve_opening(X, fv[F2], fv[F3], fv[F6], memo)"
+_DB = "dead_band(fv[F4], fv[F8], X_mem)"
+_MR = "chamber_mass_rate(Pzf, CVP, Ps_mem, fv[F9], fv[F10])"
 ENTRIES: list[tuple[str, str, str, list[str]]] = [
-    ("f1 -> 0 in the travel bound", _TB, "travel_bound(0.0, fv[1], fv[2])", _w(1)),
-    ("f2 -> 0 in the travel bound", _TB, "travel_bound(fv[0], 0.0, fv[2])", _w(2)),
-    ("f3 -> 0 in the travel bound", _TB, "travel_bound(fv[0], fv[1], 0.0)", _w(3)),
-    ("f2 -> 0 in the valve", _VO, "valve_opening(X, 0.0, fv[2], fv[5], memo)", _w(2)),
-    ("f3 -> 0 in the valve", _VO, "valve_opening(X, fv[1], 0.0, fv[5], memo)", _w(3)),
-    ("f6 -> 0 in the valve", _VO, "valve_opening(X, fv[1], fv[2], 0.0, memo)", _w(6)),
-    ("f4 -> 0 in the dead band", _DB, "dead_band(0.0, fv[7], X_mem)", _w(4)),
-    ("f8 -> 0 in the dead band", _DB, "dead_band(fv[3], 0.0, X_mem)", _w(8)),
-    ("f5 -> 0 in the flow rate", "valve_flow_rate(P1e, P2f, pv, Kv, Km, fv[4], memo)",
+    ("f1 -> 0 in the travel bound", _TB, "travel_bound(0.0, fv[F2], fv[F3])", _w(1)),
+    ("f2 -> 0 in the travel bound", _TB, "travel_bound(fv[F1], 0.0, fv[F3])", _w(2)),
+    ("f3 -> 0 in the travel bound", _TB, "travel_bound(fv[F1], fv[F2], 0.0)", _w(3)),
+    ("f2 -> 0 in the valve", _VO, "valve_opening(X, 0.0, fv[F3], fv[F6], memo)", _w(2)),
+    ("f3 -> 0 in the valve", _VO, "valve_opening(X, fv[F2], 0.0, fv[F6], memo)", _w(3)),
+    ("f6 -> 0 in the valve", _VO, "valve_opening(X, fv[F2], fv[F3], 0.0, memo)", _w(6)),
+    ("f4 -> 0 in the dead band", _DB, "dead_band(0.0, fv[F8], X_mem)", _w(4)),
+    ("f8 -> 0 in the dead band", _DB, "dead_band(fv[F4], 0.0, X_mem)", _w(8)),
+    ("f5 -> 0 in the flow rate", "valve_flow_rate(P1e, P2f, pv, Kv, Km, fv[F5], memo)",
      "valve_flow_rate(P1e, P2f, pv, Kv, Km, 0.0, memo)", _w(5)),
-    ("f7 -> 0 in the f7 block", "evaporation_f7(T1, fv[6])", "evaporation_f7(T1, 0.0)", _w(7)),
-    ("f9 -> 0 in the chamber leak", _MR, "chamber_mass_rate(Pzf, CVP, Ps_mem, 0.0, fv[9])",
+    ("f7 -> 0 in the f7 block", "evaporation_f7(T1, fv[F7])", "evaporation_f7(T1, 0.0)", _w(7)),
+    ("f9 -> 0 in the chamber leak", _MR, "chamber_mass_rate(Pzf, CVP, Ps_mem, 0.0, fv[F10])",
      _w(9)),
-    ("f10 -> 0 in the chamber leak", _MR, "chamber_mass_rate(Pzf, CVP, Ps_mem, fv[8], 0.0)",
+    ("f10 -> 0 in the chamber leak", _MR, "chamber_mass_rate(Pzf, CVP, Ps_mem, fv[F9], 0.0)",
      _w(10)),
-    ("f10 -> 0 in the diaphragm area", "diaphragm_area(fv[9])", "diaphragm_area(0.0)", _w(10)),
-    ("f11 -> 0 in the spring force", "net_force(Ps, Aef, Fvc, X_mem, v, fv[10], lb, hb)",
+    ("f10 -> 0 in the diaphragm area", "diaphragm_area(fv[F10])", "diaphragm_area(0.0)", _w(10)),
+    ("f11 -> 0 in the spring force", "net_force(Ps, Aef, Fvc, X_mem, v, fv[F11], lb, hb)",
      "net_force(Ps, Aef, Fvc, X_mem, v, 0.0, lb, hb)", _w(11)),
-    ("f12 -> 0 in the E/P transducer", "ep_transducer(CVI, fv[11])", "ep_transducer(CVI, 0.0)",
+    ("f12 -> 0 in the E/P transducer", "ep_transducer(CVI, fv[F12])", "ep_transducer(CVI, 0.0)",
      _w(12)),
-    ("f13 -> 0 in the rod sensor", "rod_sensor(X, fv[12])", "rod_sensor(X, 0.0)", _w(13)),
-    ("f14 -> 0 in the Ps' measurement", "chamber_measurement(Ps, fv[13])",
+    ("f13 -> 0 in the rod sensor", "rod_sensor(X, fv[F13])", "rod_sensor(X, 0.0)", _w(13)),
+    ("f14 -> 0 in the Ps' measurement", "chamber_measurement(Ps, fv[F14])",
      "chamber_measurement(Ps, 0.0)", _w(14)),
-    ("f15 -> 0 in the feedback dead band", "clip(fv[14], 0.0, 1.0)", "clip(0.0, 0.0, 1.0)",
-     _w(15)),
-    ("f16 -> 0 in the f16 block", "supply_drop_f16(Pz, fv[15])", "supply_drop_f16(Pz, 0.0)",
+    ("f15 -> 0 in the feedback backlash", "feedback_backlash_f15(fv[F15])",
+     "feedback_backlash_f15(0.0)", _w(15)),
+    ("f16 -> 0 in the f16 block", "supply_drop_f16(Pz, fv[F16])", "supply_drop_f16(Pz, 0.0)",
      _w(16)),
-    ("f17 -> 0 in the f17 block", "pressure_change_f17(P1, P2, fv[16])",
+    ("f17 -> 0 in the f17 block", "pressure_change_f17(P1, P2, fv[F17])",
      "pressure_change_f17(P1, P2, 0.0)", _w(17)),
-    ("f18 -> 0 in the bypass", "bypass_opening_f18(fv[17])", "bypass_opening_f18(0.0)", _w(18)),
-    ("f19 -> 0 in the F transducer", "tranducer(y[O_F], 1.0 / 40.0, fv[18], en, s, n_f)",
-     "tranducer(y[O_F], 1.0 / 40.0, 0.0, en, s, n_f)", _w(19)),
+    ("f18 -> 0 in the bypass", "bypass_opening_f18(fv[F18])", "bypass_opening_f18(0.0)", _w(18)),
+    ("f19 -> 0 in the F transducer", "flow_measurement_f19(y[O_F], fv[F19], en, sine,",
+     "flow_measurement_f19(y[O_F], 0.0, en, sine,", _w(19)),
 ]
 
 # ---- 2. each fault's scheduled value (FGen -> FSel -> fault vector) wired to 0 ---------------

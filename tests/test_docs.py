@@ -35,7 +35,7 @@ NOT_RUNNABLE = {
     ("docs/workbench.md", "python examples/reference_detector.py --out work/"):
         "its by-hand part has a placeholder step (writing decision files); the script is run in "
         "test_workbench.py::test_reference_detector_example_end_to_end",
-    ("docs/workbench.md", "from dablib_fmi import datasets, hidden, scoring"):
+    ("docs/workbench.md", "from dablib_fmi.workbench import manifest, plans, runs, scoring"):
         "an API overview with placeholders ([...FaultSchedule...], run.parquet); the calls are "
         "tested in test_workbench.py",
 }
