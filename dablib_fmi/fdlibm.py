@@ -27,7 +27,7 @@ import numpy as np
 
 from dablib_fmi._jit import JIT, f2i, i2f, njit
 
-__all__ = ["sin", "cos", "asin", "exp", "log", "rem_pio2", "kernel_rem_pio2"]
+__all__ = ["sin", "sin_cw", "cos", "asin", "exp", "log", "rem_pio2", "kernel_rem_pio2"]
 
 
 def _d(hi: int, lo: int) -> float:
@@ -231,6 +231,14 @@ _QS1 = _d(0xC0033A27, 0x1C8A2D4B)  # -2.40339491173441421878e+00
 _QS2 = _d(0x40002AE5, 0x9C598AC8)  # 2.02094576023350569471e+00
 _QS3 = _d(0xBFE6066C, 0x1B8D0159)  # -6.88283971605453293030e-01
 _QS4 = _d(0x3FB3B8C5, 0xB12E9282)  # 7.70381505559019352791e-02
+
+# sin_cw: pi/2 = CW_P1 + CW_P2 + CW_P3 + CW_P4 + CW_T5 (P1..P4 short: n*Pi exact for n < 2**25)
+_CW_P1 = _d(0x3FF921FB, 0x54000000)  # 27 significant bits
+_CW_P2 = _d(0x3E110B46, 0x00000000)  # 20 significant bits
+_CW_P3 = _d(0x3C91A626, 0x30000000)  # 25 significant bits
+_CW_P4 = _d(0x3AE8A2E0, 0x36000000)  # 28 significant bits
+_CW_T5 = _d(0x39207344, 0xA4093822)  # the rounded remainder
+_PIO4_LO = _d(0x3C81A626, 0x33145C07)  # pi/4 - _PIO4_HI, rounded (= _PIO2_LO / 2)
 
 # e_exp.c
 _TWOM1000 = _d(0x01700000, 0x00000000)  # 9.33263618503218878990e-302 = 2**-1000
@@ -538,6 +546,87 @@ def sin(x: float) -> float:
         return x - x
     n, y0, y1 = rem_pio2(x)
     n &= 3
+    if n == 0:
+        return _kernel_sin(y0, y1, 1)
+    if n == 1:
+        return _kernel_cos(y0, y1)
+    if n == 2:
+        return -_kernel_sin(y0, y1, 1)
+    return -_kernel_cos(y0, y1)
+
+
+@njit(inline="always")
+def _cw_reduce(x: float, fn: float) -> tuple[float, float]:
+    """x - fn*(pi/2) as a normalised double-double (hi, lo), for 0 <= fn < 2**25.
+
+    Five-piece Cody-Waite: the products fn*CW_P1..fn*CW_P4 and the first two differences are
+    exact; two TwoSums and the rounded fn*CW_T5 leave an error ~2**-107*|r| + 2**-136.
+    """
+    a = x - fn * _CW_P1  # exact
+    b = a - fn * _CW_P2  # exact
+    p = fn * _CW_P3  # exact
+    s1 = b - p
+    bb = s1 - b
+    e1 = (b - (s1 - bb)) + (-p - bb)  # TwoSum(b, -p) error
+    p = fn * _CW_P4  # exact
+    s2 = s1 - p
+    bb = s2 - s1
+    e2 = (s1 - (s2 - bb)) + (-p - bb)  # TwoSum(s1, -p) error
+    tail = (e1 + e2) - fn * _CW_T5
+    rh = s2 + tail
+    rl = tail - (rh - s2)
+    return rh, rl
+
+
+@njit
+def sin_cw(x: float) -> float:
+    """fdlibm ``sin`` with a Cody-Waite reduction for 2**19*pi/2 < x < 2**25 (high word range).
+
+    In that range fdlibm reduces with ``__kernel_rem_pio2``; here the reduced argument r is
+    computed with a five-piece Cody-Waite reduction instead, n fixed to fdlibm's choice (the
+    nearest integer to x*2/pi) by a double-double comparison of |r| with pi/4, and y0 rounded
+    as k_rem_pio2's last summation rounds it ("emu2" of the note on the sine reduction):
+    y0 = fl(fq0 + fl(|r| - fq0)), where fq0 = PIo2[0]*(|r|/(pi/2) cut to the leading
+    24-bit chunk of k_rem_pio2's chunk grid).  y1 is |r| - y0 (not fdlibm's y1, which differs
+    by ~2**-92; sin rounds the same).
+
+    Bit-identical to :func:`sin` on every stage argument (2*pi*50)*t of the ode4 and ode5
+    grids with h = 0.0025 s up to t = 86 400 s (checked exhaustively by the tests); not
+    proven for other arguments, so callers use it only there.  Every other argument
+    (outside the high-word range, negative, Inf, NaN) is handed to :func:`sin`.
+    """
+    hx = _hi(x)
+    if hx <= 0x413921FB or hx >= 0x41800000:
+        return sin(x)
+    fn = _trunc(x * _INVPIO2 + _HALF)
+    rh, rl = _cw_reduce(x, fn)
+    if rh > _PIO4_HI or (rh == _PIO4_HI and rl > _PIO4_LO):
+        fn += 1.0
+        rh, rl = _cw_reduce(x, fn)
+    elif rh < -_PIO4_HI or (rh == -_PIO4_HI and rl < -_PIO4_LO):
+        fn -= 1.0
+        rh, rl = _cw_reduce(x, fn)
+    neg = rh < 0.0
+    ra = -rh if neg else rh
+    rla = -rl if neg else rl
+    # k_rem_pio2's chunk grid: exponents q0 + 24*m, q0 = ilogb(x) - 47; the leading chunk of
+    # the fraction |r|/(pi/2) is its truncation to the grid of the chunk holding its top bit
+    u = ra * _INVPIO2
+    g0 = ((hx >> 20) - 1023) - 47
+    eu = ((f2i(u) >> 52) & 0x7FF) - 1023
+    ge = g0 + 24 * ((eu - g0) // 24)
+    top = _scalbn(float(np.floor(_scalbn(u, -ge))), ge)
+    fq0 = PIO2_TABLE[0] * top  # exact: 24 x 24 bits
+    # y0 = fl(fq0 + fl(|r| - fq0)), |r| = ra + rla
+    s = ra - fq0
+    bb = s - ra
+    e = (ra - (s - bb)) + (-fq0 - bb)  # TwoSum(ra, -fq0) error
+    y0 = fq0 + (s + (e + rla))
+    y1 = (ra - y0) + rla
+    if neg:
+        y0 = -y0
+        y1 = -y1
+    n = int(fn) & 3
     if n == 0:
         return _kernel_sin(y0, y1, 1)
     if n == 1:

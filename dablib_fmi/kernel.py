@@ -34,7 +34,7 @@ from dablib_fmi.faults import (
     pressure_change_f17,
     supply_drop_f16,
 )
-from dablib_fmi.noise import NOISE_GAIN, SINE_AMPLITUDE, SINE_OMEGA, accept_pair, polar_normal
+from dablib_fmi.noise import GRID_STEP, NOISE_GAIN, accept_pair, mains_sine, polar_normal
 from dablib_fmi.positioner import (
     FILTER_A,
     FILTER_C,
@@ -145,10 +145,13 @@ _B5 = np.array([35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784
 
 
 @njit(inline="always")
-def _mains(t: float, en: bool) -> float:
-    """The ADist 50 Hz sine at t, or 0 without disturbances (blocks.md §2)."""
+def _mains(t: float, en: bool, grid: bool) -> float:
+    """The ADist 50 Hz sine at t, or 0 without disturbances (blocks.md §2).
+
+    ``grid``: t is a stage time of the default step size (see :func:`noise.mains_sine`).
+    """
     if en:
-        return SINE_AMPLITUDE * fdlibm.sin(SINE_OMEGA * t)
+        return mains_sine(t, grid)
     return 0.0
 
 
@@ -439,6 +442,7 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
     h2 = 0.5 * h
     h6 = h / 6.0
     en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
+    grid = h == GRID_STEP  # the stage times below are those of the verified sine grid
     for j in range(19):
         fv[j] = f_ext[j]
     # The last stage of step k is at t_{k+1} = (k+1)*h, the time of the next major step:
@@ -456,7 +460,7 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
         if not have_next:
             fval = _faults(tk, cfg, par, f_ext, fv)
             _sources(tk, cfg, ist, u_held, src_t, src_u, u5)
-            sine = _mains(tk, en)
+            sine = _mains(tk, en, grid)
         rec = rec_every > 0 and phase == 0
         _evaluate(True, rec, k, tk, xc, ds, ist, cfg, fv, u5, sine, memo, f, 0, y)
         if rec:
@@ -476,12 +480,12 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
                 if st == 1:
                     _faults(tm, cfg, par, f_ext, fv)
                     _sources(tm, cfg, ist, u_held, src_t, src_u, u5)
-                    sine = _mains(tm, en)
+                    sine = _mains(tm, en, grid)
                 elif st == 3:
                     tm = t_next
                     fval = _faults(t_next, cfg, par, f_ext, fv)
                     _sources(t_next, cfg, ist, u_held, src_t, src_u, u5)
-                    sine = _mains(t_next, en)
+                    sine = _mains(t_next, en, grid)
                 _evaluate(False, False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f, st, dummy)
             for j in range(6):
                 xc[j] = xc[j] + h6 * (f[0, j] + 2.0 * f[1, j] + 2.0 * f[2, j] + f[3, j])
@@ -495,7 +499,7 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
                 ts = t_next if st == 5 else tk + h * _C5[st]
                 fval = _faults(ts, cfg, par, f_ext, fv)
                 _sources(ts, cfg, ist, u_held, src_t, src_u, u5)
-                sine = _mains(ts, en)
+                sine = _mains(ts, en, grid)
                 _evaluate(False, False, k, ts, xs, ds, ist, cfg, fv, u5, sine, memo, f, st, dummy)
             for j in range(6):
                 acc = f[0, j] * hb5[0]
@@ -528,8 +532,9 @@ def _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work):
     fval = _faults(tk, cfg, par, f_ext, fv)
     _sources(tk, cfg, i2, u_held, src_t, src_u, u5)
     en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
+    grid = par[P_H] == GRID_STEP
     rec = row >= 0  # always true; a run-time bool shares the compiled major evaluation
-    _evaluate(True, rec, k, tk, xs, d2, i2, cfg, fv, u5, _mains(tk, en), memo, dx, 0, y)
+    _evaluate(True, rec, k, tk, xs, d2, i2, cfg, fv, u5, _mains(tk, en, grid), memo, dx, 0, y)
     y[O_FV_SCHED] = fval
     _measure(cfg, d2, fv, y)
     for j in range(N_OUT):

@@ -95,7 +95,20 @@ def draw_normal(state: int) -> tuple[float, int]:
     return polar_normal(v1, w), state
 
 
+#: The solver grid on which :func:`fdlibm.sin_cw` is verified equal to fdlibm's sin: stage
+#: times of the ode4/ode5 steps with h = 0.0025 s, up to 86 400 s (tests/test_sine_reduction.py).
+GRID_STEP = 0.0025
+GRID_T_MAX = 86400.0
+
+
 @njit(inline="always")
-def mains_sine(t: float) -> float:
-    """The 50 Hz disturbance 0.0025*sin((2*pi*50)*t) at time t [s] (blocks.md §2)."""
+def mains_sine(t: float, grid: bool = False) -> float:
+    """The 50 Hz disturbance 0.0025*sin((2*pi*50)*t) at time t [s] (blocks.md §2).
+
+    ``grid`` says that t is a stage time of the default solver grid (h = :data:`GRID_STEP`,
+    formed as the kernel forms it); then, up to :data:`GRID_T_MAX`, the sine is computed by
+    the faster, there bit-identical :func:`fdlibm.sin_cw`.  Otherwise by fdlibm's sin.
+    """
+    if grid and t <= GRID_T_MAX:
+        return SINE_AMPLITUDE * fdlibm.sin_cw(SINE_OMEGA * t)
     return SINE_AMPLITUDE * fdlibm.sin(SINE_OMEGA * t)
