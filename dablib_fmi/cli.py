@@ -103,10 +103,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dablib-fmi`` console script; returns the exit code."""
+    from dablib_fmi import lifecycle
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    lifecycle.install_sigterm()
     try:
         return args.func(args)
+    except lifecycle.Terminated:
+        print(f"dablib-fmi {args.command}: terminated (SIGTERM); no partial output was kept",
+              file=sys.stderr)
+        return lifecycle.EXIT_TERMINATED
     except ValueError as exc:
         print(f"dablib-fmi {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -23,11 +23,20 @@ __all__ = ["atomic_path", "write_csv", "read_csv", "write_table", "sha256_file",
 
 @contextmanager
 def atomic_path(target: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``target``; rename it to ``target`` on success."""
+    """Yield a temporary path beside ``target``; rename it to ``target`` on success.
+
+    The temporary name ``.<name>.pid<pid>-<host>-<random>.part`` names its writer; one left by
+    a killed writer (SIGKILL) is removed by the next write of the same target.  On any
+    exception (also SIGTERM, see :mod:`dablib_fmi.lifecycle`) it is removed at once.
+    """
+    from dablib_fmi.lifecycle import part_prefix, sweep_stale_parts
+
     target = Path(target)
     if target.parent and not target.parent.exists():
         raise ValueError(f"output directory {str(target.parent)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
+    sweep_stale_parts(target.parent, target.name)
+    fd, tmp = tempfile.mkstemp(prefix=part_prefix(target.name), suffix=".part",
+                               dir=target.parent)
     os.close(fd)
     tmp_path = Path(tmp)
     try:

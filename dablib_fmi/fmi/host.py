@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dablib_fmi import lifecycle
 from dablib_fmi.io import sha256_file
 from dablib_fmi.sim.blocks import DGEN_COLUMNS
 from dablib_fmi.sim.engine import SOLVERS, check_step
@@ -53,7 +54,9 @@ class FmuSession:
     ``with FmuSession(path) as s:`` gives ``s.fmu`` (an ``fmpy.fmi2.FMU2Slave``), ``s.vr``
     (name -> value reference) and ``s.log`` (the FMU's messages); :meth:`call` turns a
     failed FMI call into :class:`FmuError` with that log.  On exit the instance is
-    terminated and freed and the extracted files are removed.
+    terminated and freed and the extracted files are removed.  They are extracted into
+    ``$TMPDIR/dablib_fmi_fmu_<pid>_*``; such folders of processes that are gone (killed with
+    SIGKILL) are removed when the next session starts.
     """
 
     def __init__(self, path: str | os.PathLike, instance_name: str = "instance") -> None:
@@ -76,8 +79,14 @@ class FmuSession:
         if not self.path.is_file():
             raise FileNotFoundError(f"FMU not found: {self.path}")
         md = read_model_description(str(self.path))
-        self._dir = tempfile.mkdtemp(prefix="dablib_fmi_fmu_")
-        extract(str(self.path), self._dir)
+        lifecycle.sweep_stale_fmu_dirs()  # folders left by killed processes (SIGKILL)
+        self._dir = tempfile.mkdtemp(prefix=lifecycle.fmu_tmp_prefix())
+        lifecycle.register_temp(self._dir)  # removed even if a pool worker is terminated
+        try:
+            extract(str(self.path), self._dir)
+        except BaseException:
+            self._cleanup()
+            raise
 
         def logger(env, name, status, category, message) -> None:
             self.log.append(f"[{status}] {message.decode('utf-8', 'replace')}")
@@ -115,10 +124,13 @@ class FmuSession:
         try:
             return fn(*args)
         except Exception as exc:
+            if lifecycle.terminating():  # SIGTERM arrived inside the FMU, which swallowed it
+                raise lifecycle.Terminated() from None
             raise FmuError(self._message(what, exc)) from None
 
     def _cleanup(self) -> None:
         shutil.rmtree(self._dir, ignore_errors=True)
+        lifecycle.unregister_temp(self._dir)
 
     def __exit__(self, *exc) -> None:
         try:
@@ -172,7 +184,9 @@ def run_dgen_fmu(fault: int | str | None, mode: int | str, t_stop: float | None 
         for i in range(n_rows):
             if i:
                 s.call(f"fmi2DoStep at t = {i - 1} s", fmu.doStep, float(i - 1), 1.0)
-            row = fmu.getReal(refs)
+            row = s.call(f"fmi2GetReal at t = {i} s", fmu.getReal, refs)
+            if lifecycle.terminating():
+                raise lifecycle.Terminated()
             data["t"][i] = (i * per) * h  # t_k = k*h, as the core's step counter gives it
             for c, v in zip(outs, row):
                 data[c][i] = v

@@ -6,6 +6,7 @@ the coordinating process (:func:`dablib_fmi.workbench.manifest.generate`) writes
 
 from __future__ import annotations
 
+import os
 import re
 import threading
 
@@ -18,8 +19,13 @@ __all__ = ["run_pool", "run_dask", "check_scheduler_address"]
 _QUEUE = None  # progress queue of a pool worker (set by _init_pool_worker)
 
 
-def _init_pool_worker(queue) -> None:
+def _init_pool_worker(queue, parent_pid: int) -> None:
+    """Pool initializer: the progress queue; the worker dies with its parent and removes its
+    temporary folders on SIGTERM (:func:`dablib_fmi.lifecycle.init_worker`)."""
     global _QUEUE
+    from dablib_fmi.lifecycle import init_worker
+
+    init_worker(parent_pid)
     _QUEUE = queue
 
 
@@ -68,7 +74,7 @@ def run_pool(todo: list[RunSpec], cfg: GenConfig, n: int, commit, prog) -> None:
         drainer = threading.Thread(target=drain, daemon=True)
         drainer.start()
     ex = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_pool_worker,
-                             initargs=(queue,))
+                             initargs=(queue, os.getpid()))
     try:
         futs = {ex.submit(_pool_task, spec, cfg): spec for spec in todo}
         pending = set(futs)

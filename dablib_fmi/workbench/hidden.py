@@ -377,12 +377,9 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
     zone [s].  Started again with the same file, the set is resumed with the key's seeds.
     Returns the :class:`~dablib_fmi.workbench.manifest.GenerationReport`.
     """
-    from dablib_fmi import __version__
-    from dablib_fmi.io import json_safe, write_json
     from dablib_fmi.sim.engine import SOLVERS, check_step
-    from dablib_fmi.workbench.manifest import generate, preflight
-    from dablib_fmi.workbench.plans import GenConfig, RunSpec
-    from dablib_fmi.workbench.runs import model_digest
+    from dablib_fmi.workbench.manifest import locked_out_dir
+    from dablib_fmi.workbench.plans import GenConfig
 
     if solver not in SOLVERS:
         raise ValueError(f"--solver must be one of ode4, ode5, got {solver!r}")
@@ -392,6 +389,20 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
     key_path = _key_path(out, key)
     cfg = GenConfig(kind="hidden", step="hidden", engine="core", solver=solver,
                     step_size=step_size, formats=tuple(formats), subdir="data")
+    with locked_out_dir(out):  # one writer at a time: the key and the data go together
+        return _generate_hidden_locked(scs, out, key_path, cfg, solver=solver,
+                                       step_size=step_size, jobs=jobs, scheduler=scheduler,
+                                       progress=progress, command=command)
+
+
+def _generate_hidden_locked(scs, out: Path, key_path: Path, cfg, *, solver, step_size, jobs,
+                            scheduler, progress, command):
+    from dablib_fmi import __version__
+    from dablib_fmi.io import json_safe, write_json
+    from dablib_fmi.workbench.manifest import generate, preflight
+    from dablib_fmi.workbench.plans import RunSpec
+    from dablib_fmi.workbench.runs import model_digest
+
     old = load_answer_key(key_path) if key_path.exists() else None
     old_seeds = {e["name"]: e["noise_seed"] for e in old["scenarios"]} if old else {}
     entries, plan = [], []

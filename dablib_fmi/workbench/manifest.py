@@ -23,7 +23,8 @@ import os
 import platform
 import re
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager, suppress
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -32,12 +33,13 @@ import numpy as np
 
 from dablib_fmi import __version__
 from dablib_fmi.io import atomic_path, json_safe, sha256_file, write_json
+from dablib_fmi.lifecycle import LOCK_NAME, dir_lock
 from dablib_fmi.workbench.executors import check_scheduler_address, run_dask, run_pool
 from dablib_fmi.workbench.plans import GenConfig, RunSpec
 from dablib_fmi.workbench.runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute, model_digest
 
 __all__ = ["MANIFEST", "GenerationReport", "generate", "preflight", "load_manifest",
-           "iter_run_files"]
+           "iter_run_files", "locked_out_dir"]
 
 MANIFEST = "manifest.json"
 _PART = re.compile(r"^\..+\.part$")
@@ -99,7 +101,7 @@ def _check_out_dir(out: Path, cfg: GenConfig, expected: set[str]) -> dict | None
             raise ValueError(f"--out {str(out)!r} holds a {manifest.get('kind')!r} data set, "
                              f"not a {cfg.kind!r} one; choose another directory")
     foreign = [n for n in entries if not (
-        n == MANIFEST or _PART.match(n) or (n == cfg.subdir and (out / n).is_dir()))]
+        n in (MANIFEST, LOCK_NAME) or _PART.match(n) or (n == cfg.subdir and (out / n).is_dir()))]
     sub = out / cfg.subdir
     if sub.is_dir():
         known: set[str] = set()
@@ -160,11 +162,48 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
     stderr is a TTY).  ``extra``: additional top-level manifest entries.
     """
     out = Path(out)
-    manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
+    preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
     fmu = None
     if cfg.engine == "fmu" and any(s.kind == "dgen" for s in plan):
         cfg, fmu = _prepare_fmu(cfg, local=scheduler is None)
+    with locked_out_dir(out):
+        # again under the lock: another writer may have changed the set in the meantime
+        manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
+        return _generate_locked(plan, out, cfg, manifest, fmu, jobs=jobs, scheduler=scheduler,
+                                progress=progress, command=command, extra=extra,
+                                progress_stream=progress_stream)
 
+
+@contextmanager
+def locked_out_dir(out: Path) -> Iterator[Path]:
+    """Create ``out`` if needed and hold its exclusive lock (:func:`lifecycle.dir_lock`).
+
+    A second writer gets a ValueError naming the holder.  If ``out`` was created here and the
+    body fails, the directory is removed again (nothing is left behind).
+    """
+    out = Path(out)
+    created = False
+    if not out.exists():
+        if not out.parent.is_dir():
+            raise ValueError(f"--out: parent directory {str(out.parent)!r} does not exist")
+        try:
+            out.mkdir()
+            created = True
+        except FileExistsError:
+            pass  # another writer made it just now; the lock decides
+    try:
+        with dir_lock(out, "--out"):
+            yield out
+    except BaseException:
+        if created:
+            with suppress(OSError):
+                out.rmdir()  # only if nothing else was written (the lock file is gone)
+        raise
+
+
+def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifest: dict | None,
+                     fmu: dict | None, *, jobs, scheduler, progress, command, extra,
+                     progress_stream) -> GenerationReport:
     # ---- what is already done ----
     done: dict[str, dict] = {}
     if manifest:
