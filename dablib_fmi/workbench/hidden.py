@@ -47,9 +47,6 @@ __all__ = ["CustomScenario", "load_scenarios", "parse_scenarios", "run_cordgen",
 KEY_FORMAT = "dablib-fmi/hidden-answer-key"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 _NEGATIVE = {12, 14, 19}  # DGen's fault directions (blocks.md §13.4)
-_SCENARIO_KEYS = {"name", "t_stop", "t_on", "t_hor", "noise_seed", "as_wired", "faults"}
-_DEFAULT_KEYS = _SCENARIO_KEYS - {"name", "faults"}
-_FAULT_KEYS = {"fault", "strength", "start", "development_time", "end", "direction"}
 
 
 @dataclass(frozen=True)
@@ -97,16 +94,6 @@ def _on_grid(t: float, h: float) -> bool:
 def _parse_fault(where: str, d) -> FaultSchedule:
     from dablib_fmi.sim.scenarios import parse_fault
 
-    if not isinstance(d, dict):
-        raise ValueError(f"{where}: a fault must be a table/object with keys "
-                         f"{', '.join(sorted(_FAULT_KEYS))}, got {d!r}")
-    unknown = sorted(set(d) - _FAULT_KEYS)
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: "
-                         f"{', '.join(sorted(_FAULT_KEYS))}")
-    for key in ("fault", "strength", "start"):
-        if key not in d:
-            raise ValueError(f"{where}: missing key {key!r}")
     try:
         f = parse_fault(d["fault"] if not isinstance(d["fault"], float) else str(d["fault"]))
     except ValueError as exc:
@@ -130,34 +117,24 @@ def _parse_fault(where: str, d) -> FaultSchedule:
 
 def parse_scenarios(obj, source: str = "scenario file", *,
                     step_size: float = 0.0025) -> list[CustomScenario]:
-    """Validate a parsed scenario document (dict) and return its scenarios."""
-    if not isinstance(obj, dict):
-        raise ValueError(f"{source}: the top level must be a table/object")
-    unknown = sorted(set(obj) - {"defaults", "scenario", "scenarios"})
-    if unknown:
-        raise ValueError(f"{source}: unknown top-level key(s) {', '.join(unknown)}; allowed: "
-                         "defaults, scenario")
+    """Validate a parsed scenario document (dict) and return its scenarios.
+
+    The structure and types are checked against
+    :data:`dablib_fmi.workbench.schemas.SCENARIO_FILE_SCHEMA`; the ranges, the solver grid and
+    the order of the faults here.
+    """
+    from dablib_fmi.workbench.schemas import SCENARIO_FILE_SCHEMA, check
+
+    check(obj, SCENARIO_FILE_SCHEMA, source)
     defaults = obj.get("defaults", {})
-    if not isinstance(defaults, dict):
-        raise ValueError(f"{source}: [defaults] must be a table/object")
-    bad = sorted(set(defaults) - _DEFAULT_KEYS)
-    if bad:
-        raise ValueError(f"{source}: unknown key(s) in defaults: {', '.join(bad)}; allowed: "
-                         f"{', '.join(sorted(_DEFAULT_KEYS))}")
     items = obj.get("scenario", obj.get("scenarios"))
-    if not isinstance(items, list) or not items:
+    if not items:
         raise ValueError(f"{source}: no scenarios; add [[scenario]] tables (JSON: a "
                          "\"scenario\" list)")
     out: list[CustomScenario] = []
     names: set[str] = set()
     for i, raw in enumerate(items):
         where = f"{source}: scenario {i + 1}"
-        if not isinstance(raw, dict):
-            raise ValueError(f"{where}: must be a table/object")
-        bad = sorted(set(raw) - _SCENARIO_KEYS)
-        if bad:
-            raise ValueError(f"{where}: unknown key(s) {', '.join(bad)}; allowed: "
-                             f"{', '.join(sorted(_SCENARIO_KEYS))}")
         d = {**defaults, **raw}
         name = d.get("name")
         if not isinstance(name, str) or not _NAME.match(name):
@@ -186,8 +163,6 @@ def parse_scenarios(obj, source: str = "scenario file", *,
         if not isinstance(as_wired, bool):
             raise ValueError(f"{where}: as_wired must be true or false, got {as_wired!r}")
         faults_raw = d.get("faults", [])
-        if not isinstance(faults_raw, list):
-            raise ValueError(f"{where}: faults must be a list of fault tables")
         faults = [_parse_fault(f"{where}, fault {j + 1}", fd) for j, fd in enumerate(faults_raw)]
         faults.sort(key=lambda s: s.start)
         for a, b in zip(faults, faults[1:]):
@@ -343,7 +318,8 @@ def _key_path(out: Path, key: str | os.PathLike | None) -> Path:
 
 
 def load_answer_key(path: str | os.PathLike) -> dict:
-    """Read an answer key written by :func:`generate_hidden`."""
+    """Read an answer key written by :func:`generate_hidden`, checked against
+    :data:`dablib_fmi.workbench.schemas.ANSWER_KEY_SCHEMA` (ValueError naming the entry)."""
     path = Path(path)
     try:
         key = json.loads(path.read_text())
@@ -353,7 +329,9 @@ def load_answer_key(path: str | os.PathLike) -> dict:
         raise ValueError(f"answer key {str(path)!r} is not readable JSON: {exc}") from None
     if not isinstance(key, dict) or key.get("format") != KEY_FORMAT:
         raise ValueError(f"{str(path)!r} is not a dablib-fmi answer key")
-    return key
+    from dablib_fmi.workbench.schemas import ANSWER_KEY_SCHEMA, check
+
+    return check(key, ANSWER_KEY_SCHEMA, f"answer key {str(path)!r}")
 
 
 def key_schedules(entry: dict) -> list[FaultSchedule]:

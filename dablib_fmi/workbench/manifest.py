@@ -37,6 +37,7 @@ from dablib_fmi.lifecycle import LOCK_NAME, dir_lock
 from dablib_fmi.workbench.executors import check_scheduler_address, run_dask, run_pool
 from dablib_fmi.workbench.plans import GenConfig, RunSpec
 from dablib_fmi.workbench.runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute, model_digest
+from dablib_fmi.workbench.schemas import MANIFEST_SCHEMA, check, member
 
 __all__ = ["MANIFEST", "GenerationReport", "generate", "preflight", "load_manifest",
            "iter_run_files", "locked_out_dir"]
@@ -52,7 +53,11 @@ def _now() -> str:
 
 
 def load_manifest(out: str | os.PathLike) -> dict:
-    """Read ``DIR/manifest.json`` (ValueError if it is missing or not a dablib-fmi manifest)."""
+    """Read ``DIR/manifest.json``, checked against :data:`schemas.MANIFEST_SCHEMA`.
+
+    ValueError if it is missing, not a dablib-fmi manifest, of the wrong structure or types,
+    or lists a file path that is absolute, holds ``..`` or resolves outside ``DIR``.
+    """
     path = Path(out) / MANIFEST
     try:
         m = json.loads(path.read_text())
@@ -62,6 +67,15 @@ def load_manifest(out: str | os.PathLike) -> dict:
         raise ValueError(f"{str(path)!r} is not a readable manifest: {exc}") from None
     if not isinstance(m, dict) or m.get("format") != _FORMAT_ID:
         raise ValueError(f"{str(path)!r} is not a dablib-fmi data-set manifest")
+    what = f"manifest {str(path)!r}"
+    check(m, MANIFEST_SCHEMA, what)
+    seen: set[str] = set()
+    for i, rec in enumerate(m["runs"]):
+        if rec["run_id"] in seen:
+            raise ValueError(f"{what}: runs[{i}]: run_id {rec['run_id']!r} appears twice")
+        seen.add(rec["run_id"])
+        for fmt, f in rec["files"].items():
+            member(out, f["path"], f"{what}: runs[{i}].files.{fmt}")
     return m
 
 
@@ -351,7 +365,7 @@ def _verify(out: Path, rec: dict, cfg: GenConfig) -> bool:
     if set(files) != set(cfg.formats):
         return False
     for f in files.values():
-        p = out / f["path"]
+        p = member(out, f["path"], f"manifest of {str(out)!r}")
         if not p.is_file() or p.stat().st_size != f.get("bytes") or sha256_file(p) != f[
                 "sha256"]:
             return False
@@ -442,4 +456,4 @@ def iter_run_files(out: str | os.PathLike) -> Iterable[tuple[dict, Path]]:
         files = rec.get("files", {})
         f = files.get("parquet") or files.get("csv")
         if f:
-            yield rec, out / f["path"]
+            yield rec, member(out, f["path"], f"manifest of {str(out)!r}")

@@ -222,7 +222,7 @@ def read_csv_table(path: Path, *, what: str = "run file") -> dict[str, np.ndarra
     import csv
 
     try:
-        with open(path, newline="") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:  # a BOM (Excel) is skipped
             rows = [r for r in csv.reader(fh) if any(c.strip() for c in r)]
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise ValueError(f"{what} {str(path)!r} is not a readable CSV file: {exc}") from None

@@ -94,7 +94,11 @@ class RunScore:
 
 
 def read_decisions(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """Read and check a decision file; returns the :data:`DECISION_COLUMNS` as float arrays."""
+    """Read and check a decision file; returns the :data:`DECISION_COLUMNS` as float arrays.
+
+    Column kinds are checked against :data:`dablib_fmi.workbench.schemas.DECISION_COLUMNS_SCHEMA`
+    (numbers; a boolean Parquet column counts as 0/1).  A CSV may start with a UTF-8 BOM.
+    """
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"decision file {str(path)!r} does not exist")
@@ -111,12 +115,14 @@ def read_decisions(path: str | os.PathLike) -> dict[str, np.ndarray]:
     if missing:
         raise ValueError(f"decision file {path.name}: missing column(s) {', '.join(missing)}; "
                          f"required: {', '.join(DECISION_COLUMNS)}")
+    from dablib_fmi.workbench.schemas import DECISION_COLUMNS_SCHEMA, check
+
+    kinds = {c: {"f": "float", "i": "int", "u": "int", "b": "bool"}.get(
+        np.asarray(table[c]).dtype.kind, "text") for c in table}
+    check(kinds, DECISION_COLUMNS_SCHEMA, f"decision file {path.name}: column kinds")
     out = {}
     for c in DECISION_COLUMNS:
-        a = np.asarray(table[c])
-        if a.dtype.kind not in "fiu":
-            raise ValueError(f"decision file {path.name}: column {c!r} is not numeric")
-        a = a.astype(np.float64)
+        a = np.asarray(table[c]).astype(np.float64)  # a boolean column: False/True = 0/1
         bad = np.nonzero(~np.isfinite(a))[0]
         if bad.size:
             raise ValueError(f"decision file {path.name}: column {c!r} has NaN or infinite "
