@@ -16,6 +16,7 @@ __all__ = ["main"]
 
 
 def _dgen(args: argparse.Namespace) -> int:
+    from dablib_fmi.feedback import compile_notice, run_bar
     from dablib_fmi.io import write_table
     from dablib_fmi.sim.blocks import dgen
     from dablib_fmi.sim.scenarios import scenario
@@ -28,20 +29,28 @@ def _dgen(args: argparse.Namespace) -> int:
     sc = scenario(args.fault, args.mode)  # refuses invalid pairs before any work
     t_stop = sc.horizon if args.t_stop is None else args.t_stop
     if args.engine == "fmu":
-        from dablib_fmi.fmi.host import run_dgen_fmu
-
         fmu = args.fmu
         if fmu is None and Path("dist/DGen.fmu").exists():
             fmu = "dist/DGen.fmu"  # what `dablib-fmi build` made here
         elif fmu is not None and not Path(fmu).exists():
             raise ValueError(f"--fmu: file {fmu!r} does not exist")
-        data = run_dgen_fmu(sc.fault, sc.mode, t_stop, solver=args.solver,
-                            step_size=args.step_size, noise_seed=args.noise_seed, fmu_path=fmu)
-        units = None
-    else:
-        res = dgen(sc.fault, sc.mode, t_stop, solver=args.solver, step_size=args.step_size,
-                   noise_seed=args.noise_seed)
-        data, units = res.data, res.units
+    compile_notice()  # on a terminal, when the kernel is not cached yet
+    bar = run_bar(t_stop, sc.name)  # on a terminal: simulated seconds
+    try:
+        if args.engine == "fmu":
+            from dablib_fmi.fmi.host import run_dgen_fmu
+
+            data = run_dgen_fmu(sc.fault, sc.mode, t_stop, solver=args.solver,
+                                step_size=args.step_size, noise_seed=args.noise_seed,
+                                fmu_path=fmu, progress=bar)
+            units = None
+        else:
+            res = dgen(sc.fault, sc.mode, t_stop, solver=args.solver,
+                       step_size=args.step_size, noise_seed=args.noise_seed, progress=bar)
+            data, units = res.data, res.units
+    finally:
+        if bar is not None:
+            bar.close()
     write_table(out, data, units)
     print(f"{sc.name}: {len(data)} rows, t = 0..{t_stop:g} s -> {out}")
     return 0

@@ -728,8 +728,10 @@ def test_progress_only_on_a_terminal(tmp_path, capsys):
     p.finish("f13-incipient_seed0", 2400.0)
     p.update("f4-incipient_seed0", 300.0, 600.0)
     p.close()
-    assert "f13-incipient_seed0" in tty.text and "overall [" in tty.text
+    assert "f13-incipient_seed0" in tty.text and "overall " in tty.text
     assert "1/2 runs" in tty.text and "ETA" in tty.text
+    assert "f4-incipient_seed0" in tty.text and "300/600 s" in tty.text  # the run's own line
+    assert "2700/3000 s simulated" in tty.text  # 2400 s of the finished run + 300 s
     quiet = _Stream(False)
     q = Progress(3000.0, 2, stream=quiet)
     q.update("a", 1.0, 2.0)

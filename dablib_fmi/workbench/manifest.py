@@ -177,6 +177,10 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
     """
     out = Path(out)
     preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
+    if scheduler is None and plan:
+        from dablib_fmi.feedback import compile_notice
+
+        compile_notice(progress_stream)  # on a terminal, when the kernel is not cached yet
     fmu = None
     if cfg.engine == "fmu" and any(s.kind == "dgen" for s in plan):
         cfg, fmu = _prepare_fmu(cfg, local=scheduler is None)

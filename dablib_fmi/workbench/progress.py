@@ -1,16 +1,14 @@
 """Terminal progress display for long data-set generation: per run and overall, with ETA.
 
-The display is drawn only when the stream is a terminal (``stream.isatty()``); otherwise every
+Drawn with tqdm, and only when the stream is a terminal (``stream.isatty()``); otherwise every
 method is a no-op, so redirected output and CI logs stay clean.  Times are wall-clock seconds,
 amounts are simulated seconds.
 """
 
 from __future__ import annotations
 
-import shutil
 import sys
 import threading
-import time
 from typing import TextIO
 
 __all__ = ["Progress", "format_duration"]
@@ -26,8 +24,13 @@ def format_duration(seconds: float) -> str:
     return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
 
 
+_RUN_FORMAT = "  {desc:<28} {percentage:5.1f}% {n:8.0f}/{total:.0f} s  ETA {remaining}"
+_ALL_FORMAT = ("overall {percentage:5.1f}%|{bar:20}| {desc}  {n:.0f}/{total:.0f} s simulated"
+               "  elapsed {elapsed}  ETA {remaining}")
+
+
 class Progress:
-    """Live status lines: one per active run and one overall line with the ETA.
+    """Live status lines (tqdm): one per active run and one overall line with the ETA.
 
     Parameters
     ----------
@@ -52,11 +55,28 @@ class Progress:
         self.n_runs = n_runs
         self.done_runs = 0
         self.done_sim = 0.0
-        self.active: dict[str, tuple[float, float, float]] = {}  # id -> (t_now, t_stop, start)
-        self.t0 = time.monotonic()
-        self._lines = 0
-        self._last_draw = 0.0
         self._lock = threading.Lock()
+        self._runs: dict[str, object] = {}  # run_id -> its tqdm bar
+        self._seen: dict[str, float] = {}  # run_id -> simulated seconds counted so far
+        self._overall = None
+        if self.enabled:
+            from tqdm import tqdm
+
+            self._tqdm = tqdm
+            self._overall = tqdm(total=self.total, file=self.stream, position=0, leave=False,
+                                 bar_format=_ALL_FORMAT, mininterval=0.2, dynamic_ncols=True)
+            self._overall.set_description_str(f"0/{n_runs} runs", refresh=False)
+
+    def _position(self) -> int:
+        used = {getattr(b, "pos", 0) for b in self._runs.values()}
+        used = {abs(p) for p in used}
+        return next(i for i in range(1, len(self._runs) + 2) if i not in used)
+
+    def _advance(self, run_id: str, t_now: float) -> None:
+        delta = t_now - self._seen.get(run_id, 0.0)
+        self._seen[run_id] = t_now
+        if delta > 0:
+            self._overall.update(delta)
 
     # ---- events ----
     def update(self, run_id: str, t_now: float, t_stop: float) -> None:
@@ -64,9 +84,20 @@ class Progress:
         if not self.enabled:
             return
         with self._lock:
-            start = self.active.get(run_id, (0.0, 0.0, time.monotonic()))[2]
-            self.active[run_id] = (float(t_now), float(t_stop), start)
-            self._draw()
+            bar = self._runs.get(run_id)
+            new = bar is None
+            if new:
+                bar = self._tqdm(total=max(float(t_stop), 1e-9), desc=run_id,
+                                 file=self.stream, position=self._position(), leave=False,
+                                 bar_format=_RUN_FORMAT, mininterval=0.2, dynamic_ncols=True)
+                self._runs[run_id] = bar
+            step = float(t_now) - bar.n
+            if step > 0:
+                bar.update(step)
+            self._advance(run_id, float(t_now))
+            if new:  # a new line: draw it now (tqdm draws at most every 0.2 s otherwise)
+                bar.refresh()
+                self._overall.refresh()
 
     def finish(self, run_id: str, t_stop: float) -> None:
         """Run ``run_id`` is complete (its ``t_stop`` simulated seconds count as done)."""
@@ -75,48 +106,21 @@ class Progress:
         if not self.enabled:
             return
         with self._lock:
-            self.active.pop(run_id, None)
-            self._draw(force=True)
+            bar = self._runs.pop(run_id, None)
+            if bar is not None:
+                bar.close()
+            self._advance(run_id, float(t_stop))
+            self._overall.set_description_str(f"{self.done_runs}/{self.n_runs} runs",
+                                              refresh=False)
+            self._overall.refresh()
 
     def close(self) -> None:
         """Erase the status lines."""
         if not self.enabled:
             return
         with self._lock:
-            self._erase()
+            for bar in self._runs.values():
+                bar.close()
+            self._runs.clear()
+            self._overall.close()
             self.stream.flush()
-
-    # ---- drawing ----
-    def _erase(self) -> None:
-        if self._lines:
-            self.stream.write(f"\x1b[{self._lines}F\x1b[J")
-            self._lines = 0
-
-    def _draw(self, force: bool = False) -> None:
-        now = time.monotonic()
-        if not force and now - self._last_draw < 0.2:
-            return
-        self._last_draw = now
-        width = max(40, shutil.get_terminal_size((100, 20)).columns - 1)
-        elapsed = now - self.t0
-        sim = self.done_sim + sum(t for t, _, _ in self.active.values())
-        frac = min(sim / self.total, 1.0)
-        rate = sim / elapsed if elapsed > 0 else 0.0
-        eta = (self.total - sim) / rate if rate > 0 else float("nan")
-        lines = []
-        for run_id, (t_now, t_stop, start) in sorted(self.active.items()):
-            r_rate = t_now / (now - start) if now > start and t_now > 0 else 0.0
-            r_eta = (t_stop - t_now) / r_rate if r_rate > 0 else float("nan")
-            pct = 100.0 * t_now / t_stop if t_stop > 0 else 100.0
-            lines.append(f"  {run_id:<28} {pct:5.1f}%  {t_now:8.0f}/{t_stop:.0f} s  "
-                         f"ETA {format_duration(r_eta)}")
-        bar_w = 20
-        fill = int(round(frac * bar_w))
-        lines.append(f"overall [{'#' * fill}{'.' * (bar_w - fill)}] {100 * frac:5.1f}%  "
-                     f"{self.done_runs}/{self.n_runs} runs  {sim:.0f}/{self.total:.0f} s "
-                     f"simulated  elapsed {format_duration(elapsed)}  "
-                     f"ETA {format_duration(eta)}")
-        self._erase()
-        self.stream.write("".join(line[:width] + "\n" for line in lines))
-        self.stream.flush()
-        self._lines = len(lines)

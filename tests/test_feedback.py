@@ -1,0 +1,138 @@
+"""Feedback on long work (issue 12, class 7): dgen's progress bar and the compile notice,
+shown on a terminal (a real pseudo-terminal here) and kept out of pipes."""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import pty
+import select
+import signal
+import struct
+import subprocess
+import sys
+import termios
+import time
+
+import pytest
+
+from dablib_fmi import feedback
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pty as on Linux")
+
+
+def _run_on_pty(args: list[str], env: dict, until: str | None = None, timeout: float = 180
+                ) -> tuple[int | None, str]:
+    """Run ``python -m dablib_fmi ARGS`` with stderr on a pty; returns (exit code, text).
+
+    With ``until``: stop (SIGKILL) as soon as that text has appeared."""
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))  # 100 columns
+    proc = subprocess.Popen([sys.executable, "-m", "dablib_fmi", *args], env=env,
+                            stdout=subprocess.DEVNULL, stderr=slave, start_new_session=True)
+    os.close(slave)
+    chunks = []
+    deadline = time.monotonic() + timeout
+    try:
+        while time.monotonic() < deadline:
+            r, _, _ = select.select([master], [], [], 0.2)
+            if r:
+                try:
+                    data = os.read(master, 65536)
+                except OSError:  # EIO: the slave side is closed (process ended)
+                    break
+                if not data:
+                    break
+                chunks.append(data.decode("utf-8", "replace"))
+                if until and until in "".join(chunks):
+                    break
+            elif proc.poll() is not None:
+                break
+    finally:
+        if until or proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        rc = proc.wait(timeout=30)
+        os.close(master)
+    return (None if until else rc), "".join(chunks)
+
+
+def test_dgen_progress_bar_on_a_terminal_only(tmp_path):
+    env = dict(os.environ)
+    args = ["dgen", "--fault", "4", "--mode", "incipient", "--t-stop", "3000"]
+    rc, text = _run_on_pty([*args, "--out", str(tmp_path / "a.csv")], env)
+    assert rc == 0
+    assert "f4-incipient: " in text and "s simulated" in text and "%|" in text
+    assert "3000/3000 s" in text or "2900/3000 s" in text  # it advanced to the end
+    assert feedback.NOTICE not in text  # the cache is warm (this suite compiled the kernel)
+    piped = subprocess.run([sys.executable, "-m", "dablib_fmi", *args, "--out",
+                            str(tmp_path / "b.csv")], capture_output=True, text=True,
+                           timeout=180, env=env)
+    assert piped.returncode == 0 and piped.stderr == ""  # nothing in a pipe
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+def test_compile_notice_when_the_cache_is_cold_on_a_terminal(tmp_path):
+    cold = tmp_path / "numba-cache"
+    cold.mkdir()
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cold)}
+    args = ["dgen", "--fault", "4", "--mode", "incipient", "--t-stop", "10", "--out",
+            str(tmp_path / "a.csv")]
+    t0 = time.monotonic()
+    _, text = _run_on_pty(args, env, until=feedback.NOTICE, timeout=60)
+    assert feedback.NOTICE in text  # printed up front, before the compilation
+    assert time.monotonic() - t0 < 60
+    piped = subprocess.Popen([sys.executable, "-m", "dablib_fmi", *args], env=env,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             start_new_session=True)
+    try:
+        time.sleep(8)  # long enough to have printed it (the notice precedes any compilation)
+    finally:
+        os.killpg(piped.pid, signal.SIGKILL)
+        _, err = piped.communicate(timeout=30)
+    assert feedback.NOTICE.encode() not in err
+
+
+class _Stream:
+    def __init__(self, tty: bool) -> None:
+        self.tty, self.text = tty, ""
+
+    def isatty(self) -> bool:
+        return self.tty
+
+    def write(self, s: str) -> None:
+        self.text += s
+
+    def flush(self) -> None:
+        pass
+
+
+def test_cache_cold_detection_is_the_index_file_of_this_digest(tmp_path, monkeypatch):
+    from dablib_fmi.model import _jit
+
+    if not _jit.JIT:
+        pytest.skip("numba disabled: nothing is compiled")
+    digest = tmp_path / _jit._DIGEST
+    digest.mkdir()
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert feedback.kernel_cache_cold()
+    tty, pipe = _Stream(True), _Stream(False)
+    assert feedback.compile_notice(tty) and tty.text == feedback.NOTICE + "\n"
+    assert not feedback.compile_notice(pipe) and pipe.text == ""
+    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    (digest / f"kernel.advance-402.{tag}.nbi").write_bytes(b"")  # numba's index file name
+    assert not feedback.kernel_cache_cold()
+    other = tmp_path / "0123456789abcdef0123"  # another package version's cache is no help
+    other.mkdir()
+    (digest / f"kernel.advance-402.{tag}.nbi").rename(other / f"kernel.advance-402.{tag}.nbi")
+    assert feedback.kernel_cache_cold()
+
+
+def test_run_bar_only_on_a_terminal():
+    assert feedback.run_bar(100.0, "x", _Stream(False)) is None
+    tty = _Stream(True)
+    bar = feedback.run_bar(100.0, "f1-abrupt-small", tty)
+    bar(50.0, 100.0)
+    time.sleep(0.25)  # tqdm redraws at most every 0.2 s
+    bar(100.0, 100.0)
+    bar.close()
+    assert "f1-abrupt-small:" in tty.text and "100/100 s simulated" in tty.text
