@@ -2,9 +2,8 @@
 
 * :func:`compile_notice`: one line when the compiled model kernel is not in numba's cache yet
   ("compiling the model kernel, first run only, ~40 s").  Cold means: no numba index file
-  (``kernel.*.pyXY.nbi``) in the cache folder of the current package digest (the folder the
-  kernels' cache locator uses, ``$NUMBA_CACHE_DIR`` or ``~/.cache/dablib-fmi/numba``), a
-  directory listing, no compilation.
+  (``kernel.*.pyXY.nbi``) in the cache folder of the current numba cache key
+  (:func:`dablib_fmi.model.kernel_cache_cold`), a directory listing, no compilation.
 * :func:`run_bar`: a tqdm bar of simulated seconds for ``dablib-fmi dgen``.
 
 Both write to stderr and only when it is a terminal, so pipes and logs stay clean.
@@ -12,11 +11,11 @@ Both write to stderr and only when it is a terminal, so pipes and logs stay clea
 
 from __future__ import annotations
 
-import glob
-import os
 import sys
 from collections.abc import Callable
 from typing import TextIO
+
+from dablib_fmi.model import kernel_cache_cold
 
 __all__ = ["kernel_cache_cold", "compile_notice", "run_bar", "NOTICE"]
 
@@ -29,19 +28,6 @@ def _is_tty(stream) -> bool:
         return bool(isatty and isatty())
     except ValueError:  # a closed stream
         return False
-
-
-def kernel_cache_cold() -> bool:
-    """True if the next simulation compiles the kernel (no cache index for this digest)."""
-    from dablib_fmi.model import _jit
-
-    if not _jit.JIT:
-        return False  # interpreted: nothing to compile
-    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-        os.path.expanduser("~"), ".cache", "dablib-fmi", "numba")
-    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
-    return not glob.glob(os.path.join(glob.escape(os.path.join(base, _jit._DIGEST)),
-                                      f"kernel.*.{tag}.nbi"))
 
 
 def compile_notice(stream: TextIO | None = None) -> bool:

@@ -13,6 +13,7 @@ import subprocess
 import sys
 import termios
 import time
+from pathlib import Path
 
 import pytest
 
@@ -107,23 +108,25 @@ class _Stream:
 
 
 def test_cache_cold_detection_is_the_index_file_of_this_digest(tmp_path, monkeypatch):
-    from dablib_fmi.model import _jit
+    from dablib_fmi.model._jit import JIT, cache_folder
 
-    if not _jit.JIT:
+    if not JIT:
         pytest.skip("numba disabled: nothing is compiled")
-    digest = tmp_path / _jit._DIGEST
-    digest.mkdir()
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    folder = Path(cache_folder())
+    assert folder.parent == tmp_path and len(folder.name) == 20  # <base>/<cache key>
+    folder.mkdir()
     assert feedback.kernel_cache_cold()
     tty, pipe = _Stream(True), _Stream(False)
     assert feedback.compile_notice(tty) and tty.text == feedback.NOTICE + "\n"
     assert not feedback.compile_notice(pipe) and pipe.text == ""
     tag = f"py{sys.version_info.major}{sys.version_info.minor}"
-    (digest / f"kernel.advance-402.{tag}.nbi").write_bytes(b"")  # numba's index file name
+    index = folder / f"kernel.advance-402.{tag}.nbi"  # numba's index file name
+    index.write_bytes(b"")
     assert not feedback.kernel_cache_cold()
-    other = tmp_path / "0123456789abcdef0123"  # another package version's cache is no help
+    other = tmp_path / "0123456789abcdef0123"  # another cache key's files are no help
     other.mkdir()
-    (digest / f"kernel.advance-402.{tag}.nbi").rename(other / f"kernel.advance-402.{tag}.nbi")
+    index.rename(other / index.name)
     assert feedback.kernel_cache_cold()
 
 
