@@ -271,3 +271,59 @@ def test_lock_is_exclusive_between_processes_and_reentrant_within_one(tmp_path):
         holder.wait()
     with lifecycle.dir_lock(tmp_path), lifecycle.dir_lock(tmp_path):  # re-entrant
         pass
+
+
+WATCHED_CHILD = """
+import os, sys, tempfile, time
+from dablib_fmi import lifecycle
+lifecycle._set_pdeathsig = lambda sig: False  # as where prctl is missing: the watcher alone
+folder = tempfile.mkdtemp(prefix=lifecycle.fmu_tmp_prefix())
+lifecycle.register_temp(folder)
+lifecycle.init_worker(os.getppid(), poll_s=0.1)
+print(os.getpid(), folder, flush=True)
+time.sleep(60)
+"""
+
+
+def test_parent_watch_thread_alone_ends_the_worker_and_removes_its_folder(tmp_path):
+    """Without PR_SET_PDEATHSIG the getppid() watcher ends an orphaned worker (and cleans up);
+    the middle process is killed with SIGKILL, as a killed coordinator."""
+    middle = subprocess.Popen(
+        [sys.executable, "-c", "import subprocess, sys\n"
+         f"c = subprocess.Popen([sys.executable, '-c', {WATCHED_CHILD!r}])\n"
+         "c.wait()"], env={**os.environ, "TMPDIR": str(tmp_path)},
+        stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        pid_s, folder = middle.stdout.readline().split()
+        pid = int(pid_s)
+        assert Path(folder).is_dir() and lifecycle.pid_alive(pid)
+        os.kill(middle.pid, signal.SIGKILL)
+        middle.wait(timeout=10)
+        wait_for(lambda: not lifecycle.pid_alive(pid), 10, "the orphaned worker exiting")
+        assert not Path(folder).exists()
+    finally:
+        try:
+            os.killpg(middle.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def test_init_worker_exits_at_once_if_the_parent_is_already_gone(tmp_path):
+    r = subprocess.run([sys.executable, "-c", "from dablib_fmi import lifecycle\n"
+                        "lifecycle.init_worker(1 << 22)\nprint('still here')"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 143 and "still here" not in r.stdout
+
+
+def test_failed_fmu_session_removes_its_folder(tmp_path, monkeypatch):
+    _fmu_available()
+    import tempfile
+
+    from dablib_fmi.fmi.host import FmuError, FmuSession, default_fmu
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    with pytest.raises(FmuError, match="fmi2SetupExperiment"):
+        with FmuSession(default_fmu("DGen"), "DGen") as s:
+            assert list(tmp_path.glob("dablib_fmi_fmu_*"))
+            s.call("fmi2SetupExperiment", s.fmu.setupExperiment, None, 5.0, 10.0)  # t0 != 0
+    assert list(tmp_path.iterdir()) == []
