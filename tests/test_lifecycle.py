@@ -327,3 +327,25 @@ def test_failed_fmu_session_removes_its_folder(tmp_path, monkeypatch):
             assert list(tmp_path.glob("dablib_fmi_fmu_*"))
             s.call("fmi2SetupExperiment", s.fmu.setupExperiment, None, 5.0, 10.0)  # t0 != 0
     assert list(tmp_path.iterdir()) == []
+
+
+def test_hidden_on_a_locked_out_writes_no_answer_key(tmp_path, capsys):
+    from dablib_fmi.cli import main
+
+    out = tmp_path / "h"
+    out.mkdir()
+    sc = tmp_path / "s.toml"
+    sc.write_text('[[scenario]]\nname = "S1"\nt_stop = 20\n')
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import time\nfrom dablib_fmi.lifecycle import dir_lock\n"
+         f"with dir_lock({str(out)!r}):\n print('held', flush=True)\n time.sleep(60)"],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert main(["hidden", "--scenarios", str(sc), "--out", str(out), "--jobs", "1"]) == 2
+        assert f"is in use by process {holder.pid} on host" in capsys.readouterr().err
+    finally:
+        holder.kill()
+        holder.wait()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["h", "s.toml"]  # no answer key
+    assert list(out.iterdir()) == [(out / ".lock")]  # the holder was killed: its file stays
