@@ -33,8 +33,8 @@ from pathlib import Path
 
 __all__ = ["Terminated", "LockedError", "install_sigterm", "terminating", "init_worker",
            "register_temp", "unregister_temp", "fmu_tmp_prefix", "sweep_stale_fmu_dirs",
-           "part_prefix", "sweep_stale_parts", "pid_alive", "dir_lock", "LOCK_NAME",
-           "EXIT_TERMINATED"]
+           "part_prefix", "sweep_stale_parts", "pid_alive", "dir_lock", "check_unlocked",
+           "LOCK_NAME", "EXIT_TERMINATED"]
 
 EXIT_TERMINATED = 128 + signal.SIGTERM  # 143
 LOCK_NAME = ".lock"
@@ -216,6 +216,39 @@ def sweep_stale_parts(folder: str | os.PathLike, name: str | None = None) -> lis
 
 # ---- exclusive lock of an output directory ----
 
+def _locked_error(fd: int, folder: Path, what: str) -> LockedError:
+    holder = os.pread(fd, 512, 0).decode("utf-8", "replace").split()
+    info = dict(kv.split("=", 1) for kv in holder if "=" in kv)
+    who = (f"process {info.get('pid', '?')} on host {info.get('host', '?')} since "
+           f"{info.get('since', '?')}" if info else "another process")
+    return LockedError(f"{what} {str(folder)!r} is in use by {who} (lock file "
+                       f"{str(folder / LOCK_NAME)!r}); wait until it has finished, or stop it")
+
+
+def check_unlocked(folder: str | os.PathLike, what: str = "--out") -> None:
+    """LockedError naming the holder if another process holds ``folder``'s lock now (a
+    first check, before reading the folder; creates nothing)."""
+    import fcntl
+
+    folder = Path(folder)
+    with _held_lock:
+        if str(folder.resolve()) in _held:
+            return  # this process holds it
+    try:
+        fd = os.open(folder / LOCK_NAME, os.O_RDONLY | os.O_NOFOLLOW)
+    except OSError:
+        return  # no lock file: nobody holds it
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(fd, fcntl.LOCK_UN)
+    except BlockingIOError:
+        raise _locked_error(fd, folder, what) from None
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 _held: dict[str, list] = {}  # resolved dir -> [fd, depth]
 _held_lock = threading.Lock()
 
@@ -254,14 +287,9 @@ def dir_lock(folder: str | os.PathLike, what: str = "--out") -> Iterator[Path]:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = os.pread(fd, 512, 0).decode("utf-8", "replace").split()
+            err = _locked_error(fd, folder, what)
             os.close(fd)
-            info = dict(kv.split("=", 1) for kv in holder if "=" in kv)
-            who = (f"process {info.get('pid', '?')} on host {info.get('host', '?')} since "
-                   f"{info.get('since', '?')}" if info else "another process")
-            raise LockedError(f"{what} {str(folder)!r} is in use by {who} (lock file "
-                              f"{str(path)!r}); wait until it has finished, or stop it"
-                              ) from None
+            raise err from None
         except OSError as exc:
             os.close(fd)
             raise ValueError(f"{what} {str(folder)!r}: cannot lock {LOCK_NAME} "

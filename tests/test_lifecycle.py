@@ -248,6 +248,9 @@ def test_second_writer_on_the_same_out_exits_2_naming_the_holder(cli, tmp_path):
     assert "Traceback" not in b.stderr and b.stdout == ""
     assert time.monotonic() - t0 < 60  # refused up front, no simulation
     assert a.poll() is None  # the first writer goes on undisturbed
+    c = cli.run("benchmark", "--out", str(out), "--jobs", "1", *LONG, "--solver", "ode5",
+                timeout=120)  # other settings: still told that the directory is busy
+    assert c.returncode == 2 and f"in use by process {a.pid}" in c.stderr, c.stderr
     os.kill(a.pid, signal.SIGTERM)
     assert a.wait(timeout=30) == 143
     # the lock dies with its holder: a new writer may resume at once

@@ -39,6 +39,7 @@ from pathlib import Path
 
 from dablib_fmi.digest import model_digest
 from dablib_fmi.io import json_safe, read_json_document, write_json
+from dablib_fmi.lifecycle import check_unlocked
 from dablib_fmi.model.faults import FaultSchedule
 from dablib_fmi.sim.blocks import segment_boundary
 from dablib_fmi.sim.engine import SOLVERS, check_step
@@ -281,6 +282,7 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
         raise ValueError(f"--solver must be one of ode4, ode5, got {solver!r}")
     check_step(step_size, 1.0, "DGen's 1 s sample time")
     out = Path(out)
+    check_unlocked(out)  # another writer at work: say so first
     scs = load_scenarios(scenario_file, step_size=step_size)
     key_path = _key_path(out, key)
     cfg = GenConfig(kind="hidden", step="hidden", engine="core", solver=solver,

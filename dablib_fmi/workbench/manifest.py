@@ -32,7 +32,7 @@ import numpy as np
 
 from dablib_fmi.digest import model_digest
 from dablib_fmi.io import atomic_path, json_safe, read_json_document, sha256_file, write_json
-from dablib_fmi.lifecycle import LOCK_NAME, dir_lock
+from dablib_fmi.lifecycle import LOCK_NAME, check_unlocked, dir_lock
 from dablib_fmi.version import __version__
 from dablib_fmi.workbench.executors import check_scheduler_address, run_dask, run_pool
 from dablib_fmi.workbench.plans import GenConfig, RunSpec
@@ -170,6 +170,7 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
     stderr is a TTY).  ``extra``: additional top-level manifest entries.
     """
     out = Path(out)
+    check_unlocked(out)  # another writer at work: say so (not that its files look foreign)
     preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
     if scheduler is None and plan:
         from dablib_fmi.feedback import compile_notice
