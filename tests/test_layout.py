@@ -19,8 +19,8 @@ PKG = Path(__file__).resolve().parent.parent / "dablib_fmi"
 
 #: Layer of each top-level module or subpackage; a module may import its own layer and lower.
 LAYERS = {
-    "version": 0, "digest": 0, "io": 0, "parsers": 0,
-    "model": 1,
+    "version": 0, "digest": 0, "io": 0, "parsers": 0, "lifecycle": 0,
+    "model": 1, "feedback": 1,
     "sim": 2,
     "fmi": 3,
     "workbench": 4,

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import struct
 
-__all__ = ["JIT", "njit", "f2i", "i2f"]
+__all__ = ["JIT", "njit", "f2i", "i2f", "cache_folder", "kernel_cache_cold"]
 
 JIT = os.environ.get("DABLIB_FMI_JIT", "1") != "0"
 if JIT:
@@ -55,6 +55,30 @@ def _cache_key() -> str:
     return h.hexdigest()[:20]
 
 
+def cache_folder() -> str | None:
+    """The folder numba caches the kernels in: ``$NUMBA_CACHE_DIR/<cache key>`` (default
+    ``~/.cache/dablib-fmi/numba/<cache key>``); None when nothing is compiled (no numba)."""
+    if not JIT:
+        return None
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.path.expanduser("~"), ".cache", "dablib-fmi", "numba"
+    )
+    return os.path.join(base, _DIGEST)
+
+
+def kernel_cache_cold() -> bool:
+    """True if the next simulation compiles the kernel: the cache folder holds no numba index
+    file (``kernel.*.pyXY.nbi``) for this Python.  A directory listing, nothing compiled."""
+    import glob
+    import sys
+
+    folder = cache_folder()
+    if folder is None:
+        return False
+    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    return not glob.glob(os.path.join(glob.escape(folder), f"kernel.*.{tag}.nbi"))
+
+
 if JIT:
     from numba.core import caching as _caching
 
@@ -72,10 +96,7 @@ if JIT:
         def __init__(self, py_func, py_file):
             self._py_file = py_file
             self._lineno = py_func.__code__.co_firstlineno
-            base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-                os.path.expanduser("~"), ".cache", "dablib-fmi", "numba"
-            )
-            self._cache_path = os.path.join(base, _DIGEST)
+            self._cache_path = cache_folder()
 
         def get_cache_path(self):
             return self._cache_path

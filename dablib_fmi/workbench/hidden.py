@@ -39,22 +39,21 @@ from pathlib import Path
 
 from dablib_fmi.digest import model_digest
 from dablib_fmi.io import json_safe, read_json_document, write_json
+from dablib_fmi.lifecycle import check_unlocked
 from dablib_fmi.model.faults import FaultSchedule
 from dablib_fmi.sim.blocks import segment_boundary
 from dablib_fmi.sim.engine import SOLVERS, check_step
 from dablib_fmi.sim.scenarios import NEGATIVE, parse_fault
 from dablib_fmi.version import __version__
-from dablib_fmi.workbench.manifest import generate, preflight
+from dablib_fmi.workbench.manifest import generate, locked_out_dir, preflight
 from dablib_fmi.workbench.plans import GenConfig, RunSpec, run_id_for
+from dablib_fmi.workbench.schemas import ANSWER_KEY_SCHEMA, SCENARIO_FILE_SCHEMA, check
 
 __all__ = ["CustomScenario", "load_scenarios", "parse_scenarios",
            "custom_plan", "generate_hidden", "load_answer_key", "KEY_FORMAT"]
 
 KEY_FORMAT = "dablib-fmi/hidden-answer-key"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
-_SCENARIO_KEYS = {"name", "t_stop", "t_on", "t_hor", "noise_seed", "as_wired", "faults"}
-_DEFAULT_KEYS = _SCENARIO_KEYS - {"name", "faults"}
-_FAULT_KEYS = {"fault", "strength", "start", "development_time", "end", "direction"}
 
 
 @dataclass(frozen=True)
@@ -98,13 +97,6 @@ def _on_grid(t: float, h: float) -> bool:
 
 
 def _parse_fault(where: str, d) -> FaultSchedule:
-    if not isinstance(d, dict):
-        raise ValueError(f"{where}: a fault must be a table/object with keys "
-                         f"{', '.join(sorted(_FAULT_KEYS))}, got {d!r}")
-    _check_keys(where, d, _FAULT_KEYS)
-    for key in ("fault", "strength", "start"):
-        if key not in d:
-            raise ValueError(f"{where}: missing key {key!r}")
     try:
         f = parse_fault(d["fault"] if not isinstance(d["fault"], float) else str(d["fault"]))
     except ValueError as exc:
@@ -126,38 +118,24 @@ def _parse_fault(where: str, d) -> FaultSchedule:
     return FaultSchedule(f, strength, start, end, fdt, int(direction))
 
 
-def _check_keys(where: str, d: dict, allowed: set[str], what: str = "") -> None:
-    """ValueError naming the keys of ``d`` that are not ``allowed``."""
-    bad = sorted(set(d) - allowed)
-    if bad:
-        raise ValueError(f"{where}: unknown key(s){what} {', '.join(bad)}; allowed: "
-                         f"{', '.join(sorted(allowed))}")
-
-
 def parse_scenarios(obj, source: str = "scenario file", *,
                     step_size: float = 0.0025) -> list[CustomScenario]:
-    """Validate a parsed scenario document (dict) and return its scenarios."""
-    if not isinstance(obj, dict):
-        raise ValueError(f"{source}: the top level must be a table/object")
-    unknown = sorted(set(obj) - {"defaults", "scenario", "scenarios"})
-    if unknown:
-        raise ValueError(f"{source}: unknown top-level key(s) {', '.join(unknown)}; allowed: "
-                         "defaults, scenario")
+    """Validate a parsed scenario document (dict) and return its scenarios.
+
+    The structure and types are checked against
+    :data:`dablib_fmi.workbench.schemas.SCENARIO_FILE_SCHEMA`; the ranges, the solver grid and
+    the order of the faults here.
+    """
+    check(obj, SCENARIO_FILE_SCHEMA, source)
     defaults = obj.get("defaults", {})
-    if not isinstance(defaults, dict):
-        raise ValueError(f"{source}: [defaults] must be a table/object")
-    _check_keys(source, defaults, _DEFAULT_KEYS, " in defaults:")
     items = obj.get("scenario", obj.get("scenarios"))
-    if not isinstance(items, list) or not items:
+    if not items:
         raise ValueError(f"{source}: no scenarios; add [[scenario]] tables (JSON: a "
                          "\"scenario\" list)")
     out: list[CustomScenario] = []
     names: set[str] = set()
     for i, raw in enumerate(items):
         where = f"{source}: scenario {i + 1}"
-        if not isinstance(raw, dict):
-            raise ValueError(f"{where}: must be a table/object")
-        _check_keys(where, raw, _SCENARIO_KEYS)
         d = {**defaults, **raw}
         name = d.get("name")
         if not isinstance(name, str) or not _NAME.match(name):
@@ -186,8 +164,6 @@ def parse_scenarios(obj, source: str = "scenario file", *,
         if not isinstance(as_wired, bool):
             raise ValueError(f"{where}: as_wired must be true or false, got {as_wired!r}")
         faults_raw = d.get("faults", [])
-        if not isinstance(faults_raw, list):
-            raise ValueError(f"{where}: faults must be a list of fault tables")
         faults = [_parse_fault(f"{where}, fault {j + 1}", fd) for j, fd in enumerate(faults_raw)]
         faults.sort(key=lambda s: s.start)
         for a, b in zip(faults, faults[1:]):
@@ -277,8 +253,10 @@ def _key_path(out: Path, key: str | os.PathLike | None) -> Path:
 
 
 def load_answer_key(path: str | os.PathLike) -> dict:
-    """Read an answer key written by :func:`generate_hidden`."""
-    return read_json_document(path, KEY_FORMAT, "answer key")
+    """Read an answer key written by :func:`generate_hidden`, checked against
+    :data:`dablib_fmi.workbench.schemas.ANSWER_KEY_SCHEMA` (ValueError naming the entry)."""
+    key = read_json_document(path, KEY_FORMAT, "answer key")
+    return check(key, ANSWER_KEY_SCHEMA, f"answer key {str(Path(path))!r}")
 
 
 def key_schedules(entry: dict) -> list[FaultSchedule]:
@@ -304,10 +282,19 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
         raise ValueError(f"--solver must be one of ode4, ode5, got {solver!r}")
     check_step(step_size, 1.0, "DGen's 1 s sample time")
     out = Path(out)
+    check_unlocked(out)  # another writer at work: say so first
     scs = load_scenarios(scenario_file, step_size=step_size)
     key_path = _key_path(out, key)
     cfg = GenConfig(kind="hidden", step="hidden", engine="core", solver=solver,
                     step_size=step_size, formats=tuple(formats), subdir="data")
+    with locked_out_dir(out):  # one writer at a time: the key and the data go together
+        return _generate_hidden_locked(scs, out, key_path, cfg, solver=solver,
+                                       step_size=step_size, jobs=jobs, scheduler=scheduler,
+                                       progress=progress, command=command)
+
+
+def _generate_hidden_locked(scs, out: Path, key_path: Path, cfg, *, solver, step_size, jobs,
+                            scheduler, progress, command):
     old = load_answer_key(key_path) if key_path.exists() else None
     old_seeds = {e["name"]: e["noise_seed"] for e in old["scenarios"]} if old else {}
     entries, plan = [], []

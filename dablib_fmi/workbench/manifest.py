@@ -22,7 +22,8 @@ import os
 import platform
 import re
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager, suppress
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -31,13 +32,15 @@ import numpy as np
 
 from dablib_fmi.digest import model_digest
 from dablib_fmi.io import atomic_path, json_safe, read_json_document, sha256_file, write_json
+from dablib_fmi.lifecycle import LOCK_NAME, check_unlocked, dir_lock
 from dablib_fmi.version import __version__
 from dablib_fmi.workbench.executors import check_scheduler_address, run_dask, run_pool
 from dablib_fmi.workbench.plans import GenConfig, RunSpec
 from dablib_fmi.workbench.runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute
+from dablib_fmi.workbench.schemas import MANIFEST_SCHEMA, check, member
 
 __all__ = ["MANIFEST", "GenerationReport", "generate", "preflight", "load_manifest",
-           "iter_run_files"]
+           "iter_run_files", "locked_out_dir"]
 
 MANIFEST = "manifest.json"
 _PART = re.compile(r"^\..+\.part$")
@@ -50,9 +53,24 @@ def _now() -> str:
 
 
 def load_manifest(out: str | os.PathLike) -> dict:
-    """Read ``DIR/manifest.json`` (ValueError if it is missing or not a dablib-fmi manifest)."""
-    return read_json_document(Path(out) / MANIFEST, _FORMAT_ID, "data-set manifest",
-                              missing_hint=" (not a dablib-fmi data set)")
+    """Read ``DIR/manifest.json``, checked against :data:`schemas.MANIFEST_SCHEMA`.
+
+    ValueError if it is missing, not a dablib-fmi manifest, of the wrong structure or types,
+    or lists a file path that is absolute, holds ``..`` or resolves outside ``DIR``.
+    """
+    path = Path(out) / MANIFEST
+    m = read_json_document(path, _FORMAT_ID, "data-set manifest",
+                           missing_hint=" (not a dablib-fmi data set)")
+    what = f"manifest {str(path)!r}"
+    check(m, MANIFEST_SCHEMA, what)
+    seen: set[str] = set()
+    for i, rec in enumerate(m["runs"]):
+        if rec["run_id"] in seen:
+            raise ValueError(f"{what}: runs[{i}]: run_id {rec['run_id']!r} appears twice")
+        seen.add(rec["run_id"])
+        for fmt, f in rec["files"].items():
+            member(out, f["path"], f"{what}: runs[{i}].files.{fmt}")
+    return m
 
 
 def _environment(cfg: GenConfig, scheduler: str | None) -> dict:
@@ -91,7 +109,7 @@ def _check_out_dir(out: Path, cfg: GenConfig, expected: set[str]) -> dict | None
             raise ValueError(f"--out {str(out)!r} holds a {manifest.get('kind')!r} data set, "
                              f"not a {cfg.kind!r} one; choose another directory")
     foreign = [n for n in entries if not (
-        n == MANIFEST or _PART.match(n) or (n == cfg.subdir and (out / n).is_dir()))]
+        n in (MANIFEST, LOCK_NAME) or _PART.match(n) or (n == cfg.subdir and (out / n).is_dir()))]
     sub = out / cfg.subdir
     if sub.is_dir():
         known: set[str] = set()
@@ -152,11 +170,53 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
     stderr is a TTY).  ``extra``: additional top-level manifest entries.
     """
     out = Path(out)
-    manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
+    check_unlocked(out)  # another writer at work: say so (not that its files look foreign)
+    preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
+    if scheduler is None and plan:
+        from dablib_fmi.feedback import compile_notice
+
+        compile_notice(progress_stream)  # on a terminal, when the kernel is not cached yet
     fmu = None
     if cfg.engine == "fmu" and any(s.kind == "dgen" for s in plan):
         cfg, fmu = _prepare_fmu(cfg, local=scheduler is None)
+    with locked_out_dir(out):
+        # again under the lock: another writer may have changed the set in the meantime
+        manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
+        return _generate_locked(plan, out, cfg, manifest, fmu, jobs=jobs, scheduler=scheduler,
+                                progress=progress, command=command, extra=extra,
+                                progress_stream=progress_stream)
 
+
+@contextmanager
+def locked_out_dir(out: Path) -> Iterator[Path]:
+    """Create ``out`` if needed and hold its exclusive lock (:func:`lifecycle.dir_lock`).
+
+    A second writer gets a ValueError naming the holder.  If ``out`` was created here and the
+    body fails, the directory is removed again (nothing is left behind).
+    """
+    out = Path(out)
+    created = False
+    if not out.exists():
+        if not out.parent.is_dir():
+            raise ValueError(f"--out: parent directory {str(out.parent)!r} does not exist")
+        try:
+            out.mkdir()
+            created = True
+        except FileExistsError:
+            pass  # another writer made it just now; the lock decides
+    try:
+        with dir_lock(out, "--out"):
+            yield out
+    except BaseException:
+        if created:
+            with suppress(OSError):
+                out.rmdir()  # only if nothing else was written (the lock file is gone)
+        raise
+
+
+def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifest: dict | None,
+                     fmu: dict | None, *, jobs, scheduler, progress, command, extra,
+                     progress_stream) -> GenerationReport:
     # ---- what is already done ----
     done: dict[str, dict] = {}
     if manifest:
@@ -304,7 +364,7 @@ def _verify(out: Path, rec: dict, cfg: GenConfig) -> bool:
     if set(files) != set(cfg.formats):
         return False
     for f in files.values():
-        p = out / f["path"]
+        p = member(out, f["path"], f"manifest of {str(out)!r}")
         if not p.is_file() or p.stat().st_size != f.get("bytes") or sha256_file(p) != f[
                 "sha256"]:
             return False
@@ -395,4 +455,4 @@ def iter_run_files(out: str | os.PathLike) -> Iterable[tuple[dict, Path]]:
         files = rec.get("files", {})
         f = files.get("parquet") or files.get("csv")
         if f:
-            yield rec, out / f["path"]
+            yield rec, member(out, f["path"], f"manifest of {str(out)!r}")
