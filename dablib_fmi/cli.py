@@ -1,7 +1,11 @@
 """Command line: ``dablib-fmi dgen | plot | build`` (interface.md §1).
 
 Errors in the arguments exit with code 2 and a message naming the parameter; nothing is
-written then.  The sub-commands mirror the Python API (:func:`dablib_fmi.sim.blocks.dgen`).
+written then.  The values are checked by :mod:`dablib_fmi.parsers` (the same parsers as the
+Python API and the FMUs), the output file or directory before anything is simulated; an
+operating-system error while writing (read-only or full file system) also exits with code 2
+and one line naming the path and the reason.  The sub-commands mirror the Python API
+(:func:`dablib_fmi.sim.blocks.dgen`).
 """
 
 from __future__ import annotations
@@ -10,23 +14,19 @@ import argparse
 import sys
 from pathlib import Path
 
-from dablib_fmi.parsers import integer, number
+from dablib_fmi.parsers import number, parse_t_stop, seed
 
 __all__ = ["main"]
 
 
 def _dgen(args: argparse.Namespace) -> int:
-    from dablib_fmi.io import write_table
+    from dablib_fmi.io import check_output_file, write_table
     from dablib_fmi.sim.blocks import dgen
     from dablib_fmi.sim.scenarios import scenario
 
-    out = Path(args.out)
-    if out.suffix.lower() not in (".csv", ".parquet"):
-        raise ValueError(f"--out must end in .csv or .parquet, got {args.out!r}")
-    if not out.parent.exists():
-        raise ValueError(f"--out: directory {str(out.parent)!r} does not exist")
     sc = scenario(args.fault, args.mode)  # refuses invalid pairs before any work
-    t_stop = sc.horizon if args.t_stop is None else args.t_stop
+    t_stop = sc.horizon if args.t_stop is None else parse_t_stop(args.t_stop)
+    out = check_output_file(args.out, "--out")  # writable, before the simulation
     if args.engine == "fmu":
         from dablib_fmi.fmi.host import run_dgen_fmu
 
@@ -73,13 +73,15 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--mode", required=True,
                    help="abrupt-small, abrupt-medium, abrupt-large or incipient")
     d.add_argument("--t-stop", type=number("--t-stop"), default=None,
-                   help="stop time [s] (default: the scenario's Step I horizon)")
+                   help="stop time [s], whole seconds up to 1e6 (default: the scenario's "
+                        "Step I horizon)")
     d.add_argument("--solver", choices=("ode4", "ode5"), default="ode4")
     d.add_argument("--engine", choices=("core", "fmu"), default="core")
-    d.add_argument("--noise-seed", type=integer("--noise-seed", 0), default=0,
-                   help="0 = DABLib's channel seeds; other values derive all channel seeds")
+    d.add_argument("--noise-seed", type=seed("--noise-seed"), default=0,
+                   help="0 = DABLib's channel seeds; 1..2147483647 (2^31-1) derive all "
+                        "channel seeds")
     d.add_argument("--step-size", type=number("--step-size"), default=0.0025,
-                   help="solver step [s], must divide 1 s (default 0.0025)")
+                   help="solver step [s], 1e-5..1, must divide 1 s (default 0.0025)")
     d.add_argument("--fmu", default=None,
                    help="DGen.fmu for --engine fmu (default: dist/DGen.fmu if present, else "
                         "one built from the installed sources into ~/.cache/dablib-fmi/fmu)")
@@ -109,6 +111,11 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except ValueError as exc:
         print(f"dablib-fmi {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # read-only or full file system, ...: one line, path and reason
+        where = f"{str(exc.filename)!r}: " if exc.filename is not None else ""
+        print(f"dablib-fmi {args.command}: error: {where}{exc.strerror or exc}",
+              file=sys.stderr)
         return 2
     except RuntimeError as exc:  # e.g. an FMU that failed (its log is in the message)
         print(f"dablib-fmi {args.command}: failed: {exc}", file=sys.stderr)

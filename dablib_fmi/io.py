@@ -17,17 +17,32 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_path", "write_csv", "read_csv", "write_table", "sha256_file",
-           "json_safe", "write_json"]
+__all__ = ["atomic_path", "check_output_file", "check_output_dir", "write_csv", "read_csv",
+           "write_table", "sha256_file", "json_safe", "write_json"]
+
+
+def _about(exc: OSError, target: Path, tmp: str | None = None) -> OSError:
+    """``exc`` re-raised about ``target`` (the user's path, not the hidden temp file)."""
+    if exc.filename in (None, tmp) or tmp is None:
+        return OSError(exc.errno, exc.strerror or str(exc), str(target))
+    return exc
 
 
 @contextmanager
 def atomic_path(target: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``target``; rename it to ``target`` on success."""
+    """Yield a temporary path beside ``target``; rename it to ``target`` on success.
+
+    Any OSError (read-only file system, full disk, ...) is raised with ``filename`` =
+    ``target``; the temporary file is removed on every exit path.
+    """
     target = Path(target)
     if target.parent and not target.parent.exists():
         raise ValueError(f"output directory {str(target.parent)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part",
+                                   dir=target.parent)
+    except OSError as exc:
+        raise _about(exc, target) from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -36,9 +51,56 @@ def atomic_path(target: str | os.PathLike) -> Iterator[Path]:
         os.umask(umask)
         os.chmod(tmp_path, 0o666 & ~umask)  # mkstemp creates 0600; a result file is ordinary
         os.replace(tmp_path, target)
+    except OSError as exc:
+        raise _about(exc, target, tmp) from None
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def _probe(folder: Path, name: str) -> None:
+    """Create and remove a file in ``folder``: ValueError naming ``name`` if that fails."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".dablib-fmi-probe-", dir=folder)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise ValueError(f"{name}: cannot create files in {str(folder)!r}: "
+                         f"{exc.strerror or exc}") from None
+
+
+def check_output_file(path: str | os.PathLike, name: str = "--out",
+                      suffixes: tuple[str, ...] = (".csv", ".parquet")) -> Path:
+    """Check, before any simulation, that the file ``path`` can be written.
+
+    Its suffix is one of ``suffixes``, it is not a directory, and its directory exists and
+    takes a new file (probed by creating one).  ValueError naming ``name`` otherwise.
+    """
+    p = Path(path)
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise ValueError(f"{name} must end in {' or '.join(suffixes)}, got {str(path)!r}")
+    if p.is_dir():
+        raise ValueError(f"{name} {str(p)!r} is a directory; give a file name")
+    parent = p.parent
+    if not parent.exists():
+        raise ValueError(f"{name}: directory {str(parent)!r} does not exist")
+    if not parent.is_dir():
+        raise ValueError(f"{name}: {str(parent)!r} is not a directory")
+    _probe(parent, name)
+    return p
+
+
+def check_output_dir(path: str | os.PathLike, name: str = "--out") -> Path:
+    """Check, before anything is written, that the directory ``path`` can be used: it is a
+    directory (or does not exist yet and its parent is one) and takes a new file."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"{name} {str(p)!r} exists and is not a directory")
+    folder = p if p.exists() else p.parent
+    if not folder.is_dir():
+        raise ValueError(f"{name}: parent directory {str(folder)!r} does not exist")
+    _probe(folder, name)
+    return p
 
 
 def write_csv(path: str | os.PathLike, data: np.ndarray) -> None:

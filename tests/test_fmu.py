@@ -138,7 +138,7 @@ class Runner:
                 continue
             setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
                       "Boolean": self.fmu.setBoolean}[self.types[name]]
-            setter([self.vr[name]], [value])
+            self.session.call(f"set {name}", setter, [self.vr[name]], [value])
 
     def get(self) -> list[float]:
         return self.fmu.getReal([self.vr[o] for o in self.outs])
@@ -292,22 +292,26 @@ def test_guid_stable_for_identical_sources(fmus, tmp_path):
 
 # ---- errors: fmi2Error with a clear message, the host survives ----
 @pytest.mark.parametrize("name,params,message", [
-    ("ACT", {"fault_strength": 2.0}, "fault_strength must be in [0, 1], got 2.0"),
-    ("ACT", {"fault": 25}, "fault must be an integer 0..19"),
+    ("ACT", {"fault_strength": 2.0}, "parameter fault_strength = 2.0 is outside its range 0.0..1.0"),
+    ("ACT", {"fault": 25}, "parameter fault = 25 is outside its range 0..19"),
     ("ExtAct", {"fault_direction": 0}, "fault_direction must be +1 or -1"),
-    ("ACT", {"step_size": -1.0}, "step_size must be a number in (0, 1] s"),
-    ("ACT", {"solver": 3}, "solver must be 4 (ode4) or 5 (ode5)"),
-    ("ACT", {"fault_start": -5.0}, "fault_start must be a finite number >= 0"),
-    ("ACT", {"noise_seed": -1}, "noise_seed must be an integer >= 0"),
+    ("ACT", {"step_size": -1.0},
+     "parameter step_size = -1.0 is outside its range 1e-05..1.0"),
+    ("ACT", {"solver": 3}, "solver = 3 is outside its range 4..5 (fixed-step solver: 4 = ode4"),
+    ("ACT", {"fault_start": -5.0}, "fault_start = -5.0 is outside its range 0.0..inf"),
+    ("ACT", {"noise_seed": -1}, "noise_seed = -1 is outside its range 0..2147483647"),
+    ("ExtAct", {"noise_seed": -7}, "noise_seed = -7 is outside its range 0..2147483647"),
     ("ProcAct", {"fault": 19}, "fault f19 is not modelled by ProcAct"),
     ("DGen", {"fault": 4, "mode": 2}, "allowed modes for f4: incipient"),
-    ("DGen", {"mode": 7}, "mode must be one of abrupt-small"),
+    ("DGen", {"mode": 7}, "mode = 7 is outside its range 1..4 (failure mode: 1 abrupt-small"),
     ("DGen", {"step_size": 0.003}, "not an integer multiple of step_size"),
 ])
 def test_bad_parameters_give_fmi2error(fmus, name, params, message):
     with pytest.raises(FmuError) as err:
         Runner(fmus[name], params)
-    assert "fmi2ExitInitializationMode" in str(err.value) or "exit" in str(err.value)
+    # refused where it is known: at fmi2Set* (outside the declared min/max) or at
+    # fmi2ExitInitializationMode (combinations, grid)
+    assert ": exit failed" in str(err.value) or ": set " in str(err.value)
     assert "status 3 (error)" in str(err.value)
     assert message in str(err.value)
 
@@ -340,7 +344,7 @@ def test_fmpy_cli_refuses_bad_parameter_without_crash(fmus):
                                       "fault_strength", "1.5", "--stop-time", "2"],
                           capture_output=True, text=True)
     assert proc.returncode == 1  # a Python exception in fmpy, not a signal
-    assert "fault_strength must be in [0, 1], got 1.5" in proc.stdout + proc.stderr
+    assert "fault_strength = 1.5 is outside its range 0.0..1.0" in proc.stdout + proc.stderr
 
 
 def test_version_mismatch_is_refused(fmus, tmp_path):
@@ -479,7 +483,7 @@ def test_docs_shell_commands_run(doc_dir):
                               timeout=300)
         if refused:
             assert 0 < proc.returncode < 128, f"{block}\n{proc.stdout}\n{proc.stderr}"
-            assert "fault_strength must be in [0, 1], got 1.5" in proc.stdout + proc.stderr
+            assert "fault_strength = 1.5 is outside its range 0.0..1.0" in proc.stdout + proc.stderr
         else:
             assert proc.returncode == 0, f"{block}\n{proc.stdout}\n{proc.stderr}"
     out = (doc_dir / "act.csv").read_text().splitlines()

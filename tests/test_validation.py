@@ -11,9 +11,9 @@ from dablib_fmi import Engine, FaultSchedule, Inputs, act, dgen, procact
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    (dict(fault=20), "fault must be an integer 0..19"),
-    (dict(fault=-1), "fault must be an integer 0..19"),
-    (dict(fault=2.5), "fault must be an integer 0..19"),
+    (dict(fault=20), "fault must be 1..19, f1..f19 or none"),
+    (dict(fault=-1), "fault must be 1..19, f1..f19 or none"),
+    (dict(fault=2.5), "fault must be 1..19, f1..f19 or none"),
     (dict(fault=2, strength=1.5), "fault_strength must be in [0, 1]"),
     (dict(fault=2, strength=-0.1), "fault_strength must be in [0, 1]"),
     (dict(fault=2, strength=math.nan), "fault_strength must be in [0, 1]"),
@@ -92,7 +92,7 @@ def test_procact_refuses_faults_it_does_not_model(fault):
 
 
 def test_noise_seed():
-    with pytest.raises(ValueError, match="noise_seed must be an integer >= 0"):
+    with pytest.raises(ValueError, match=r"noise_seed must be an integer in 0..2147483647"):
         dgen(13, "incipient", t_stop=1.0, noise_seed=-4)
     with pytest.raises(ValueError, match="unknown noise channel 'Q'"):
         act(Inputs(CV=0.5), 1.0, seeds={"Q": 1})

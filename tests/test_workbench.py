@@ -551,7 +551,7 @@ BAD_BENCH = [
     (["--step", "2"], "dablib-fmi hidden"),
     (["--step", "3"], "real plant data"),
     (["--t-stop", "-5"], "--t-stop must be"),
-    (["--t-stop", "10.001"], "not an integer multiple"),
+    (["--t-stop", "10.001"], "not a whole number of output intervals"),
     (["--step-size", "0.003"], "not an integer multiple"),
     (["--scheduler", "localhost"], "--scheduler must be a Dask scheduler address"),
     (["--fmu", "x.fmu", "--engine", "core"], "--fmu goes with --engine fmu"),

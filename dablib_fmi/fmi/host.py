@@ -8,7 +8,6 @@ an FMU; :class:`FmuSession` runs one instance.
 
 from __future__ import annotations
 
-import math
 import os
 import shutil
 import tempfile
@@ -18,9 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from dablib_fmi.io import sha256_file
+from dablib_fmi.parsers import check_memory, parse_seed, parse_t_stop
 from dablib_fmi.sim.blocks import DGEN_COLUMNS
 from dablib_fmi.sim.engine import SOLVERS, check_step
-from dablib_fmi.sim.scenarios import MODES, parse_mode, scenario
+from dablib_fmi.sim.scenarios import MODES, scenario
 
 __all__ = ["FmuError", "FmuSession", "default_fmu", "fmu_info", "run_dgen_fmu"]
 
@@ -144,18 +144,16 @@ def run_dgen_fmu(fault: int | str | None, mode: int | str, t_stop: float | None 
     Raises ``ValueError`` for invalid arguments, :class:`FmuError` if the FMU fails.
     """
     sc = scenario(fault, mode)  # ValueError naming the allowed modes, as the core
-    if t_stop is None:
-        t_stop = sc.horizon
-    if (isinstance(t_stop, bool) or not isinstance(t_stop, (int, float))
-            or math.isnan(t_stop) or t_stop < 0):
-        raise ValueError(f"t_stop must be a number >= 0 s, got {t_stop!r}")
+    # the same parsers as the core (dablib_fmi.parsers): the two engines accept and refuse
+    # the same values; a seed outside 0..2^31-1 never reaches fmi2SetInteger (32-bit)
+    t_stop = sc.horizon if t_stop is None else parse_t_stop(t_stop)
+    noise_seed = parse_seed(noise_seed)
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of ode4, ode5, got {solver!r}")
     per = check_step(step_size, 1.0, "DGen's 1 s sample time")
-    if t_stop > 0:
-        check_step(step_size, t_stop, "t_stop")
+    check_memory(round(t_stop) + 1, len(DGEN_COLUMNS))
     path = Path(fmu_path) if fmu_path is not None else default_fmu("DGen")
-    n_rows = int(math.floor(t_stop)) + 1
+    n_rows = round(t_stop) + 1
     data = np.empty(n_rows, dtype=np.dtype([(c, np.float64) for c in DGEN_COLUMNS]))
     outs = DGEN_COLUMNS[1:]
     with FmuSession(path, "DGen") as s:
@@ -164,7 +162,7 @@ def run_dgen_fmu(fault: int | str | None, mode: int | str, t_stop: float | None 
         s.call("fmi2EnterInitializationMode", fmu.enterInitializationMode)
         s.call("fmi2SetInteger", fmu.setInteger,
                [vr["fault"], vr["mode"], vr["noise_seed"], vr["solver"]],
-               [sc.fault, MODES.index(parse_mode(mode)) + 1, int(noise_seed), SOLVERS[solver]])
+               [sc.fault, MODES.index(sc.mode) + 1, noise_seed, SOLVERS[solver]])
         s.call("fmi2SetReal", fmu.setReal, [vr["step_size"]], [float(step_size)])
         s.call("fmi2ExitInitializationMode", fmu.exitInitializationMode)
         refs = [vr[c] for c in outs]

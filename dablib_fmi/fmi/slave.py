@@ -58,6 +58,21 @@ def _pythonfmu_var(v: Var, getter, setter):
                description=v.description, getter=getter, setter=setter)
 
 
+def _in_range(v: Var, value) -> bool:
+    """Whether ``value`` lies in the variable's declared [min, max] (NaN never does)."""
+    if v.type == "Boolean":
+        return True
+    if value != value:  # NaN
+        return False
+    return (v.min is None or value >= v.min) and (v.max is None or value <= v.max)
+
+
+def _range_text(v: Var) -> str:
+    lo = "-inf" if v.min is None else f"{v.min!r}"
+    hi = "inf" if v.max is None else f"{v.max!r}"
+    return f"{lo}..{hi}"
+
+
 def guarded(default):
     """Decorator: log any exception as fmi2Error and return ``default`` (never raise)."""
 
@@ -118,7 +133,14 @@ class FmuSlave(Fmi2Slave):
                 self._fail(f"parameter {v.name} is fixed: it cannot be changed after "
                            "initialisation (use fmi2Reset)")
                 return
-            self._v[v.name] = conv(value)
+            value = conv(value)
+            if fixed and not _in_range(v, value):
+                # the modelDescription's min/max (dablib_fmi.fmi.variables, from
+                # dablib_fmi.parsers) are the slave's set check: refuse, keep the old value
+                self._fail(f"parameter {v.name} = {value!r} is outside its range "
+                           f"{_range_text(v)} ({v.description})")
+                return
+            self._v[v.name] = value
 
         return set_value
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from dablib_fmi.model import kernel as K
 from dablib_fmi.model._jit import _package_digest
 from dablib_fmi.model.faults import N_FAULTS
+from dablib_fmi.parsers import SEED_MAX, STEP_MAX, STEP_MIN
 from dablib_fmi.sim.engine import DEFAULT_SEEDS
 from dablib_fmi.sim.scenarios import MODES
 
@@ -149,8 +150,9 @@ def _noise_params(channels: tuple[str, ...], default_on: bool) -> list[Var]:
         for ch in channels
     ]
     vs.append(Var("noise_seed", "Integer", "parameter", 0,
-                  "0 = the per-channel seeds; > 0 derives all nine channel seeds from it "
-                  "(numpy SeedSequence, dablib_fmi.sim.engine.channel_seeds)", min=0))
+                  "0 = the per-channel seeds; 1..2^31-1 derives all nine channel seeds from it "
+                  "(numpy SeedSequence, dablib_fmi.sim.engine.channel_seeds)", min=0,
+                  max=SEED_MAX))
     return vs
 
 
@@ -160,7 +162,7 @@ def _solver_params() -> list[Var]:
             min=4, max=5),
         Var("step_size", "Real", "parameter", 0.0025,
             "internal solver step; every communication step must be a multiple of it", "s",
-            0.0, 1.0),
+            STEP_MIN, STEP_MAX),
     ]
 
 
@@ -209,7 +211,8 @@ FMUS: dict[str, FmuSpec] = {
                    "failure mode: " + ", ".join(f"{i} {m}" for i, m in enumerate(MODES, 1)),
                    min=1, max=len(MODES)),
                Var("noise_seed", "Integer", "parameter", 0,
-                   "0 = DABLib's channel seeds; > 0 derives all channel seeds from it", min=0)]
+                   "0 = DABLib's channel seeds; 1..2^31-1 derives all channel seeds from it",
+                   min=0, max=SEED_MAX)]
             + _solver_params()
         ),
     ),
@@ -228,7 +231,8 @@ def _f_inputs() -> list[Var]:
 
 
 _STEP = Var("step_size", "Real", "parameter", 0.0025,
-            "internal step; every communication step must be a multiple of it", "s", 0.0, 1.0)
+            "internal step; every communication step must be a multiple of it", "s",
+            STEP_MIN, STEP_MAX)
 
 PLANT_FMUS: dict[str, FmuSpec] = {
     "ProcBV": FmuSpec(

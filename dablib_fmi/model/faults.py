@@ -11,6 +11,12 @@ from dataclasses import dataclass
 
 from dablib_fmi.model._jit import njit
 from dablib_fmi.model.blockmath import clip
+from dablib_fmi.parsers import (
+    parse_direction,
+    parse_fault,
+    parse_strength,
+    parse_time,
+)
 
 __all__ = [
     "N_FAULTS",
@@ -51,22 +57,15 @@ _ABRUPT_SLOPE = 99999999999999999999999999.0
 _NEVER = 1e26
 
 
-def _check_time(name: str, value: float, *, allow_inf: bool = False) -> float:
-    v = float(value)
-    if math.isnan(v) or v < 0.0 or (math.isinf(v) and not allow_inf):
-        allowed = "a number >= 0 (inf allowed)" if allow_inf else "a finite number >= 0"
-        raise ValueError(f"{name} must be {allowed}, got {value!r}")
-    return v
-
-
 @dataclass(frozen=True)
 class FaultSchedule:
     """One scheduled fault: FGen (From, To, MFS, FDT, FSD) routed by FSel (blocks.md §11, §12).
 
     Parameters
     ----------
-    fault : int
-        Fault number 1..19; 0 means no scheduled fault (FSel "NO FAULT").
+    fault : int or str
+        Fault number 1..19 (or ``"f3"``); 0 or ``"none"`` means no scheduled fault (FSel
+        "NO FAULT").
     strength : float
         Maximum fault strength MFS, 0..1 [1].
     start : float
@@ -76,7 +75,10 @@ class FaultSchedule:
     development_time : float
         Fault development time FDT [s]; 0 = abrupt, > 0 = linear rise (incipient).
     direction : int
-        Fault direction FSD, +1 or -1.
+        Fault direction FSD, the integer +1 or -1 (``True`` is refused).
+
+    All fields are checked by :mod:`dablib_fmi.parsers` (numpy scalars accepted, bool
+    refused) and stored as int / float.
     """
 
     fault: int = 0
@@ -87,18 +89,18 @@ class FaultSchedule:
     direction: int = 1
 
     def __post_init__(self) -> None:
-        if isinstance(self.fault, bool) or int(self.fault) != self.fault or not (
-            0 <= int(self.fault) <= N_FAULTS
-        ):
-            raise ValueError(f"fault must be an integer 0..19 (0 = none), got {self.fault!r}")
-        s = float(self.strength)
-        if not (0.0 <= s <= 1.0):
-            raise ValueError(f"fault_strength must be in [0, 1], got {self.strength!r}")
-        _check_time("fault_start", self.start)
-        _check_time("fault_end", self.end, allow_inf=True)
-        _check_time("fault_development_time", self.development_time)
-        if self.direction not in (1, -1):
-            raise ValueError(f"fault_direction must be +1 or -1, got {self.direction!r}")
+        # the shared parsers (dablib_fmi.parsers) check and normalise every field: numpy
+        # scalars become int/float, bool and out-of-range values are refused by name
+        norm = {
+            "fault": parse_fault(self.fault),
+            "strength": parse_strength(self.strength),
+            "start": parse_time(self.start, "fault_start"),
+            "end": parse_time(self.end, "fault_end", allow_inf=True),
+            "development_time": parse_time(self.development_time, "fault_development_time"),
+            "direction": parse_direction(self.direction),
+        }
+        for key, value in norm.items():
+            object.__setattr__(self, key, value)
 
     @property
     def slope(self) -> float:

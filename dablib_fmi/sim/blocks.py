@@ -7,11 +7,10 @@ Spec: blocks.md §9 (Act), §10 (ExtAct), §15.1 (ProcAct), §13 (DGen), §14 (C
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from dablib_fmi.model.faults import FaultSchedule
+from dablib_fmi.parsers import parse_t_stop
 from dablib_fmi.sim.engine import Engine, Result
 from dablib_fmi.sim.scenarios import Scenario, scenario
 
@@ -81,6 +80,7 @@ def _schedule(schedule: FaultSchedule | None) -> FaultSchedule:
 def _run_table(block: str, inputs: Inputs, t_stop: float, schedule, columns, *, noise: bool,
                solver: str, step_size: float, output_interval: float, noise_seed: int,
                seeds, progress) -> Result:
+    t_stop = parse_t_stop(t_stop, interval=output_interval)
     eng = Engine(block, noise=noise, schedule=_schedule(schedule), solver=solver,
                  step_size=step_size, noise_seed=noise_seed, seeds=seeds, sources="table",
                  table=(inputs.t, inputs.u), interpolation=inputs.interpolation)
@@ -93,6 +93,8 @@ def act(inputs: Inputs, t_stop: float, schedule: FaultSchedule | None = None, *,
         output_interval: float = 1.0, noise_seed: int = 0, seeds=None, progress=None) -> Result:
     """Simulate the Act block (blocks.md §9) with time-series inputs and a scheduled fault.
 
+    ``t_stop`` [s]: 0 ... 1e6 s and a whole number of ``output_interval`` [s] (rows at t = 0,
+    output_interval, ..., t_stop); see :mod:`dablib_fmi.parsers` for every limit.
     Returns columns t [s], CV [1], F [t/h] and P1', P2', T1', X', F' [1], f [1] (the signed
     scheduled fault value).  ``noise`` is Act's inverted "Disable noise" (default on).
     """
@@ -122,6 +124,7 @@ def procact(inputs: Inputs, t_stop: float, schedule: FaultSchedule | None = None
 
 def _dgen_run(sc_schedule: FaultSchedule, t_stop: float, solver: str, step_size: float,
               noise_seed: int, progress, meta: dict) -> Result:
+    t_stop = parse_t_stop(t_stop)
     eng = Engine("Act", noise=True, schedule=sc_schedule, solver=solver, step_size=step_size,
                  noise_seed=noise_seed, sources="dgen")
     rows = eng.run(t_stop, 1.0, progress=progress)
@@ -137,14 +140,13 @@ def dgen(fault: int | str | None, mode: int | str, t_stop: float | None = None, 
 
     Returns one row per second, t = 0..t_stop: t [s], CV, P1', P2', X', F', T1' [1] (held
     at 1 s) and f [1], the signed fault value.  ``t_stop`` defaults to the scenario's
-    benchmark horizon (1500 / 2400 / 5100 / 85500 s).  Invalid (fault, mode) pairs raise
-    ``ValueError`` naming the allowed modes.
+    benchmark horizon (1500 / 2400 / 5100 / 85500 s); otherwise it is a whole number of
+    seconds in 0 ... 1e6 s (numpy scalars accepted, bool refused).  ``noise_seed``: 0 ...
+    2**31 - 1 (interface.md §2.1).  Invalid (fault, mode) pairs raise ``ValueError`` naming
+    the allowed modes.
     """
     sc: Scenario = scenario(fault, mode)
-    if t_stop is None:
-        t_stop = sc.horizon
-    if not isinstance(t_stop, (int, float)) or math.isnan(t_stop) or t_stop < 0:
-        raise ValueError(f"t_stop must be a number >= 0 s, got {t_stop!r}")
+    t_stop = sc.horizon if t_stop is None else parse_t_stop(t_stop)
     return _dgen_run(sc.schedule, t_stop, solver, step_size, noise_seed, progress,
                      {"scenario": sc.name, "horizon": sc.horizon})
 

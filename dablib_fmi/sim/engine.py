@@ -23,6 +23,15 @@ from dablib_fmi.model.backlash import backlash_init
 from dablib_fmi.model.faults import N_FAULTS, FaultSchedule
 from dablib_fmi.model.noise import seed_state
 from dablib_fmi.model.servomotor import M0, P_ATM
+from dablib_fmi.parsers import (
+    T_STOP_MAX,
+    check_memory,
+    check_step,
+    parse_channel_seed,
+    parse_seed,
+    parse_steps,
+    parse_time,
+)
 
 __all__ = ["SOLVERS", "DEFAULT_SEEDS", "Engine", "Result", "channel_seeds", "check_step"]
 
@@ -41,42 +50,20 @@ def channel_seeds(noise_seed: int = 0, seeds: dict[str, int] | None = None) -> d
 
     ``noise_seed = 0`` keeps DABLib's defaults (overridden per channel by ``seeds``); any
     other value derives all nine from ``numpy.random.SeedSequence(noise_seed)`` (its first
-    nine 32-bit words, in the order CV, P1, P2, T1, X, F, Pz, CVI, Ps).
+    nine 32-bit words, in the order CV, P1, P2, T1, X, F, Pz, CVI, Ps).  ``noise_seed`` is
+    an integer 0 ... 2**31 - 1 (interface.md §2.1, :func:`dablib_fmi.parsers.parse_seed`);
+    a channel seed any integer, used modulo 2**32.
     """
-    if isinstance(noise_seed, bool) or int(noise_seed) != noise_seed or noise_seed < 0:
-        raise ValueError(f"noise_seed must be an integer >= 0, got {noise_seed!r}")
+    noise_seed = parse_seed(noise_seed)
     out = dict(DEFAULT_SEEDS)
     if noise_seed:
-        words = np.random.SeedSequence(int(noise_seed)).generate_state(len(out), np.uint32)
+        words = np.random.SeedSequence(noise_seed).generate_state(len(out), np.uint32)
         out = {name: int(w) for name, w in zip(_CHANNELS, words)}
     for name, value in (seeds or {}).items():
         if name not in out:
             raise ValueError(f"unknown noise channel {name!r}; allowed: {', '.join(out)}")
-        if isinstance(value, bool) or int(value) != value:
-            raise ValueError(f"seed_{name} must be an integer, got {value!r}")
-        out[name] = int(value)
+        out[name] = parse_channel_seed(value, f"seed_{name}")
     return out
-
-
-def check_step(
-    step_size: float, interval: float | None = None, what: str = "output_interval"
-) -> int:
-    """Validate the solver step [s]; return interval/step (interval must be a multiple)."""
-    h = float(step_size)
-    if not (math.isfinite(h) and 0.0 < h <= 1.0):
-        raise ValueError(f"step_size must be a number in (0, 1] s, got {step_size!r}")
-    if interval is None:
-        return 0
-    dt = float(interval)
-    if not (math.isfinite(dt) and dt > 0.0):
-        raise ValueError(f"{what} must be a finite number > 0 s, got {interval!r}")
-    n = round(dt / h)
-    if n < 1 or abs(n * h - dt) > 1e-9 * dt:
-        raise ValueError(
-            f"{what} = {dt!r} s is not an integer multiple of step_size = {h!r} s; "
-            f"choose a step_size that divides it exactly (e.g. 0.0025 s)"
-        )
-    return n
 
 
 @dataclass
@@ -255,9 +242,10 @@ class Engine:
             self.f_ext[:] = fa
 
     def do_step(self, n_steps: int) -> None:
-        """Advance ``n_steps`` solver steps with the held inputs."""
+        """Advance ``n_steps`` solver steps (an integer >= 0) with the held inputs."""
+        n = parse_steps(n_steps)
         K.advance(self.xc, self.ds, self.ist, self.cfg, self.par, self.u_held, self.f_ext,
-                  self.src_t, self.src_u, int(n_steps), 0, _NO_ROWS, 0)
+                  self.src_t, self.src_u, n, 0, _NO_ROWS, 0)
 
     def outputs(self) -> np.ndarray:
         """All output signals (:data:`dablib_fmi.model.kernel.OUT_NAMES`) at the current time."""
@@ -272,11 +260,11 @@ class Engine:
         """Run from the current time to ``t_stop`` [s]; rows at every output_interval, both ends.
 
         Returns a (rows, N_OUT) float array.  ``progress(t_now, t_stop)`` is called per chunk.
+        ``t_stop`` <= :data:`~dablib_fmi.parsers.T_STOP_MAX`; the rows must fit the memory
+        limit (:func:`~dablib_fmi.parsers.check_memory`), both checked before any step.
         """
         every = check_step(self.step_size, output_interval)
-        t_stop = float(t_stop)
-        if not (math.isfinite(t_stop) and t_stop >= 0.0):
-            raise ValueError(f"t_stop must be a finite number >= 0 s, got {t_stop!r}")
+        t_stop = parse_time(t_stop, "t_stop", maximum=T_STOP_MAX)
         n_total = round(t_stop / self.step_size)
         if abs(n_total * self.step_size - t_stop) > 1e-9 * max(t_stop, 1.0):
             raise ValueError(f"t_stop = {t_stop!r} s is not a multiple of step_size")
@@ -284,6 +272,7 @@ class Engine:
         n_total -= k0
         if n_total < 0:
             raise ValueError(f"t_stop = {t_stop!r} s lies before the current time {self.time} s")
+        check_memory(n_total // every + 2, K.N_OUT + K.N_OUT)  # kernel rows + result copy
         out = np.empty((n_total // every + 2, K.N_OUT))
         row = 0
         chunk = max(every, round(chunk_seconds / self.step_size) // every * every)

@@ -5,13 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from dablib_fmi.model.faults import FaultSchedule
+from dablib_fmi.parsers import MODES, parse_fault, parse_mode
 
 __all__ = [
     "MODES", "Scenario", "scenario", "valid_modes", "all_scenarios", "parse_fault", "parse_mode",
 ]
 
-#: Failure modes in DGen's popup order (FType 1..4).
-MODES = ("abrupt-small", "abrupt-medium", "abrupt-large", "incipient")
 #: Fault start of every DGen scenario [s] and the end of the set-up zone.
 T_FROM = 900.0
 #: Incipient development times as wired [s] (blocks.md §13.4; differences §16 item 4).
@@ -23,33 +22,6 @@ _NEGATIVE = {12, 14, 19}
 #: Benchmark horizons t_hor [s] (blocks.md §13.6).
 _HORIZON_ABRUPT = 1500.0
 _HORIZON_INCIPIENT = {900.0: 2400.0, 3600.0: 5100.0, 86400.0: 85500.0}
-
-
-def parse_fault(value: int | str | None) -> int:
-    """Fault number 1..19 from ``3``, ``"3"``, ``"f3"``; 0 from ``None``/``"none"``/``0``."""
-    if value is None:
-        return 0
-    if isinstance(value, str):
-        s = value.strip().lower()
-        if s in ("none", "no fault", "no-fault", "0", ""):
-            return 0
-        if s.startswith("f"):
-            s = s[1:]
-        if not s.isdigit():
-            raise ValueError(f"fault must be 1..19, f1..f19 or none, got {value!r}")
-        value = int(s)
-    if isinstance(value, bool) or int(value) != value or not 0 <= int(value) <= 19:
-        raise ValueError(f"fault must be 1..19, f1..f19 or none, got {value!r}")
-    return int(value)
-
-
-def parse_mode(value: int | str) -> str:
-    """Mode name from its name or DGen's FType index 1..4."""
-    if isinstance(value, str) and value.strip().lower() in MODES:
-        return value.strip().lower()
-    if not isinstance(value, (bool, str)) and value in (1, 2, 3, 4):
-        return MODES[int(value) - 1]
-    raise ValueError(f"mode must be one of {', '.join(MODES)} (or 1..4), got {value!r}")
 
 
 def valid_modes(fault: int) -> tuple[str, ...]:

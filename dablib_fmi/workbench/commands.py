@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from dablib_fmi.parsers import integer, number
+from dablib_fmi.parsers import integer, number, seed
 
 __all__ = ["add_subcommands"]
 
@@ -169,8 +169,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
                    help="custom scenarios (TOML/JSON, CorDGen) instead of the Step I set")
     b.add_argument("--runs", type=integer("--runs", 1), default=1,
                    help="noise realisations per scenario (seeds first-seed, first-seed+1, ...)")
-    b.add_argument("--first-seed", type=integer("--first-seed", 0), default=0,
-                   help="noise_seed of the first realisation (default 0 = DABLib's seeds)")
+    b.add_argument("--first-seed", type=seed("--first-seed"), default=0,
+                   help="noise_seed of the first realisation, 0..2147483647 (2^31-1; default "
+                        "0 = DABLib's seeds)")
     b.add_argument("--engine", choices=("fmu", "core"), default=None,
                    help="fmu: DGen.fmu through FMPy (default for Step I); core: the Python "
                         "core (bit-identical)")

@@ -6,10 +6,10 @@ the coordinating process (:func:`dablib_fmi.workbench.manifest.generate`) writes
 
 from __future__ import annotations
 
-import re
 import threading
 
 from dablib_fmi import __version__
+from dablib_fmi.parsers import parse_scheduler
 from dablib_fmi.workbench.plans import GenConfig, RunSpec
 from dablib_fmi.workbench.runs import execute, model_digest, worker_info
 
@@ -88,15 +88,22 @@ def run_pool(todo: list[RunSpec], cfg: GenConfig, n: int, commit, prog) -> None:
             drainer.join(timeout=1.0)
 
 
-def check_scheduler_address(address: str) -> None:
-    if not re.match(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+$", address or ""):
-        raise ValueError(f"--scheduler must be a Dask scheduler address such as "
-                         f"tcp://HOST:8786, got {address!r}")
+def check_scheduler_address(address: str, timeout: float = 5.0) -> None:
+    """Parse ``--scheduler`` (:func:`dablib_fmi.parsers.parse_scheduler`) and check that
+    something listens there, before any file of the data set is written."""
+    import socket
+
+    _, host, port = parse_scheduler(address)
     try:
         import distributed  # noqa: F401
     except ImportError:
         raise ValueError("--scheduler needs Dask distributed (pip install 'dask[distributed]')"
                          ) from None
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise ValueError(f"--scheduler: cannot connect to the Dask scheduler at {address}: "
+                         f"{exc.strerror or exc}") from None
 
 
 def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog) -> None:

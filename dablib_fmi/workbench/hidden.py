@@ -39,7 +39,18 @@ from pathlib import Path
 
 import numpy as np
 
+from dablib_fmi.io import check_output_file
 from dablib_fmi.model.faults import FaultSchedule
+from dablib_fmi.parsers import (
+    SEED_MAX,
+    check_step,
+    parse_direction,
+    parse_fault,
+    parse_seed,
+    parse_strength,
+    parse_t_stop,
+    parse_time,
+)
 
 __all__ = ["CustomScenario", "load_scenarios", "parse_scenarios", "run_cordgen",
            "custom_plan", "generate_hidden", "load_answer_key", "KEY_FORMAT"]
@@ -79,24 +90,16 @@ class CustomScenario:
 
 
 def _num(where: str, key: str, v, *, allow_inf: bool = False, minimum: float = 0.0) -> float:
+    """A time or number [s] of a scenario file (:func:`dablib_fmi.parsers.parse_time`);
+    ``"inf"``/``"never"`` mean infinity where allowed."""
     if isinstance(v, str) and allow_inf and v.strip().lower() in ("inf", "never"):
         return math.inf
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
+    if isinstance(v, str):  # a file states numbers as numbers; text is a type error here
         raise ValueError(f"{where}: {key} must be a number, got {v!r}")
-    x = float(v)
-    if math.isnan(x) or (math.isinf(x) and not allow_inf) or x < minimum:
-        lim = f">= {minimum:g}" + (" (or inf)" if allow_inf else "")
-        raise ValueError(f"{where}: {key} must be a finite number {lim}, got {v!r}")
-    return x
-
-
-def _on_grid(t: float, h: float) -> bool:
-    return abs(round(t / h) * h - t) <= 1e-9 * max(t, 1.0)
+    return parse_time(v, f"{where}: {key}", minimum=minimum, allow_inf=allow_inf)
 
 
 def _parse_fault(where: str, d) -> FaultSchedule:
-    from dablib_fmi.sim.scenarios import parse_fault
-
     if not isinstance(d, dict):
         raise ValueError(f"{where}: a fault must be a table/object with keys "
                          f"{', '.join(sorted(_FAULT_KEYS))}, got {d!r}")
@@ -107,25 +110,19 @@ def _parse_fault(where: str, d) -> FaultSchedule:
     for key in ("fault", "strength", "start"):
         if key not in d:
             raise ValueError(f"{where}: missing key {key!r}")
-    try:
-        f = parse_fault(d["fault"] if not isinstance(d["fault"], float) else str(d["fault"]))
-    except ValueError as exc:
-        raise ValueError(f"{where}: {exc}") from None
+    f = parse_fault(d["fault"], f"{where}: fault")
     if f == 0:
         raise ValueError(f"{where}: fault must be 1..19 (leave the fault out for none)")
-    strength = _num(where, "strength", d["strength"])
-    if strength > 1.0:
-        raise ValueError(f"{where}: strength must be in [0, 1], got {d['strength']!r}")
+    strength = parse_strength(d["strength"], f"{where}: strength")
     start = _num(where, "start", d["start"])
     fdt = _num(where, "development_time", d.get("development_time", 0.0))
     end = d.get("end")
     end = math.inf if end is None else _num(where, "end", end, allow_inf=True)
     if end <= start:
         raise ValueError(f"{where}: end ({end:g} s) must be after start ({start:g} s)")
-    direction = d.get("direction", -1 if f in _NEGATIVE else 1)
-    if direction not in (1, -1) or isinstance(direction, bool):
-        raise ValueError(f"{where}: direction must be +1 or -1, got {direction!r}")
-    return FaultSchedule(f, strength, start, end, fdt, int(direction))
+    direction = parse_direction(d.get("direction", -1 if f in _NEGATIVE else 1),
+                                f"{where}: direction")
+    return FaultSchedule(f, strength, start, end, fdt, direction)
 
 
 def parse_scenarios(obj, source: str = "scenario file", *,
@@ -169,19 +166,20 @@ def parse_scenarios(obj, source: str = "scenario file", *,
         names.add(name)
         if "t_stop" not in d:
             raise ValueError(f"{where}: missing t_stop (last sample [s])")
-        t_stop = _num(where, "t_stop", d["t_stop"])
-        if t_stop <= 0 or not _on_grid(t_stop, step_size):
-            raise ValueError(f"{where}: t_stop must be > 0 and a multiple of the step size "
-                             f"{step_size:g} s, got {d['t_stop']!r}")
+        if isinstance(d["t_stop"], str):
+            raise ValueError(f"{where}: t_stop must be a number, got {d['t_stop']!r}")
+        t_stop = parse_t_stop(d["t_stop"], f"{where}: t_stop", positive=True)
+        check_step(step_size, t_stop, f"{where}: t_stop")
         t_on = _num(where, "t_on", d.get("t_on", 300.0 if t_stop > 300.0 else 0.0))
         t_hor = _num(where, "t_hor", d.get("t_hor", t_stop))
         if not t_hor > t_on:
             raise ValueError(f"{where}: t_hor ({t_hor:g} s) must be greater than t_on "
                              f"({t_on:g} s)")
         seed = d.get("noise_seed")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)
-                                 or seed < 0):
-            raise ValueError(f"{where}: noise_seed must be an integer >= 0, got {seed!r}")
+        if seed is not None:
+            if isinstance(seed, str):
+                raise ValueError(f"{where}: noise_seed must be an integer, got {seed!r}")
+            seed = parse_seed(seed, f"{where}: noise_seed")
         as_wired = d.get("as_wired", False)
         if not isinstance(as_wired, bool):
             raise ValueError(f"{where}: as_wired must be true or false, got {as_wired!r}")
@@ -337,8 +335,7 @@ def _key_path(out: Path, key: str | os.PathLike | None) -> Path:
                          "key apart from the data you hand out")
     if path.suffix.lower() != ".json":
         raise ValueError(f"--key must be a .json file, got {str(path)!r}")
-    if not path.parent.exists():
-        raise ValueError(f"--key: directory {str(path.parent)!r} does not exist")
+    check_output_file(path, "--key", (".json",))  # its directory takes a new file
     return path
 
 
@@ -379,7 +376,7 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
     """
     from dablib_fmi import __version__
     from dablib_fmi.io import json_safe, write_json
-    from dablib_fmi.sim.engine import SOLVERS, check_step
+    from dablib_fmi.sim.engine import SOLVERS
     from dablib_fmi.workbench.manifest import generate, preflight
     from dablib_fmi.workbench.plans import GenConfig, RunSpec
     from dablib_fmi.workbench.runs import model_digest
@@ -399,8 +396,8 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
         seed = sc.noise_seed
         if seed is None:
             seed = old_seeds.get(sc.name)
-            if seed is None:
-                seed = secrets.randbits(62)
+            if seed is None:  # 1 ... 2^31-1: the noise_seed range (interface.md §2.1)
+                seed = 1 + secrets.randbelow(SEED_MAX)
         rec = {**sc.record(), "noise_seed": seed}
         secret = hashlib.sha256(json.dumps(json_safe(rec), sort_keys=True).encode()).hexdigest()
         fmt0 = cfg.formats[0]

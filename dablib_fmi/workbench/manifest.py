@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from dablib_fmi import __version__
-from dablib_fmi.io import atomic_path, json_safe, sha256_file, write_json
+from dablib_fmi.io import atomic_path, check_output_dir, json_safe, sha256_file, write_json
 from dablib_fmi.workbench.executors import check_scheduler_address, run_dask, run_pool
 from dablib_fmi.workbench.plans import GenConfig, RunSpec
 from dablib_fmi.workbench.runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute, model_digest
@@ -302,7 +302,8 @@ def preflight(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, *, jobs: int |
             raise ValueError("Parquet output needs pyarrow (pip install pyarrow), or use "
                              "--format csv") from None
     if scheduler is not None:
-        check_scheduler_address(scheduler)
+        check_scheduler_address(scheduler)  # parsed and reached, before any file exists
+    check_output_dir(out, "--out")  # a directory that takes new files (issue 12 class 3)
     expected = {Path(p).name for s in plan for p in _file_names(s, cfg).values()}
     return _check_out_dir(Path(out), cfg, expected)
 

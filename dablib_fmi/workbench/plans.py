@@ -11,14 +11,17 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
-from dablib_fmi.sim.scenarios import (
-    Scenario,
-    all_scenarios,
+from dablib_fmi.parsers import (
+    SEED_MAX,
+    check_step,
     parse_fault,
+    parse_int,
+    parse_list,
     parse_mode,
-    scenario,
-    valid_modes,
+    parse_seed,
+    parse_t_stop,
 )
+from dablib_fmi.sim.scenarios import Scenario, all_scenarios, scenario, valid_modes
 
 __all__ = ["RunSpec", "GenConfig", "run_id_for", "seeds_for", "select_scenarios", "check_t_stop",
            "step1_plan"]
@@ -77,19 +80,15 @@ def run_id_for(scenario_id: str, seed: int) -> str:
 
 
 def seeds_for(runs: int, first_seed: int) -> list[int]:
-    """The noise seeds of ``runs`` realisations: first_seed, first_seed + 1, ... (distinct)."""
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise ValueError(f"--runs must be an integer >= 1, got {runs!r}")
-    if isinstance(first_seed, bool) or not isinstance(first_seed, int) or first_seed < 0:
-        raise ValueError(f"--first-seed must be an integer >= 0, got {first_seed!r}")
+    """The noise seeds of ``runs`` realisations: first_seed, first_seed + 1, ... (distinct),
+    every one in the noise_seed range 0 ... 2**31 - 1 (interface.md §2.1)."""
+    runs = parse_int("--runs", runs, 1)
+    first_seed = parse_seed(first_seed, "--first-seed")
+    if first_seed + runs - 1 > SEED_MAX:
+        raise ValueError(f"--first-seed {first_seed} with --runs {runs} reaches seed "
+                         f"{first_seed + runs - 1}, beyond the noise_seed range 0..{SEED_MAX} "
+                         "(0 ... 2^31-1)")
     return [first_seed + r for r in range(runs)]
-
-
-def _split_list(text: str | Sequence[str] | None) -> list[str]:
-    if text is None:
-        return []
-    items = text.split(",") if isinstance(text, str) else list(text)
-    return [s.strip() for s in items if s.strip()]
 
 
 def select_scenarios(faults: str | Sequence[str] | None = None,
@@ -98,19 +97,17 @@ def select_scenarios(faults: str | Sequence[str] | None = None,
 
     A named fault none of whose allowed modes is selected is an error naming its modes.
     """
-    fault_items = _split_list(faults)
-    mode_items = _split_list(modes)
+    fault_items = parse_list(faults, "--faults", parse_fault) or []
+    mode_items = parse_list(modes, "--modes", parse_mode) or []
     sel_f = []
-    for item in fault_items:
-        f = parse_fault(item)
+    for f in fault_items:
         if f == 0:
             raise ValueError("--faults: 'none' is not a Step I scenario; the NO FAULT reference "
                              "run is added automatically (--reference-t-stop, --no-reference)")
         if f not in sel_f:
             sel_f.append(f)
     sel_m = []
-    for item in mode_items:
-        m = parse_mode(item)
+    for m in mode_items:
         if m not in sel_m:
             sel_m.append(m)
     for f in sel_f:
@@ -127,13 +124,11 @@ def select_scenarios(faults: str | Sequence[str] | None = None,
 
 
 def check_t_stop(name: str, value: float, step_size: float) -> float:
-    from dablib_fmi.sim.engine import check_step
-
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-            math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number of seconds > 0, got {value!r}")
-    check_step(step_size, float(value), name)
-    return float(value)
+    """A run's last row [s]: whole seconds in (0, 1e6] (:func:`dablib_fmi.parsers.parse_t_stop`)
+    on the solver grid of ``step_size`` [s]."""
+    t = parse_t_stop(value, name, positive=True)
+    check_step(step_size, t, name)
+    return t
 
 
 def step1_plan(faults=None, modes=None, *, runs: int = 1, first_seed: int = 0,

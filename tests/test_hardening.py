@@ -1,0 +1,161 @@
+"""Issue 12 classes 1, 2, 3, 6 through the real entry points: the Python API, the command line
+(subprocesses: exit code 2, the message, no traceback, no file left) and the workbench files.
+
+The value parsers themselves are covered by generated cases in tests/test_parsers.py.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dablib_fmi import Engine, dgen
+from dablib_fmi.sim.engine import channel_seeds
+
+REPO = Path(__file__).resolve().parents[1]
+SEED_RANGE = "must be an integer in 0..2147483647"
+
+
+def cli(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "dablib_fmi", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def refused(cwd: Path, args: list[str], message: str) -> str:
+    """Run the CLI in ``cwd``: exit 2, ``message`` in one stderr line, no traceback, no file."""
+    before = sorted(p.name for p in cwd.iterdir())
+    r = cli(*args, cwd=cwd)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert message in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if "error" in ln]
+    assert len(lines) == 1, r.stderr
+    assert sorted(p.name for p in cwd.iterdir()) == before
+    return r.stderr
+
+
+def _scenario_file(folder: Path, **over) -> Path:
+    doc = {"scenario": [{"name": "s1", "t_stop": 20, "faults": [
+        {"fault": 2, "strength": 0.5, "start": 5}], **over}]}
+    path = folder / "scen.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+# ============================================================================================
+# Class 1: one noise_seed range 0 .. 2^31-1 everywhere (interface.md §2.1)
+# ============================================================================================
+
+@pytest.mark.parametrize("seed", [-1, 2**31, 2**32, 2**40, 2**64, True, 1.0, np.float64(3)])
+def test_api_refuses_seeds_outside_the_range(seed):
+    with pytest.raises(ValueError, match=f"noise_seed {SEED_RANGE}"):
+        dgen(1, "abrupt-large", 1, noise_seed=seed)
+    with pytest.raises(ValueError, match=f"noise_seed {SEED_RANGE}"):
+        Engine("Act", noise_seed=seed)
+
+
+def test_api_accepts_the_range_ends_and_numpy_integers():
+    assert channel_seeds(np.int64(2**31 - 1)) == channel_seeds(2**31 - 1)
+    assert channel_seeds(np.uint32(0)) == channel_seeds(0)
+    # 2^31-1 derives the channel seeds from SeedSequence(2^31-1) (engine docstring)
+    words = np.random.SeedSequence(2**31 - 1).generate_state(9, np.uint32)
+    assert list(channel_seeds(2**31 - 1).values()) == [int(w) for w in words]
+
+
+def test_channel_seeds_keep_their_modulo_2_32_rule():
+    """blocks.md §3.2: per-channel seeds are reduced modulo 2^32 (not range-checked)."""
+    a = Engine("Act", seeds={"CV": 5, "P1": -1})
+    b = Engine("Act", seeds={"CV": 5 + 2**32, "P1": 2**32 - 1})
+    assert np.array_equal(a.ist, b.ist)
+    with pytest.raises(ValueError, match="seed_CV must be an integer"):
+        Engine("Act", seeds={"CV": True})
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--noise-seed", "4294967296"], "--noise-seed"),
+    (["--noise-seed", "2147483648"], "--noise-seed"),
+    (["--noise-seed", str(2**64)], "--noise-seed"),
+    (["--noise-seed", "-1"], "--noise-seed"),
+    (["--noise-seed", "1e3"], "--noise-seed"),
+    (["--noise-seed", "4294967296", "--engine", "fmu"], "--noise-seed"),
+])
+def test_cli_dgen_refuses_seeds(tmp_path, args, option):
+    err = refused(tmp_path, ["dgen", "--fault", "1", "--mode", "abrupt-large", "--t-stop", "5",
+                             *args, "--out", "x.csv"], f"{option} {SEED_RANGE}")
+    assert "2^31-1" in err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--first-seed", "4294967296"], f"--first-seed {SEED_RANGE}"),
+    (["--first-seed", "2147483647", "--runs", "2"], "beyond the noise_seed range"),
+    (["--first-seed", "-3"], f"--first-seed {SEED_RANGE}"),
+])
+def test_cli_benchmark_refuses_seeds(tmp_path, args, message):
+    refused(tmp_path, ["benchmark", "--faults", "1", "--modes", "abrupt-large", "--t-stop", "5",
+                       *args, "--out", "set"], message)
+
+
+@pytest.mark.parametrize("seed", [2**31, 2**63, -1, "7", 1.5, True])
+def test_scenario_file_refuses_seeds(tmp_path, seed):
+    _scenario_file(tmp_path, noise_seed=seed)
+    for cmd in (["hidden", "--scenarios", "scen.json", "--out", "h"],
+                ["benchmark", "--scenarios", "scen.json", "--engine", "core", "--out", "b"]):
+        refused(tmp_path, cmd, "scenario 's1': noise_seed must be an integer")
+
+
+def test_fmu_variable_table_declares_the_seed_range():
+    from dablib_fmi.fmi.build import model_description
+    from dablib_fmi.fmi.variables import FMUS
+
+    for name in ("ACT", "ExtAct", "DGen"):
+        v = FMUS[name].var("noise_seed")
+        assert (v.min, v.max) == (0, 2**31 - 1)
+        xml = model_description(FMUS[name], "{GUID}").decode()
+        i = xml.index('name="noise_seed"')
+        assert 'min="0" max="2147483647"' in xml[i:xml.index("</ScalarVariable>", i)]
+
+
+# ---- the FMU engine: DGen.fmu built once for this module ----
+@pytest.fixture(scope="module")
+def dgen_fmu(tmp_path_factory) -> Path:
+    pytest.importorskip("fmpy")
+    from dablib_fmi.fmi.build import build_all
+
+    (path,) = build_all(tmp_path_factory.mktemp("fmu"), ("DGen",))
+    return path
+
+
+@pytest.mark.parametrize("seed", [1, 12345, 2**31 - 2, 2**31 - 1])
+def test_fmu_and_core_agree_on_accepted_seeds(dgen_fmu, seed):
+    from dablib_fmi.fmi.host import run_dgen_fmu
+
+    got = run_dgen_fmu(1, "abrupt-large", 3, noise_seed=seed, fmu_path=dgen_fmu)
+    ref = dgen(1, "abrupt-large", 3, noise_seed=seed).data
+    assert got.tobytes() == ref.tobytes()
+    assert got.tobytes() != dgen(1, "abrupt-large", 3).data.tobytes()  # the seed acts
+
+
+@pytest.mark.parametrize("seed", [2**31, 2**32, 2**40, -1])
+def test_fmu_host_refuses_what_the_core_refuses(dgen_fmu, seed):
+    from dablib_fmi.fmi.host import run_dgen_fmu
+
+    with pytest.raises(ValueError, match=f"noise_seed {SEED_RANGE}"):
+        run_dgen_fmu(1, "abrupt-large", 3, noise_seed=seed, fmu_path=dgen_fmu)
+
+
+def test_fmu_slave_set_check_refuses_a_negative_seed(dgen_fmu):
+    from dablib_fmi.fmi.host import FmuError, FmuSession
+
+    with FmuSession(dgen_fmu) as s:
+        s.call("setup", s.fmu.setupExperiment, None, 0.0)
+        s.call("enter", s.fmu.enterInitializationMode)
+        with pytest.raises(FmuError, match=r"noise_seed = -5 is outside its range "
+                                           r"0\.\.2147483647"):
+            s.call("fmi2SetInteger", s.fmu.setInteger, [s.vr["noise_seed"]], [-5])
+        with pytest.raises(FmuError, match="noise_seed = -5"):  # and the instance stays failed
+            s.call("exit", s.fmu.exitInitializationMode)
