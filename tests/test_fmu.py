@@ -292,7 +292,8 @@ def test_guid_stable_for_identical_sources(fmus, tmp_path):
 
 # ---- errors: fmi2Error with a clear message, the host survives ----
 @pytest.mark.parametrize("name,params,message", [
-    ("ACT", {"fault_strength": 2.0}, "parameter fault_strength = 2.0 is outside its range 0.0..1.0"),
+    ("ACT", {"fault_strength": 2.0},
+     "parameter fault_strength = 2.0 is outside its range 0.0..1.0"),
     ("ACT", {"fault": 25}, "parameter fault = 25 is outside its range 0..19"),
     ("ExtAct", {"fault_direction": 0}, "fault_direction must be +1 or -1"),
     ("ACT", {"step_size": -1.0},

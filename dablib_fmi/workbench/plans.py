@@ -7,7 +7,6 @@ of a set.  The plan is executed by :mod:`dablib_fmi.workbench.executors` and rec
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
