@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dablib_fmi import Engine, dgen
+from dablib_fmi import Engine, Inputs, act, dgen
 from dablib_fmi.sim.engine import channel_seeds
 
 REPO = Path(__file__).resolve().parents[1]
@@ -159,3 +159,81 @@ def test_fmu_slave_set_check_refuses_a_negative_seed(dgen_fmu):
             s.call("fmi2SetInteger", s.fmu.setInteger, [s.vr["noise_seed"]], [-5])
         with pytest.raises(FmuError, match="noise_seed = -5"):  # and the instance stays failed
             s.call("exit", s.fmu.exitInitializationMode)
+
+
+# ============================================================================================
+# Class 2: sizes checked up front against stated limits (dablib_fmi.parsers: t_stop <= 1e6 s,
+# step_size >= 1e-5 s dividing the output interval, one result <= 1 GiB)
+# ============================================================================================
+
+T_STOP_LIMIT = "t_stop must be a finite number >= 0 and <= 1e+06 s"
+STEP_LIMIT = "step_size must be a number in [1e-05, 1] s"
+
+
+@pytest.mark.parametrize("t_stop", [1e12, 1e300, 1e6 + 1, 2**70])
+def test_api_t_stop_limit(t_stop):
+    with pytest.raises(ValueError, match=T_STOP_LIMIT.replace("+", r"\+")):
+        dgen(1, "abrupt-large", t_stop)
+    with pytest.raises(ValueError, match=r"t_stop must be .* <= 1e\+06 s"):
+        Engine("Act").run(t_stop)
+
+
+@pytest.mark.parametrize("h", [1e-300, 1e-6, 9.99e-6, 2.0])
+def test_api_step_size_limit(h):
+    with pytest.raises(ValueError, match=re_escape(STEP_LIMIT)):
+        dgen(1, "abrupt-large", 2, step_size=h)
+    with pytest.raises(ValueError, match=re_escape(STEP_LIMIT)):
+        Engine("Act", step_size=h)
+
+
+def test_api_memory_limit_is_checked_before_simulating():
+    """4e8 rows of 0.0025 s over 1e6 s: 4e8 x 40 x 8 B = 119 GiB > 1 GiB, refused at once."""
+    with pytest.raises(ValueError, match=r"t_stop: the result would need 119 GiB .* limit of "
+                                         r"1 GiB"):
+        act(Inputs(CV=0.5), 1e6, output_interval=0.0025)
+    eng = Engine("Act")
+    with pytest.raises(ValueError, match="limit of 1 GiB"):
+        eng.run(1e6, 0.0025)
+    assert eng.steps == 0  # nothing was simulated
+
+
+def re_escape(text: str) -> str:
+    import re
+
+    return re.escape(text)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--t-stop", "1e12"], T_STOP_LIMIT),
+    (["--t-stop", "1e300"], T_STOP_LIMIT),
+    (["--t-stop", "1000001"], T_STOP_LIMIT),
+    (["--step-size", "1e-300"], STEP_LIMIT),
+    (["--step-size", "1e-6"], STEP_LIMIT),
+    (["--step-size", "0.003"], "not an integer multiple of step_size"),
+])
+def test_cli_dgen_sizes(tmp_path, args, message):
+    refused(tmp_path, ["dgen", "--fault", "1", "--mode", "abrupt-large", *args, "--out",
+                       "x.csv"], message)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--t-stop", "1e12"], "--t-stop must be a finite number > 0 and <= 1e+06 s"),
+    (["--reference-t-stop", "1e300"], "--reference-t-stop must be a finite number > 0"),
+    (["--step-size", "1e-300"], STEP_LIMIT),
+])
+@pytest.mark.parametrize("engine", ["core", "fmu"])
+def test_cli_benchmark_sizes_leave_no_manifest(tmp_path, args, message, engine):
+    refused(tmp_path, ["benchmark", "--faults", "1", "--modes", "abrupt-large", "--engine",
+                       engine, *args, "--out", "set"], message)
+
+
+@pytest.mark.parametrize("t_stop, message", [
+    (1e12, "scenario 's1': t_stop must be a finite number > 0 and <= 1e+06 s"),
+    (2**64, "<= 1e+06 s"),
+    (2.5, "scenario 's1': t_stop = 2.5 s is not a whole number of output intervals"),
+])
+def test_cli_hidden_sizes_leave_no_manifest_and_no_key(tmp_path, t_stop, message):
+    _scenario_file(tmp_path, t_stop=t_stop)
+    refused(tmp_path, ["hidden", "--scenarios", "scen.json", "--out", "h"], message)
+    refused(tmp_path, ["benchmark", "--scenarios", "scen.json", "--engine", "core", "--out",
+                       "b"], message)
