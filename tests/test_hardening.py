@@ -7,6 +7,7 @@ The value parsers themselves are covered by generated cases in tests/test_parser
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -237,3 +238,140 @@ def test_cli_hidden_sizes_leave_no_manifest_and_no_key(tmp_path, t_stop, message
     refused(tmp_path, ["hidden", "--scenarios", "scen.json", "--out", "h"], message)
     refused(tmp_path, ["benchmark", "--scenarios", "scen.json", "--engine", "core", "--out",
                        "b"], message)
+
+
+# ============================================================================================
+# Class 3: operating-system errors: checked before simulating; any OSError -> exit 2, one line
+# naming the path and the reason.  Real read-only and full file systems: a tmpfs mounted in a
+# private mount namespace (unshare -m; skipped where that is not permitted).
+# ============================================================================================
+
+_DRIVER = r"""
+import json, os, subprocess, sys
+mnt, cmds = sys.argv[1], json.loads(sys.argv[2])
+out = []
+for args in cmds:
+    r = subprocess.run([sys.executable, "-m", "dablib_fmi", *args], capture_output=True,
+                       text=True, cwd=mnt if os.access(mnt, os.W_OK) else "/")
+    files = sorted(os.path.relpath(os.path.join(d, f), mnt)
+                   for d, _, fs in os.walk(mnt) for f in fs)
+    out.append({"rc": r.returncode, "err": r.stderr, "files": files})
+print(json.dumps(out))
+"""
+
+
+def in_tmpfs(tmp_path: Path, options: str, cmds: list[list[str]]) -> list[dict]:
+    """Run CLI commands with a fresh tmpfs (mount ``options``) at tmp_path/mnt (as $MNT)."""
+    if shutil.which("unshare") is None:
+        pytest.skip("unshare(1) is not available")
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    driver = tmp_path / "driver.py"
+    driver.write_text(_DRIVER)
+    cmds = [[a.replace("$MNT", str(mnt)) for a in c] for c in cmds]
+    r = subprocess.run(["unshare", "-m", "sh", "-c",
+                        'mount -t tmpfs -o "$1" tmpfs "$2" && exec "$3" "$4" "$2" "$5"', "sh",
+                        options, str(mnt), sys.executable, str(driver), json.dumps(cmds)],
+                       capture_output=True, text=True, timeout=600)
+    if r.returncode != 0 and "mount" in r.stderr:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+    assert r.returncode == 0, r.stderr
+    assert list(mnt.iterdir()) == []  # the tmpfs was private to the namespace
+    return json.loads(r.stdout)
+
+
+def one_error_line(err: str) -> str:
+    assert "Traceback" not in err, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def test_out_is_a_directory(tmp_path):
+    (tmp_path / "x.csv").mkdir()
+    refused(tmp_path, ["dgen", "--fault", "1", "--mode", "abrupt-large", "--t-stop", "5",
+                       "--out", "x.csv"], "--out 'x.csv' is a directory; give a file name")
+    (tmp_path / "set").write_text("a file")
+    refused(tmp_path, ["benchmark", "--faults", "1", "--modes", "abrupt-large", "--t-stop", "5",
+                       "--engine", "core", "--out", "set"],
+            "--out 'set' exists and is not a directory")
+    _scenario_file(tmp_path)
+    (tmp_path / "k.json").mkdir()
+    refused(tmp_path, ["hidden", "--scenarios", "scen.json", "--out", "h", "--key", "k.json"],
+            "--key 'k.json' is a directory")
+
+
+def test_read_only_file_system(tmp_path):
+    scen = _scenario_file(tmp_path)
+    res = in_tmpfs(tmp_path, "ro,size=64k", [
+        ["dgen", "--fault", "1", "--mode", "abrupt-large", "--t-stop", "5", "--out",
+         "$MNT/x.csv"],
+        ["benchmark", "--faults", "1", "--modes", "abrupt-large", "--t-stop", "5", "--engine",
+         "core", "--out", "$MNT/set"],
+        ["hidden", "--scenarios", str(scen), "--out", "$MNT/h"],
+        ["hidden", "--scenarios", str(scen), "--out", str(tmp_path / "h"), "--key",
+         "$MNT/key.json"],
+    ])
+    mnt = str(tmp_path / "mnt")
+    # hidden's default key lies beside --out, on the same file system: checked first
+    for r, (opt, folder) in zip(res, [("--out", mnt), ("--out", mnt), ("--key", mnt),
+                                      ("--key", mnt)]):
+        assert r["rc"] == 2
+        line = one_error_line(r["err"])
+        assert f"{opt}: cannot create files in '{folder}': Read-only file system" in line
+        assert r["files"] == []
+    assert not (tmp_path / "h").exists()
+
+
+def test_full_disk_dgen(tmp_path):
+    """2001 CSV rows (~330 kB) on a 64 kB file system: ENOSPC while writing -> exit 2 naming
+    the file, and no partial file is left."""
+    (r,) = in_tmpfs(tmp_path, "size=64k", [
+        ["dgen", "--fault", "1", "--mode", "abrupt-large", "--t-stop", "2000", "--out",
+         "$MNT/x.csv"]])
+    assert r["rc"] == 2
+    line = one_error_line(r["err"])
+    assert line == (f"dablib-fmi dgen: error: '{tmp_path / 'mnt' / 'x.csv'}': No space left on "
+                    "device")
+    assert r["files"] == []
+
+
+def test_full_disk_benchmark_leaves_a_resumable_set(tmp_path):
+    (r,) = in_tmpfs(tmp_path, "size=64k", [
+        ["benchmark", "--faults", "1", "--modes", "abrupt-large", "--t-stop", "1000", "--engine",
+         "core", "--format", "csv", "--no-reference", "--jobs", "1", "--out", "$MNT/set"]])
+    assert r["rc"] == 2
+    line = one_error_line(r["err"])
+    target = tmp_path / "mnt" / "set" / "runs" / "f1-abrupt-large_seed0.csv"
+    assert line == f"dablib-fmi benchmark: error: '{target}': No space left on device"
+    assert r["files"] == ["set/manifest.json"]  # the commit log, no .part file
+
+
+def test_enospc_in_process_names_the_target(tmp_path, monkeypatch, capsys):
+    """os.write-level ENOSPC (monkeypatched) while a run file is committed."""
+    import errno
+    import os
+
+    from dablib_fmi.cli import main
+
+    real = Path.write_bytes
+
+    def full(self, data):
+        if self.name.endswith(".part") and "runs" in str(self):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(self, data)
+
+    monkeypatch.setattr(Path, "write_bytes", full)
+    out = tmp_path / "set"
+    assert main(["benchmark", "--faults", "1", "--modes", "abrupt-large", "--t-stop", "3",
+                 "--engine", "core", "--format", "csv", "--no-reference", "--jobs", "1",
+                 "--no-progress", "--out", str(out)]) == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert line == (f"dablib-fmi benchmark: error: '{out / 'runs' / 'f1-abrupt-large_seed0.csv'}"
+                    "': No space left on device")
+    assert sorted(p.name for p in out.rglob("*")) == ["manifest.json", "runs"]
+    monkeypatch.undo()  # the set resumes once there is space
+    assert main(["benchmark", "--faults", "1", "--modes", "abrupt-large", "--t-stop", "3",
+                 "--engine", "core", "--format", "csv", "--no-reference", "--jobs", "1",
+                 "--no-progress", "--out", str(out)]) == 0
+    assert (out / "runs" / "f1-abrupt-large_seed0.csv").is_file()
