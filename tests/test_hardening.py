@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -15,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dablib_fmi import Engine, Inputs, act, dgen
+from dablib_fmi import Engine, FaultSchedule, Inputs, act, dgen
 from dablib_fmi.sim.engine import channel_seeds
 
 REPO = Path(__file__).resolve().parents[1]
@@ -375,3 +376,163 @@ def test_enospc_in_process_names_the_target(tmp_path, monkeypatch, capsys):
                  "--engine", "core", "--format", "csv", "--no-reference", "--jobs", "1",
                  "--no-progress", "--out", str(out)]) == 0
     assert (out / "runs" / "f1-abrupt-large_seed0.csv").is_file()
+
+
+# ============================================================================================
+# Class 6: parsing edges - one parser per kind of value, refusing by name
+# ============================================================================================
+
+@pytest.mark.parametrize("faults", ["", ",", " , ", "1,,13"])
+def test_cli_empty_fault_or_mode_lists_never_select_everything(tmp_path, faults):
+    msg = "--faults is empty" if not faults.replace(",", "").strip() else "--faults has an empty"
+    refused(tmp_path, ["benchmark", "--faults", faults, "--t-stop", "5", "--engine", "core",
+                       "--out", "set"], msg)
+    refused(tmp_path, ["benchmark", "--modes", faults.replace("1", "incipient").replace(
+        "13", "abrupt-large"), "--t-stop", "5", "--engine", "core", "--out", "set"],
+        msg.replace("--faults", "--modes"))
+
+
+@pytest.mark.parametrize("fault", ["f0", "", "0", "f²", "f٣", "f20", "3.0", "none,1"])
+def test_cli_dgen_fault_edges(tmp_path, fault):
+    refused(tmp_path, ["dgen", "--fault", fault, "--mode", "abrupt-large", "--t-stop", "5",
+                       "--out", "x.csv"], "fault must be 1..19, f1..f19 or none")
+
+
+def test_cli_dgen_none_is_no_fault(tmp_path):
+    r = cli("dgen", "--fault", "NONE", "--mode", "abrupt-small", "--t-stop", "2", "--out",
+            "x.csv", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "none-abrupt-small: 3 rows, t = 0..2 s" in r.stdout
+
+
+@pytest.mark.parametrize("t_stop, hint", [("2.5", "use 2 or 3"), ("0.999", "use 0 or 1"),
+                                          ("1500.0001", "use 1500 or 1501")])
+def test_cli_dgen_t_stop_between_rows(tmp_path, t_stop, hint):
+    err = refused(tmp_path, ["dgen", "--fault", "1", "--mode", "abrupt-large", "--t-stop",
+                             t_stop, "--out", "x.csv"],
+                  f"t_stop = {float(t_stop)!r} s is not a whole number of output intervals")
+    assert hint in err
+
+
+def test_api_numpy_scalars_accepted_bool_refused():
+    ref = dgen(1, "abrupt-large", 5).data
+    for t in (np.int64(5), np.int32(5), np.float64(5.0), np.float32(5.0), 5.0):
+        assert dgen(np.int64(1), "abrupt-large", t).data.tobytes() == ref.tobytes()
+    assert dgen(1, np.int8(3), 5).data.tobytes() == ref.tobytes()  # FType 3 = abrupt-large
+    for bad in (True, np.bool_(True), "five", []):
+        with pytest.raises(ValueError, match="t_stop must be"):
+            dgen(1, "abrupt-large", bad)
+    with pytest.raises(ValueError, match="t_stop = '5.5' s is not a whole number"):
+        dgen(1, "abrupt-large", "5.5")
+    with pytest.raises(ValueError, match="fault must be"):
+        dgen(True, "abrupt-large", 5)
+    with pytest.raises(ValueError, match="mode must be"):
+        dgen(1, True, 5)
+
+
+def test_fault_schedule_fields_parsed():
+    with pytest.raises(ValueError, match=r"fault_direction must be \+1 or -1, got True"):
+        FaultSchedule(3, 0.5, 10.0, direction=True)
+    with pytest.raises(ValueError, match="fault_strength must be in"):
+        FaultSchedule(3, True, 10.0)
+    with pytest.raises(ValueError, match="fault_start must be"):
+        FaultSchedule(3, 0.5, False)
+    s = FaultSchedule(np.int64(3), np.float32(0.5), np.int64(10), np.float64(20.0), 0,
+                      np.int8(-1))
+    assert (s.fault, s.strength, s.start, s.end, s.direction) == (3, 0.5, 10.0, 20.0, -1)
+    assert [type(v) for v in (s.fault, s.strength, s.start, s.direction)] == [
+        int, float, float, int]
+    assert FaultSchedule("f13", 1.0, 0.0) == FaultSchedule(13, 1.0, 0.0)
+
+
+def test_engine_do_step_counts():
+    eng = Engine("Act")
+    for bad in (-5, 2.7, -0.5, True, float("nan"), float("inf"), "3.5", None):
+        with pytest.raises(ValueError, match="n_steps must be a whole number of solver steps"):
+            eng.do_step(bad)
+    assert eng.steps == 0
+    eng.do_step(3.0)
+    eng.do_step(np.int64(2))
+    eng.do_step(0)
+    assert eng.steps == 5 and eng.time == 5 * 0.0025
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("address, message", [
+    ("inproc://abc", "--scheduler: 'inproc://abc' is an in-process Dask address"),
+    ("tcp://127.0.0.1", "--scheduler must be a Dask scheduler address such as tcp://HOST:8786"),
+    ("tcp://127.0.0.1:99999", "(port 1..65535)"),
+    ("tcp://127.0.0.1:{port}", "--scheduler: cannot connect to the Dask scheduler at "
+                               "tcp://127.0.0.1:{port}: Connection refused"),
+])
+def test_cli_scheduler_refused_before_any_file(tmp_path, address, message):
+    port = _free_port()
+    _scenario_file(tmp_path)
+    for cmd in (["benchmark", "--faults", "1", "--modes", "abrupt-large", "--t-stop", "5",
+                 "--engine", "core"], ["hidden", "--scenarios", "scen.json"]):
+        refused(tmp_path, [*cmd, "--scheduler", address.format(port=port), "--out", "set"],
+                message.format(port=port))
+
+
+def test_scheduler_lost_mid_run_exits_2_and_resumes(tmp_path):
+    """A real scheduler and worker; the scheduler is killed once the first run is committed."""
+    pytest.importorskip("distributed")
+    import os
+    import signal
+    import time
+
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
+    dask = [sys.executable, "-m", "dask"]
+    sched_file = tmp_path / "scheduler.json"
+    sched = subprocess.Popen(dask + ["scheduler", "--host", "127.0.0.1", "--port", "0",
+                                     "--no-dashboard", "--scheduler-file", str(sched_file)],
+                             env=env, cwd=tmp_path, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    procs = [sched]
+    try:
+        deadline = time.monotonic() + 60
+        while not sched_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        procs.append(subprocess.Popen(
+            dask + ["worker", address, "--nthreads", "1", "--no-dashboard",
+                    "--local-directory", str(tmp_path / "w")], env=env, cwd=tmp_path,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(1, timeout=90)
+        args = ["benchmark", "--faults", "1", "--modes", "abrupt-large", "--runs", "6",
+                "--t-stop", "600", "--engine", "core", "--no-reference", "--no-progress",
+                "--format", "csv", "--out", "set"]
+        bench = subprocess.Popen([sys.executable, "-m", "dablib_fmi", *args,
+                                  "--scheduler", address], cwd=tmp_path, text=True,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        procs.append(bench)
+        manifest = tmp_path / "set" / "manifest.json"
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and bench.poll() is None:
+            if manifest.exists() and json.loads(manifest.read_text())["runs"]:
+                break
+            time.sleep(0.2)
+        sched.send_signal(signal.SIGKILL)
+        _, err = bench.communicate(timeout=120)
+        assert bench.returncode == 2, err
+        assert f"lost the Dask scheduler at {address} during the run" in err
+        assert "Traceback" not in err, err
+        done = json.loads(manifest.read_text())
+        assert done["status"] == "incomplete" and 1 <= len(done["runs"]) < 6
+        assert not list((tmp_path / "set").rglob("*.part"))
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    r = cli(*args, "--jobs", "1", cwd=tmp_path)  # resumed here, without the cluster
+    assert r.returncode == 0, r.stderr
+    assert f"{6 - len(done['runs'])} run(s) generated, {len(done['runs'])} skipped" in r.stdout

@@ -330,7 +330,8 @@ def test_hidden_data_without_labels_and_separate_key(tmp_path, capsys):
     assert e1["faults"][0]["end"] == 600.0 and e1["faults"][1]["end"] is None
     assert e1["zone"] == {"benchmark": "Other", "t_on": 300.0, "t_hor": 1000.0}
     seed = e1["noise_seed"]
-    assert seed > 2**32  # drawn at random: the noise cannot be regenerated from DABLib seeds
+    # drawn at random in the noise_seed range 1 .. 2^31-1 (interface.md §2.1), not DABLib's 0
+    assert isinstance(seed, int) and 1 <= seed <= 2**31 - 1
     ref, _ = run_cordgen(load_scenarios(sc)[0].faults, 1000.0, noise_seed=seed)
     assert data["F_meas"].tobytes() == ref["F_meas"].tobytes()
     # resume: same seeds from the key, nothing regenerated
@@ -544,9 +545,9 @@ def test_score_directory_summary_s1_ff_forms(subset, tmp_path, capsys):
 # --------------------------------------------------------------------------------------------
 
 BAD_BENCH = [
-    (["--faults", "20"], "fault must be 1..19"),
+    (["--faults", "20"], "--faults must be 1..19"),
     (["--faults", "3", "--modes", "abrupt-small"], "allowed modes for f3: incipient"),
-    (["--modes", "sudden"], "mode must be one of"),
+    (["--modes", "sudden"], "--modes must be one of"),
     (["--faults", "none"], "reference run"),
     (["--step", "2"], "dablib-fmi hidden"),
     (["--step", "3"], "real plant data"),

@@ -6,6 +6,7 @@ the coordinating process (:func:`dablib_fmi.workbench.manifest.generate`) writes
 
 from __future__ import annotations
 
+import logging
 import threading
 
 from dablib_fmi import __version__
@@ -106,14 +107,34 @@ def check_scheduler_address(address: str, timeout: float = 5.0) -> None:
                          f"{exc.strerror or exc}") from None
 
 
+def _lost(address: str, exc: BaseException) -> ConnectionError:
+    """The error of a scheduler lost mid-run (an OSError: the CLI exits with code 2)."""
+    why = " ".join(str(exc).split()) or "futures cancelled"  # one line
+    return ConnectionError(
+        f"lost the Dask scheduler at {address} during the run ({type(exc).__name__}: "
+        f"{why}); the runs finished so far are committed in the data "
+        "set's manifest.json: start the scheduler again (or drop --scheduler) and run the "
+        "same command to resume")
+
+
 def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog) -> None:
     import uuid
+    from concurrent.futures import CancelledError
 
     from distributed import Client, as_completed
+    from distributed.comm.core import CommClosedError
 
+    # a lost scheduler is reported once, by _lost; the client's reconnect tracebacks are not
+    quiet = [logging.getLogger(n) for n in ("distributed.client", "distributed.comm",
+                                              "distributed.core")]
+    levels = [lg.level for lg in quiet]
+    for lg in quiet:
+        lg.setLevel(logging.CRITICAL)
     try:
         client = Client(address, timeout="15s", set_as_default=False)
     except (OSError, TimeoutError) as exc:
+        for lg, level in zip(quiet, levels):
+            lg.setLevel(level)
         raise ValueError(f"cannot connect to the Dask scheduler at {address}: {exc}") from None
     try:
         info = client.run(worker_info)
@@ -140,12 +161,19 @@ def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog) ->
             futs[fut.key] = (fut, spec)
         try:
             for fut in as_completed([f for f, _ in futs.values()], loop=client.loop):
-                commit(futs[fut.key][1], fut.result())
-        except BaseException:
-            client.cancel([f for f, _ in futs.values()])
+                try:
+                    res = fut.result()
+                except (CancelledError, CommClosedError, TimeoutError) as exc:
+                    raise _lost(address, exc) from None
+                commit(futs[fut.key][1], res)
+        except BaseException as exc:
+            if not isinstance(exc, ConnectionError):  # with the scheduler gone, nothing to do
+                client.cancel([f for f, _ in futs.values()])
             raise
         if topic:
             client.unsubscribe_topic(topic)
     finally:
         client.close()
+        for lg, level in zip(quiet, levels):
+            lg.setLevel(level)
 
