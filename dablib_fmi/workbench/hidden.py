@@ -262,6 +262,7 @@ def run_cordgen(faults: Sequence[FaultSchedule], t_stop: float, *, as_wired: boo
     from dablib_fmi.sim.blocks import DGEN_COLUMNS
     from dablib_fmi.sim.engine import Engine
 
+    t_stop = parse_t_stop(t_stop)  # whole seconds: the last row is t_stop
     faults = sorted(faults, key=lambda s: s.start)
     for a, b in zip(faults, faults[1:]):
         if math.isinf(a.end) or _boundary(a, b, step_size) is None:

@@ -185,7 +185,7 @@ def _resolve(run_path: Path, table: dict, *, key: dict | None, fault, mode: str 
     if fault is not None or mode is not None:
         if fault is None or mode is None:
             raise ValueError("--fault and --mode go together (Step I zone)")
-        ids["fault"], ids["mode"] = parse_fault(fault), parse_mode(mode)
+        ids["fault"], ids["mode"] = parse_fault(fault, "--fault"), parse_mode(mode, "--mode")
     if t_on is not None:
         zone = {"benchmark": "Other", "t_on": float(t_on), "t_hor": float(t_hor)}
     elif entry is not None:
