@@ -547,7 +547,7 @@ def test_native_host_without_python(fmus, tmp_path):
                            str(vr["fault"]), "25"], env=env, capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 13  # 10 + fmi2Error, and no crash at exit
-    assert "fault must be an integer 0..19 (0 = none), got 25" in proc.stdout
+    assert "parameter fault = 25 is outside its range 0..19" in proc.stdout
 
 
 # ---- third-party importers ----
