@@ -1,11 +1,14 @@
-"""Command line: ``dablib-fmi dgen | plot | build`` (interface.md §1).
+"""Command line: ``dablib-fmi dgen | plot | build | benchmark | hidden | score`` (interface.md §1).
 
-Errors in the arguments exit with code 2 and a message naming the parameter; nothing is
-written then.  The values are checked by :mod:`dablib_fmi.parsers` (the same parsers as the
-Python API and the FMUs), the output file or directory before anything is simulated; an
-operating-system error while writing (read-only or full file system) also exits with code 2
-and one line naming the path and the reason.  The sub-commands mirror the Python API
-(:func:`dablib_fmi.sim.blocks.dgen`).
+``dgen`` runs one DGen scenario (:func:`dablib_fmi.sim.blocks.dgen`, or DGen.fmu), ``plot``
+draws a run, ``build`` builds the FMUs; ``benchmark``, ``hidden`` and ``score`` are the
+workbench's (:mod:`dablib_fmi.workbench.commands`, docs/workbench.md).  Errors in the arguments
+exit with code 2 and a message naming the parameter; nothing is written then.  The values are
+checked by :mod:`dablib_fmi.parsers` (the same parsers as the Python API and the FMUs), the
+output file or directory before anything is simulated; an operating-system error while writing
+(read-only or full file system) also exits with code 2 and one line naming the path and the
+reason (docs/validation.md).  The sub-commands import what they need when they run, so that
+``--help`` stays fast.
 """
 
 from __future__ import annotations

@@ -21,6 +21,7 @@ from dablib_fmi.parsers import (
     parse_t_stop,
 )
 from dablib_fmi.sim.scenarios import Scenario, all_scenarios, scenario, valid_modes
+from dablib_fmi.workbench.picalc import benchmark_zone
 
 __all__ = ["RunSpec", "GenConfig", "run_id_for", "seeds_for", "select_scenarios", "check_t_stop",
            "step1_plan"]
@@ -137,8 +138,6 @@ def step1_plan(faults=None, modes=None, *, runs: int = 1, first_seed: int = 0,
     """Runs of the Step I set: the selected scenarios (blocks.md §13.5) over their horizons
     (or ``t_stop`` [s]) times ``runs`` noise seeds, plus the NO FAULT reference run
     (``none-abrupt-small``, default 1 500 s or ``t_stop``)."""
-    from dablib_fmi.workbench.picalc import benchmark_zone
-
     scs = select_scenarios(faults, modes)
     seeds = seeds_for(runs, first_seed)
     if t_stop is not None:
