@@ -36,6 +36,7 @@ MODEL_SOURCES = (
     "workbench/runs.py",
     "workbench/hidden.py",
     "io.py",
+    "parsers.py",  # the accepted values and the limits in the FMU tables (min/max)
     "version.py",
 )
 _PKG = Path(__file__).resolve().parent
