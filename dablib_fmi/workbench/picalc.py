@@ -67,9 +67,11 @@ Conventions chosen for the open questions of PI-spec §8
 
 from __future__ import annotations
 
+import inspect
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Literal
+from typing import Any, Literal, ParamSpec
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -112,6 +114,7 @@ CID_MAX = 20.0  # Manual Table 34: CID in 0..20 (PI-spec §1.1)
 _THRESHOLD = 0.5  # Treshold2 blocks, relational operator ">=" (PI-spec §3.1)
 _GATE = 0.5  # Treshold2 on t_dt / t_it before the true-rate integrators (§3.4 step 6, §8-Q4)
 _UNKNOWN = -1.0  # sentinel (PI-spec §1)
+_P = ParamSpec("_P")  # the parameters of picalc_trace, shared with compute_indexes
 
 # PI-spec §5.3: Step I horizons, from the scenario table (blocks.md §13.5, §13.6).
 _STEP_I_T_HOR_INCIPIENT = {f: HORIZON_INCIPIENT[fdt] for f, fdt in INCIPIENT_FDT.items()}
@@ -370,15 +373,10 @@ def _as_signal(name: str, x: ArrayLike, n: int, lo: float, hi: float, what: str)
     return a
 
 
-def _validate(
-    t: ArrayLike,
-    fs: ArrayLike,
-    DD: ArrayLike,
-    PID: ArrayLike,
-    CID: ArrayLike,
-    FFID: ArrayLike,
-    f: ArrayLike,
-) -> tuple[np.ndarray, ...]:
+def _validate(*signals: ArrayLike) -> tuple[np.ndarray, ...]:
+    """Check PICalc's inputs ``t, fs, DD, PID, CID, FFID, f`` (PI-spec §2; ranges and units as
+    in :func:`picalc_trace`) and return them as float64 arrays, in that order."""
+    t, fs, DD, PID, CID, FFID, f = signals
     tt = np.asarray(t, dtype=np.float64)
     if tt.ndim != 1 or tt.shape[0] < 1:
         raise ValueError(f"t must be a non-empty 1-D array of sample times in s; got {tt.shape}")
@@ -635,59 +633,50 @@ def picalc_trace(
     return PICalcTrace(t=tt, values=values, t_from=t_from_run, t_to=t_to_run, t_on=on, t_hor=hor)
 
 
-def compute_indexes(
-    t: ArrayLike,
-    fs: ArrayLike,
-    DD: ArrayLike,
-    PID: ArrayLike,
-    CID: ArrayLike,
-    FFID: ArrayLike,
-    f: ArrayLike,
-    *,
-    benchmark: Benchmark = "Other",
-    fault: int | None = None,
-    mode: FailureMode = "abrupt-small",
-    t_on: float | None = None,
-    t_hor: float | None = None,
-) -> PerformanceIndexes:
+def _parameters_of(
+    trace: Callable[_P, PICalcTrace],
+) -> Callable[[Callable[..., PerformanceIndexes]], Callable[_P, PerformanceIndexes]]:
+    """Give the decorated function the parameter list of ``trace`` (one list serves both).
+
+    Type checkers see ``trace``'s parameters; ``inspect.signature`` and ``help`` show them
+    with the decorated function's return annotation. The decorated function takes
+    ``*args, **kwargs`` and passes them on to ``trace`` unchanged, which checks them.
+    """
+
+    def give(g: Callable[..., PerformanceIndexes]) -> Callable[_P, PerformanceIndexes]:
+        own = inspect.signature(g).return_annotation
+        g.__signature__ = inspect.signature(trace).replace(  # type: ignore[attr-defined]
+            return_annotation=own
+        )
+        return g
+
+    return give
+
+
+@_parameters_of(picalc_trace)
+def compute_indexes(*args: Any, **kwargs: Any) -> PerformanceIndexes:
     """Compute the twelve DAMADICS performance indexes as PICalc reports them.
 
     Equivalent to ``picalc_trace(...).final``: the values of the last sample with
     ``t < t_hor`` (held afterwards), or of the last sample if the data ends earlier; ``dacc``
-    at the last sample (PI-spec §3.7). Parameters, units and exceptions are those of
-    :func:`picalc_trace`.
+    at the last sample (PI-spec §3.7).
 
     Parameters
     ----------
-    t : array_like, shape (n,)
-        Sample times, s (finite, ≥ 0, strictly increasing).
-    fs : array_like, shape (n,)
-        Signed fault strength, 1, in [−1, 1].
-    DD : array_like, shape (n,)
-        Detection decision, 1, in [0, 1] (threshold 0.5).
-    PID : array_like, shape (n,)
-        Primary isolation decision, 1, in [0, 1] (threshold 0.5).
-    CID : array_like, shape (n,)
-        Complementary isolation decision (count), 1, in [0, 20].
-    FFID : array_like, shape (n,)
-        Fault-free isolation decision, 1, in [0, 1] (threshold 0.5).
-    f : array_like, shape (n, 19)
-        Fault indications f1..f19, 1, in [−1, 1] (threshold 0.5).
-    benchmark : {"I", "II", "III", "Other"}, default "Other"
-        Benchmark step (PI-spec §5.3).
-    fault : int or None, default None
-        Fault selector 1..19 or ``None`` (NO FAULT).
-    mode : {"abrupt-small", "abrupt-medium", "abrupt-large", "incipient"}
-        Failure mode.
-    t_on : float, optional
-        Start of the benchmark zone, s; required with "Other".
-    t_hor : float, optional
-        End of the benchmark zone, s; required with "Other".
+    t, fs, DD, PID, CID, FFID, f, *, benchmark, fault, mode, t_on, t_hor
+        Exactly those of :func:`picalc_trace` (same order, units, ranges and defaults; the
+        mask parameters keyword-only): sample times in s, the six PICalc input signals in 1,
+        the benchmark step and the zone bounds ``t_on``/``t_hor`` in s (PI-spec §2, §5.3).
 
     Returns
     -------
     PerformanceIndexes
         The final values of the twelve indexes.
+
+    Raises
+    ------
+    ValueError
+        As :func:`picalc_trace`.
 
     Examples
     --------
@@ -701,10 +690,7 @@ def compute_indexes(
     >>> r.t_dt, round(r.r_td, 6)
     (1.0, 0.928571)
     """
-    return picalc_trace(
-        t, fs, DD, PID, CID, FFID, f,
-        benchmark=benchmark, fault=fault, mode=mode, t_on=t_on, t_hor=t_hor,
-    ).final  # fmt: skip
+    return picalc_trace(*args, **kwargs).final
 
 
 def example_v_signals() -> dict[str, np.ndarray]:
