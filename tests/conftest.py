@@ -90,6 +90,23 @@ def pulse(a: float, b: float) -> np.ndarray:
     return ((10 * a < EXV_K) & (EXV_K < 10 * b)).astype(float)
 
 
+# ---- terminal stand-in ----------------------------------------------------------------------
+class TextStream:
+    """A text stream that keeps what is written and says whether it is a terminal (``tty``)."""
+
+    def __init__(self, tty: bool) -> None:
+        self.tty, self.text = tty, ""
+
+    def isatty(self) -> bool:
+        return self.tty
+
+    def write(self, s: str) -> None:
+        self.text += s
+
+    def flush(self) -> None:
+        pass
+
+
 # ---- data -----------------------------------------------------------------------------------
 def _read(name: str) -> np.ndarray:
     path = DATA / name

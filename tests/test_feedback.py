@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import TextStream
 
 from dablib_fmi import feedback
 
@@ -95,20 +96,6 @@ def test_compile_notice_when_the_cache_is_cold_on_a_terminal(tmp_path):
     assert feedback.NOTICE.encode() not in err
 
 
-class _Stream:
-    def __init__(self, tty: bool) -> None:
-        self.tty, self.text = tty, ""
-
-    def isatty(self) -> bool:
-        return self.tty
-
-    def write(self, s: str) -> None:
-        self.text += s
-
-    def flush(self) -> None:
-        pass
-
-
 def test_cache_cold_detection_is_the_index_file_of_this_digest(tmp_path, monkeypatch):
     from dablib_fmi.model._jit import JIT, cache_folder
 
@@ -119,7 +106,7 @@ def test_cache_cold_detection_is_the_index_file_of_this_digest(tmp_path, monkeyp
     assert folder.parent == tmp_path and len(folder.name) == 20  # <base>/<cache key>
     folder.mkdir()
     assert feedback.kernel_cache_cold()
-    tty, pipe = _Stream(True), _Stream(False)
+    tty, pipe = TextStream(True), TextStream(False)
     assert feedback.compile_notice(tty) and tty.text == feedback.NOTICE + "\n"
     assert not feedback.compile_notice(pipe) and pipe.text == ""
     tag = f"py{sys.version_info.major}{sys.version_info.minor}"
@@ -133,8 +120,8 @@ def test_cache_cold_detection_is_the_index_file_of_this_digest(tmp_path, monkeyp
 
 
 def test_run_bar_only_on_a_terminal():
-    assert feedback.run_bar(100.0, "x", _Stream(False)) is None
-    tty = _Stream(True)
+    assert feedback.run_bar(100.0, "x", TextStream(False)) is None
+    tty = TextStream(True)
     bar = feedback.run_bar(100.0, "f1-abrupt-small", tty)
     bar(50.0, 100.0)
     time.sleep(0.25)  # tqdm redraws at most every 0.2 s

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import EXV_FS, EXV_K, EXV_T, pulse, require
+from conftest import EXV_FS, EXV_K, EXV_T, TextStream, pulse, require
 
 from dablib_fmi.cli import main
 from dablib_fmi.model.faults import FaultSchedule
@@ -703,23 +703,9 @@ def test_bad_decision_files(tmp_path, capsys):
 # --------------------------------------------------------------------------------------------
 
 
-class _Stream:
-    def __init__(self, tty: bool) -> None:
-        self.tty, self.text = tty, ""
-
-    def isatty(self) -> bool:
-        return self.tty
-
-    def write(self, s: str) -> None:
-        self.text += s
-
-    def flush(self) -> None:
-        pass
-
-
 @pytest.mark.usefixtures("pyarrow")
 def test_progress_only_on_a_terminal(tmp_path, capsys):
-    tty = _Stream(True)
+    tty = TextStream(True)
     p = Progress(3000.0, 2, stream=tty)
     p.update("f13-incipient_seed0", 100.0, 2400.0)
     p.finish("f13-incipient_seed0", 2400.0)
@@ -729,7 +715,7 @@ def test_progress_only_on_a_terminal(tmp_path, capsys):
     assert "1/2 runs" in tty.text and "ETA" in tty.text
     assert "f4-incipient_seed0" in tty.text and "300/600 s" in tty.text  # the run's own line
     assert "2700/3000 s simulated" in tty.text  # 2400 s of the finished run + 300 s
-    quiet = _Stream(False)
+    quiet = TextStream(False)
     q = Progress(3000.0, 2, stream=quiet)
     q.update("a", 1.0, 2.0)
     q.finish("a", 2.0)
