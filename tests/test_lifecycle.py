@@ -7,11 +7,13 @@ waits, and kills what is left of that group at the end.  Temporary folders go to
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -142,12 +144,19 @@ def test_benchmark_jobs2_killed_leaves_no_orphans(cli, tmp_path, sig):
     assert m["status"] == "incomplete"  # resumable
 
 
-def test_sigterm_during_dgen_csv_write_leaves_no_part(cli, tmp_path):
+def _dgen_caught_writing_csv(cli: Cli, tmp_path: Path) -> tuple[subprocess.Popen, Path, Path]:
+    """Start a 20 000-s dgen into ``tmp_path/run.csv``; return (process, its .part file, target)
+    as soon as the .part file of the CSV write exists."""
     out = tmp_path / "run.csv"
     proc = cli.start("dgen", "--fault", "4", "--mode", "incipient", "--t-stop", "20000",
                      "--out", str(out))
     part = wait_for(lambda: next(tmp_path.glob(".run.csv.*.part"), None), 180,
                     "the .part file of dgen's CSV write", step=0.002, proc=proc)
+    return proc, part, out
+
+
+def test_sigterm_during_dgen_csv_write_leaves_no_part(cli, tmp_path):
+    proc, part, out = _dgen_caught_writing_csv(cli, tmp_path)
     os.kill(proc.pid, signal.SIGTERM)
     rc = proc.wait(timeout=30)
     assert rc == 143, proc.stderr.read()
@@ -156,11 +165,7 @@ def test_sigterm_during_dgen_csv_write_leaves_no_part(cli, tmp_path):
 
 
 def test_sigkill_during_dgen_csv_write_part_swept_by_next_write(cli, tmp_path):
-    out = tmp_path / "run.csv"
-    proc = cli.start("dgen", "--fault", "4", "--mode", "incipient", "--t-stop", "20000",
-                     "--out", str(out))
-    part = wait_for(lambda: next(tmp_path.glob(".run.csv.*.part"), None), 180,
-                    "the .part file of dgen's CSV write", step=0.002, proc=proc)
+    proc, part, out = _dgen_caught_writing_csv(cli, tmp_path)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
     assert part.exists() and f".pid{proc.pid}-" in part.name  # names its (dead) writer
@@ -259,19 +264,27 @@ def test_second_writer_on_the_same_out_exits_2_naming_the_holder(cli, tmp_path):
     assert not (out / ".lock").exists()  # released: removed
 
 
-def test_lock_is_exclusive_between_processes_and_reentrant_within_one(tmp_path):
+@contextlib.contextmanager
+def _locked_by_another_process(folder: Path) -> Iterator[subprocess.Popen]:
+    """Run the block while a child process holds ``dir_lock(folder)`` (for at most 60 s);
+    the child is killed afterwards."""
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time\nfrom dablib_fmi.lifecycle import dir_lock\n"
-         f"with dir_lock({str(tmp_path)!r}):\n print('held', flush=True)\n time.sleep(60)"],
+        [sys.executable, "-c", "import time\nfrom dablib_fmi.lifecycle import dir_lock\n"
+         f"with dir_lock({str(folder)!r}):\n print('held', flush=True)\n time.sleep(60)"],
         stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "held"
-        with pytest.raises(lifecycle.LockedError, match=f"process {holder.pid} on host"):
-            with lifecycle.dir_lock(tmp_path):
-                pass
+        yield holder
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_lock_is_exclusive_between_processes_and_reentrant_within_one(tmp_path):
+    with _locked_by_another_process(tmp_path) as holder:
+        with pytest.raises(lifecycle.LockedError, match=f"process {holder.pid} on host"):
+            with lifecycle.dir_lock(tmp_path):
+                pass
     with lifecycle.dir_lock(tmp_path), lifecycle.dir_lock(tmp_path):  # re-entrant
         pass
 
@@ -339,16 +352,8 @@ def test_hidden_on_a_locked_out_writes_no_answer_key(tmp_path, capsys):
     out.mkdir()
     sc = tmp_path / "s.toml"
     sc.write_text('[[scenario]]\nname = "S1"\nt_stop = 20\n')
-    holder = subprocess.Popen(
-        [sys.executable, "-c", "import time\nfrom dablib_fmi.lifecycle import dir_lock\n"
-         f"with dir_lock({str(out)!r}):\n print('held', flush=True)\n time.sleep(60)"],
-        stdout=subprocess.PIPE, text=True)
-    try:
-        assert holder.stdout.readline().strip() == "held"
+    with _locked_by_another_process(out) as holder:
         assert main(["hidden", "--scenarios", str(sc), "--out", str(out), "--jobs", "1"]) == 2
         assert f"is in use by process {holder.pid} on host" in capsys.readouterr().err
-    finally:
-        holder.kill()
-        holder.wait()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["h", "s.toml"]  # no answer key
     assert list(out.iterdir()) == [(out / ".lock")]  # the holder was killed: its file stays
