@@ -107,7 +107,7 @@ def test_scenario_file_refuses_seeds(tmp_path, seed):
     _scenario_file(tmp_path, noise_seed=seed)
     for cmd in (["hidden", "--scenarios", "scen.json", "--out", "h"],
                 ["benchmark", "--scenarios", "scen.json", "--engine", "core", "--out", "b"]):
-        refused(tmp_path, cmd, "scenario 's1': noise_seed must be an integer")
+        refused(tmp_path, cmd, f"noise_seed: {SEED_RANGE}")
 
 
 def test_fmu_variable_table_declares_the_seed_range():

@@ -24,6 +24,11 @@ import re
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from dablib_fmi.parsers import SEED_MAX
+
+#: ``noise_seed``: one range everywhere (interface.md §2.1), from :data:`dablib_fmi.parsers.SEED_MAX`.
+_SEED = {"type": "integer", "minimum": 0, "maximum": SEED_MAX}
+
 __all__ = ["MANIFEST_SCHEMA", "SCENARIO_FILE_SCHEMA", "ANSWER_KEY_SCHEMA",
            "DECISION_COLUMNS_SCHEMA", "check", "member", "relative_path_ok"]
 
@@ -45,7 +50,7 @@ _FAULT_ENTRY = {
                    "direction": {"type": "integer", "enum": [1, -1]}},
 }
 _SCENARIO_COMMON = {"t_stop": _NUM, "t_on": _NUM, "t_hor": _NUM,
-                    "noise_seed": {"type": "integer", "minimum": 0},
+                    "noise_seed": _SEED,
                     "as_wired": {"type": "boolean"}}
 _SCENARIO = {"type": "object", "additionalProperties": False,
              "properties": {"name": _STR, **_SCENARIO_COMMON,
@@ -83,7 +88,7 @@ _RUN = {
                   "additionalProperties": _FILE},
         "fault": {"type": "integer", "minimum": 0, "maximum": 19},
         "mode": _STR,
-        "seed": {"type": "integer", "minimum": 0},
+        "seed": _SEED,
     },
 }
 
@@ -132,7 +137,7 @@ ANSWER_KEY_SCHEMA: dict[str, Any] = {
             "required": ["name", "noise_seed", "faults", "zone", "t_stop"],
             "properties": {
                 "name": {"type": "string", "minLength": 1}, "t_stop": _NNUM,
-                "noise_seed": {"type": "integer", "minimum": 0},
+                "noise_seed": _SEED,
                 "faults": {"type": "array", "items": _KEY_FAULT},
                 "file": _REL, "secret_sha256": _SHA,
                 "zone": {**_ZONE, "required": ["benchmark", "t_on", "t_hor"]},
@@ -191,6 +196,8 @@ def _place(path) -> str:
 
 def _say(err) -> str:
     v, inst, sch = err.validator, err.instance, err.schema
+    if sch is _SEED and v in ("type", "minimum", "maximum"):
+        return f"must be an integer in 0..{SEED_MAX}, got {inst!r}"
     if v == "required":
         missing = [k for k in err.validator_value if k not in inst]
         return f"missing key {missing[0]!r}" if missing else err.message
