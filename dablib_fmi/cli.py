@@ -17,16 +17,16 @@ import argparse
 import sys
 from pathlib import Path
 
-from dablib_fmi.parsers import number, parse_t_stop, seed
+from .parsers import number, parse_t_stop, seed
 
 __all__ = ["main"]
 
 
 def _dgen(args: argparse.Namespace) -> int:
-    from dablib_fmi.feedback import compile_notice, run_bar
-    from dablib_fmi.io import check_output_file, write_table
-    from dablib_fmi.sim.blocks import dgen
-    from dablib_fmi.sim.scenarios import scenario
+    from .feedback import compile_notice, run_bar
+    from .io import check_output_file, write_table
+    from .sim.blocks import dgen
+    from .sim.scenarios import scenario
 
     sc = scenario(args.fault, args.mode)  # refuses invalid pairs before any work
     t_stop = sc.horizon if args.t_stop is None else parse_t_stop(args.t_stop)
@@ -41,7 +41,7 @@ def _dgen(args: argparse.Namespace) -> int:
     bar = run_bar(t_stop, sc.name)  # on a terminal: simulated seconds
     try:
         if args.engine == "fmu":
-            from dablib_fmi.fmi.host import run_dgen_fmu
+            from .fmi.host import run_dgen_fmu
 
             data = run_dgen_fmu(sc.fault, sc.mode, t_stop, solver=args.solver,
                                 step_size=args.step_size, noise_seed=args.noise_seed,
@@ -60,7 +60,7 @@ def _dgen(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from dablib_fmi.workbench.plots import plot_run
+    from .workbench.plots import plot_run
 
     png = plot_run(args.run, args.out)
     print(f"wrote {png}")
@@ -68,7 +68,7 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from dablib_fmi.fmi.build import build_all
+    from .fmi.build import build_all
 
     for path in build_all(args.out):
         print(f"built {path}")
@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="dist", help="output directory (default dist/)")
     b.set_defaults(func=_build)
 
-    from dablib_fmi.workbench.commands import add_subcommands
+    from .workbench.commands import add_subcommands
 
     add_subcommands(sub)
     return p
@@ -117,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dablib-fmi`` console script; returns the exit code."""
-    from dablib_fmi import lifecycle
+    from . import lifecycle
 
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -15,7 +15,7 @@ import sys
 from collections.abc import Callable
 from typing import TextIO
 
-from dablib_fmi.model import kernel_cache_cold
+from .model import kernel_cache_cold
 
 __all__ = ["kernel_cache_cold", "compile_notice", "run_bar", "NOTICE"]
 

@@ -39,7 +39,7 @@ def atomic_path(target: str | os.PathLike) -> Iterator[Path]:
     exception (also SIGTERM, see :mod:`dablib_fmi.lifecycle`) it is removed at once.  Any
     OSError (read-only file system, full disk, ...) is raised with ``filename`` = ``target``.
     """
-    from dablib_fmi.lifecycle import part_prefix, sweep_stale_parts
+    from .lifecycle import part_prefix, sweep_stale_parts
 
     target = Path(target)
     if target.parent and not target.parent.exists():

@@ -34,11 +34,11 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from dablib_fmi.digest import model_digest
-from dablib_fmi.fmi.ssp import SSP_FMUS, write_example4_ssp
-from dablib_fmi.fmi.variables import BUILD_INFO, DISPLAY_UNITS, FMUS, UNITS, FmuSpec
-from dablib_fmi.io import write_zip
-from dablib_fmi.version import __version__
+from ..digest import model_digest
+from ..io import write_zip
+from ..version import __version__
+from .ssp import SSP_FMUS, write_example4_ssp
+from .variables import BUILD_INFO, DISPLAY_UNITS, FMUS, UNITS, FmuSpec
 
 __all__ = ["FMU_NAMES", "FMU_SRC", "build_all", "build_fmu", "model_description", "main"]
 

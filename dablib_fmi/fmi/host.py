@@ -16,14 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi import lifecycle
-from dablib_fmi.digest import model_digest
-from dablib_fmi.fmi.build import build_all
-from dablib_fmi.io import sha256_file
-from dablib_fmi.parsers import check_memory, parse_seed, parse_t_stop
-from dablib_fmi.sim.blocks import DGEN_COLUMNS
-from dablib_fmi.sim.engine import SOLVERS, check_step
-from dablib_fmi.sim.scenarios import MODES, scenario
+from .. import lifecycle
+from ..digest import model_digest
+from ..io import sha256_file
+from ..parsers import check_memory, parse_seed, parse_t_stop
+from ..sim.blocks import DGEN_COLUMNS
+from ..sim.engine import SOLVERS, check_step
+from ..sim.scenarios import MODES, scenario
+from .build import build_all
 
 __all__ = ["FmuError", "FmuSession", "default_fmu", "fmu_info", "run_dgen_fmu"]
 

@@ -28,12 +28,12 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from dablib_fmi.digest import model_digest
-from dablib_fmi.fmi.variables import BUILD_INFO, FMUS, Var
-from dablib_fmi.model.faults import N_FAULTS, FaultSchedule
-from dablib_fmi.sim.engine import Engine, check_step
-from dablib_fmi.sim.scenarios import MODES, scenario
-from dablib_fmi.version import __version__
+from ..digest import model_digest
+from ..model.faults import N_FAULTS, FaultSchedule
+from ..sim.engine import Engine, check_step
+from ..sim.scenarios import MODES, scenario
+from ..version import __version__
+from .variables import BUILD_INFO, FMUS, Var
 
 __all__ = ["FmuSlave", "DGenSlave", "pin_module"]
 

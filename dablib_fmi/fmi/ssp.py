@@ -32,10 +32,10 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from dablib_fmi.fmi.variables import UNITS, signed32
-from dablib_fmi.io import write_zip
-from dablib_fmi.sim.example4 import TRANSDUCERS
-from dablib_fmi.version import __version__
+from ..io import write_zip
+from ..sim.example4 import TRANSDUCERS
+from ..version import __version__
+from .variables import UNITS, signed32
 
 __all__ = ["SspError", "COMPONENTS", "CONNECTIONS", "SSP_FMUS", "SIGNALS", "COMM_STEP",
            "write_example4_ssp", "check_ssp", "run_fmpy", "run_libcosim"]

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dablib_fmi.model import kernel as K
-from dablib_fmi.model.faults import N_FAULTS
-from dablib_fmi.parsers import SEED_MAX, STEP_MAX, STEP_MIN
-from dablib_fmi.sim.engine import DEFAULT_SEEDS
-from dablib_fmi.sim.scenarios import MODES
+from ..model import kernel as K
+from ..model.faults import N_FAULTS
+from ..parsers import SEED_MAX, STEP_MAX, STEP_MIN
+from ..sim.engine import DEFAULT_SEEDS
+from ..sim.scenarios import MODES
 
 __all__ = ["Var", "FmuSpec", "FMUS", "PLANT_FMUS", "BUILD_INFO", "UNITS", "DISPLAY_UNITS",
            "signed32"]

@@ -6,6 +6,6 @@ noise sources :mod:`.noise`, the fdlibm port :mod:`.fdlibm` and the kernel with 
 solvers :mod:`.kernel`; :mod:`._jit` compiles them.  Imports nothing else of dablib_fmi.
 """
 
-from dablib_fmi.model._jit import kernel_cache_cold
+from ._jit import kernel_cache_cold
 
 __all__ = ["kernel_cache_cold"]

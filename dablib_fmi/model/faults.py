@@ -9,14 +9,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from dablib_fmi.model._jit import njit
-from dablib_fmi.model.blockmath import clip
-from dablib_fmi.parsers import (
+from ..parsers import (
     parse_direction,
     parse_fault,
     parse_strength,
     parse_time,
 )
+from ._jit import njit
+from .blockmath import clip
 
 __all__ = [
     "N_FAULTS",

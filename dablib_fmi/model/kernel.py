@@ -51,11 +51,11 @@ import math
 
 import numpy as np
 
-from dablib_fmi.model import fdlibm
-from dablib_fmi.model._jit import njit
-from dablib_fmi.model.backlash import BACKLASH_STATE, backlash_major, backlash_output
-from dablib_fmi.model.blockmath import clip, gate, memo_hit, memo_store
-from dablib_fmi.model.faults import (
+from . import fdlibm
+from ._jit import njit
+from .backlash import BACKLASH_STATE, backlash_major, backlash_output
+from .blockmath import clip, gate, memo_hit, memo_store
+from .faults import (
     F1,
     F2,
     F3,
@@ -82,8 +82,8 @@ from dablib_fmi.model.faults import (
     pressure_change_f17,
     supply_drop_f16,
 )
-from dablib_fmi.model.noise import GRID_STEP, NOISE_GAIN, accept_pair, mains_sine, polar_normal
-from dablib_fmi.model.positioner import (
+from .noise import GRID_STEP, NOISE_GAIN, accept_pair, mains_sine, polar_normal
+from .positioner import (
     FILTER_A,
     FILTER_C,
     ZOH_STEPS,
@@ -94,7 +94,7 @@ from dablib_fmi.model.positioner import (
     feedback_backlash_f15,
     rod_sensor,
 )
-from dablib_fmi.model.servomotor import (
+from .servomotor import (
     M_HI,
     P_ATM,
     P_HI,
@@ -109,8 +109,8 @@ from dablib_fmi.model.servomotor import (
     supply_measurement,
     travel_bound,
 )
-from dablib_fmi.model.transducer import flow_measurement_f19, tranducer
-from dablib_fmi.model.valve import (
+from .transducer import flow_measurement_f19, tranducer
+from .valve import (
     CACHE_SIZE,
     bypass_flow,
     plug_force,

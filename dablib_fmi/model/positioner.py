@@ -7,10 +7,10 @@ feedback backlash state live in the solver (core-actuator.md §6).
 
 from __future__ import annotations
 
-from dablib_fmi.model import fdlibm
-from dablib_fmi.model._jit import njit
-from dablib_fmi.model.blockmath import clip, lookup, table
-from dablib_fmi.model.servomotor import INV_STROKE, STROKE
+from . import fdlibm
+from ._jit import njit
+from .blockmath import clip, lookup, table
+from .servomotor import INV_STROKE, STROKE
 
 __all__ = [
     "FILTER_A",

@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
-from dablib_fmi.model import fdlibm
-from dablib_fmi.model._jit import njit
-from dablib_fmi.model.blockmath import clip, lookup, memo_hit, memo_store, table
-from dablib_fmi.model.servomotor import INV_STROKE
+from . import fdlibm
+from ._jit import njit
+from .blockmath import clip, lookup, memo_hit, memo_store, table
+from .servomotor import INV_STROKE
 
 __all__ = [
     "LN10", "vapour_pressure", "water_density", "valve_opening", "valve_inlet", "plug_force",

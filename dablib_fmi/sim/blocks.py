@@ -14,10 +14,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from dablib_fmi.model.faults import FaultSchedule
-from dablib_fmi.parsers import parse_t_stop
-from dablib_fmi.sim.engine import Engine, Result
-from dablib_fmi.sim.scenarios import Scenario, scenario
+from ..model.faults import FaultSchedule
+from ..parsers import parse_t_stop
+from .engine import Engine, Result
+from .scenarios import Scenario, scenario
 
 __all__ = ["Inputs", "act", "extact", "procact", "dgen", "cordgen", "run_cordgen",
            "segment_boundary", "DGEN_COLUMNS",

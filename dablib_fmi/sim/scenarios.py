@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dablib_fmi.model.faults import FaultSchedule
-from dablib_fmi.parsers import MODES, parse_fault, parse_mode
+from ..model.faults import FaultSchedule
+from ..parsers import MODES, parse_fault, parse_mode
 
 __all__ = [
     "MODES", "Scenario", "scenario", "valid_modes", "all_scenarios", "parse_fault", "parse_mode",

@@ -10,12 +10,12 @@ import logging
 import os
 import threading
 
-from dablib_fmi.digest import model_digest
-from dablib_fmi.parsers import parse_scheduler
-from dablib_fmi.sim.blocks import dgen
-from dablib_fmi.version import __version__
-from dablib_fmi.workbench.plans import GenConfig, RunSpec
-from dablib_fmi.workbench.runs import execute, worker_info
+from ..digest import model_digest
+from ..parsers import parse_scheduler
+from ..sim.blocks import dgen
+from ..version import __version__
+from .plans import GenConfig, RunSpec
+from .runs import execute, worker_info
 
 __all__ = ["run_pool", "run_dask", "check_scheduler_address"]
 
@@ -26,7 +26,7 @@ def _init_pool_worker(queue, parent_pid: int) -> None:
     """Pool initializer: the progress queue; the worker dies with its parent and removes its
     temporary folders on SIGTERM (:func:`dablib_fmi.lifecycle.init_worker`)."""
     global _QUEUE
-    from dablib_fmi.lifecycle import init_worker
+    from ..lifecycle import init_worker
 
     init_worker(parent_pid)
     _QUEUE = queue

@@ -37,11 +37,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from dablib_fmi.digest import model_digest
-from dablib_fmi.io import check_output_file, json_safe, read_json_document, write_json
-from dablib_fmi.lifecycle import check_unlocked
-from dablib_fmi.model.faults import FaultSchedule
-from dablib_fmi.parsers import (
+from ..digest import model_digest
+from ..io import check_output_file, json_safe, read_json_document, write_json
+from ..lifecycle import check_unlocked
+from ..model.faults import FaultSchedule
+from ..parsers import (
     SEED_MAX,
     check_step,
     parse_direction,
@@ -51,13 +51,13 @@ from dablib_fmi.parsers import (
     parse_t_stop,
     parse_time,
 )
-from dablib_fmi.sim.blocks import segment_boundary
-from dablib_fmi.sim.engine import SOLVERS
-from dablib_fmi.sim.scenarios import NEGATIVE
-from dablib_fmi.version import __version__
-from dablib_fmi.workbench.manifest import generate, locked_out_dir, preflight
-from dablib_fmi.workbench.plans import GenConfig, RunSpec, run_id_for
-from dablib_fmi.workbench.schemas import ANSWER_KEY_SCHEMA, SCENARIO_FILE_SCHEMA, check
+from ..sim.blocks import segment_boundary
+from ..sim.engine import SOLVERS
+from ..sim.scenarios import NEGATIVE
+from ..version import __version__
+from .manifest import generate, locked_out_dir, preflight
+from .plans import GenConfig, RunSpec, run_id_for
+from .schemas import ANSWER_KEY_SCHEMA, SCENARIO_FILE_SCHEMA, check
 
 __all__ = ["CustomScenario", "load_scenarios", "parse_scenarios",
            "custom_plan", "generate_hidden", "load_answer_key", "KEY_FORMAT"]

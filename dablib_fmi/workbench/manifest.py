@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi.digest import model_digest
-from dablib_fmi.io import (
+from ..digest import model_digest
+from ..io import (
     atomic_path,
     check_output_dir,
     json_safe,
@@ -39,12 +39,12 @@ from dablib_fmi.io import (
     sha256_file,
     write_json,
 )
-from dablib_fmi.lifecycle import LOCK_NAME, check_unlocked, dir_lock
-from dablib_fmi.version import __version__
-from dablib_fmi.workbench.executors import check_scheduler_address, run_dask, run_pool
-from dablib_fmi.workbench.plans import GenConfig, RunSpec
-from dablib_fmi.workbench.runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute
-from dablib_fmi.workbench.schemas import MANIFEST_SCHEMA, check, member
+from ..lifecycle import LOCK_NAME, check_unlocked, dir_lock
+from ..version import __version__
+from .executors import check_scheduler_address, run_dask, run_pool
+from .plans import GenConfig, RunSpec
+from .runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute
+from .schemas import MANIFEST_SCHEMA, check, member
 
 __all__ = ["MANIFEST", "GenerationReport", "generate", "preflight", "load_manifest",
            "iter_run_files", "locked_out_dir"]
@@ -180,7 +180,7 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
     check_unlocked(out)  # another writer at work: say so (not that its files look foreign)
     preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
     if scheduler is None and plan:
-        from dablib_fmi.feedback import compile_notice
+        from ..feedback import compile_notice
 
         compile_notice(progress_stream)  # on a terminal, when the kernel is not cached yet
     fmu = None
@@ -400,7 +400,7 @@ class _NoProgress:
 
 
 def _make_progress(progress: bool | None, total: float, n: int, stream):
-    from dablib_fmi.workbench.progress import Progress
+    from .progress import Progress
 
     p = Progress(total, n, stream=stream, enabled=progress)
     return p if p.enabled else _NoProgress()
@@ -418,7 +418,7 @@ def _prepare_fmu(cfg: GenConfig, *, local: bool) -> tuple[GenConfig, dict]:
     try:
         import fmpy  # noqa: F401
 
-        from dablib_fmi.fmi import host
+        from ..fmi import host
     except ImportError as exc:
         raise ValueError(f"--engine fmu needs FMPy and pythonfmu ({exc}); install them with "
                          "pip install -e '.[fmu]', or use --engine core") from None

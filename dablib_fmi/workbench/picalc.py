@@ -76,8 +76,8 @@ from typing import Any, Literal, ParamSpec
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dablib_fmi.model.faults import N_FAULTS
-from dablib_fmi.sim.scenarios import (
+from ..model.faults import N_FAULTS
+from ..sim.scenarios import (
     HORIZON_ABRUPT,
     HORIZON_INCIPIENT,
     INCIPIENT_FDT,

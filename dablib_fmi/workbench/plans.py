@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
-from dablib_fmi.parsers import (
+from ..parsers import (
     SEED_MAX,
     check_step,
     parse_fault,
@@ -20,8 +20,8 @@ from dablib_fmi.parsers import (
     parse_seed,
     parse_t_stop,
 )
-from dablib_fmi.sim.scenarios import Scenario, all_scenarios, scenario, valid_modes
-from dablib_fmi.workbench.picalc import benchmark_zone
+from ..sim.scenarios import Scenario, all_scenarios, scenario, valid_modes
+from .picalc import benchmark_zone
 
 __all__ = ["RunSpec", "GenConfig", "run_id_for", "seeds_for", "select_scenarios", "check_t_stop",
            "step1_plan"]

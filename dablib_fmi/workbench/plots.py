@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi.io import atomic_path
-from dablib_fmi.workbench.runs import read_run
+from ..io import atomic_path
+from .runs import read_run
 
 __all__ = ["plot_run", "plot_table", "plot_score", "SCOPE_COLOURS", "pyplot", "scope",
            "save_figure"]

@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi.digest import model_digest
-from dablib_fmi.fmi.host import default_fmu, fmu_info, run_dgen_fmu
-from dablib_fmi.model.faults import FaultSchedule
-from dablib_fmi.sim.blocks import dgen, run_cordgen
-from dablib_fmi.version import __version__
-from dablib_fmi.workbench.plans import GenConfig, RunSpec
+from ..digest import model_digest
+from ..fmi.host import default_fmu, fmu_info, run_dgen_fmu
+from ..model.faults import FaultSchedule
+from ..sim.blocks import dgen, run_cordgen
+from ..version import __version__
+from .plans import GenConfig, RunSpec
 
 __all__ = ["COLUMNS", "LABEL_COLUMNS", "SIGNAL_COLUMNS", "worker_info", "execute",
            "encode_table", "read_run", "read_csv_table"]

@@ -24,7 +24,7 @@ import re
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from dablib_fmi.parsers import SEED_MAX
+from ..parsers import SEED_MAX
 
 #: ``noise_seed``: one range everywhere (interface.md §2.1), from :data:`dablib_fmi.parsers.SEED_MAX`.
 _SEED = {"type": "integer", "minimum": 0, "maximum": SEED_MAX}

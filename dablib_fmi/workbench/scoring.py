@@ -24,14 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi.io import atomic_path, json_safe, write_json
-from dablib_fmi.model.faults import FAULT_NAMES
-from dablib_fmi.sim.scenarios import MODES, parse_fault, parse_mode
-from dablib_fmi.workbench.hidden import key_schedules, load_answer_key
-from dablib_fmi.workbench.manifest import MANIFEST, iter_run_files, load_manifest
-from dablib_fmi.workbench.picalc import INDEX_NAMES, benchmark_zone, picalc_trace
-from dablib_fmi.workbench.plots import plot_score
-from dablib_fmi.workbench.runs import read_csv_table, read_run
+from ..io import atomic_path, json_safe, write_json
+from ..model.faults import FAULT_NAMES
+from ..sim.scenarios import MODES, parse_fault, parse_mode
+from .hidden import key_schedules, load_answer_key
+from .manifest import MANIFEST, iter_run_files, load_manifest
+from .picalc import INDEX_NAMES, benchmark_zone, picalc_trace
+from .plots import plot_score
+from .runs import read_csv_table, read_run
 
 __all__ = ["DECISION_COLUMNS", "INDEX_UNITS", "RunScore", "read_decisions", "score_run",
            "write_score", "score_directory", "summary_markdown", "SCORE_COLUMNS"]
@@ -116,7 +116,7 @@ def read_decisions(path: str | os.PathLike) -> dict[str, np.ndarray]:
     if missing:
         raise ValueError(f"decision file {path.name}: missing column(s) {', '.join(missing)}; "
                          f"required: {', '.join(DECISION_COLUMNS)}")
-    from dablib_fmi.workbench.schemas import DECISION_COLUMNS_SCHEMA, check
+    from .schemas import DECISION_COLUMNS_SCHEMA, check
 
     kinds = {c: {"f": "float", "i": "int", "u": "int", "b": "bool"}.get(
         np.asarray(table[c]).dtype.kind, "text") for c in table}
