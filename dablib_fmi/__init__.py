@@ -10,10 +10,10 @@ Quick use::
     res["X_meas"]                          # numpy array, one value per second
 """
 
-from dablib_fmi.model.faults import FaultSchedule
-from dablib_fmi.sim.blocks import Inputs, act, cordgen, dgen, extact, procact
-from dablib_fmi.sim.engine import Engine, Result
-from dablib_fmi.sim.scenarios import MODES, all_scenarios, scenario, valid_modes
+from .model.faults import FaultSchedule
+from .sim.blocks import Inputs, act, cordgen, dgen, extact, procact
+from .sim.engine import Engine, Result
+from .sim.scenarios import MODES, all_scenarios, scenario, valid_modes
 
 __version__ = "0.1.0"
 

@@ -2,6 +2,6 @@
 
 import sys
 
-from dablib_fmi.cli import main
+from .cli import main
 
 sys.exit(main())

@@ -10,15 +10,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from dablib_fmi.parsers import integer, number
+from .parsers import integer, number
 
 __all__ = ["main"]
 
 
 def _dgen(args: argparse.Namespace) -> int:
-    from dablib_fmi.io import write_table
-    from dablib_fmi.sim.blocks import dgen
-    from dablib_fmi.sim.scenarios import scenario
+    from .io import write_table
+    from .sim.blocks import dgen
+    from .sim.scenarios import scenario
 
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".parquet"):
@@ -28,7 +28,7 @@ def _dgen(args: argparse.Namespace) -> int:
     sc = scenario(args.fault, args.mode)  # refuses invalid pairs before any work
     t_stop = sc.horizon if args.t_stop is None else args.t_stop
     if args.engine == "fmu":
-        from dablib_fmi.fmi.host import run_dgen_fmu
+        from .fmi.host import run_dgen_fmu
 
         fmu = args.fmu
         if fmu is None and Path("dist/DGen.fmu").exists():
@@ -48,7 +48,7 @@ def _dgen(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from dablib_fmi.workbench.plots import plot_run
+    from .workbench.plots import plot_run
 
     png = plot_run(args.run, args.out)
     print(f"wrote {png}")
@@ -56,7 +56,7 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from dablib_fmi.fmi.build import build_all
+    from .fmi.build import build_all
 
     for path in build_all(args.out):
         print(f"built {path}")
@@ -95,7 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="dist", help="output directory (default dist/)")
     b.set_defaults(func=_build)
 
-    from dablib_fmi.workbench.commands import add_subcommands
+    from .workbench.commands import add_subcommands
 
     add_subcommands(sub)
     return p

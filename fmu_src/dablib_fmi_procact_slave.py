@@ -1,16 +1,16 @@
 """Slave of ProcAct.fmu: the DABLib ProcAct block (CoreAct with external air supply).
 
-A thin adapter: the variables and the model live in the installed dablib_fmi package
-(dablib_fmi.fmi.variables, dablib_fmi.sim.engine.Engine), which the FMU imports from the host's
-Python.  Build with `dablib-fmi build`.
+A thin adapter: the variables and the model are in the dablib_fmi copy the FMU carries in
+resources/ (loaded by dablib_fmi_boot.slave_base; interface.md §2.1).  Build with
+`dablib-fmi build`.
 """
 
-from dablib_fmi.fmi.slave import FmuSlave, pin_module
+from dablib_fmi_boot import pin_module, slave_base
 
 pin_module(globals())  # works around pythonfmu 0.7.0's exit crash, see pin_module
 
 
-class ProcAct(FmuSlave):
+class ProcAct(slave_base(__file__)):
     """FMI 2.0 co-simulation slave ProcAct (interface.md §2)."""
 
     model = "ProcAct"

@@ -10,9 +10,13 @@ slave of ``fmu_src/`` with pythonfmu and then rewrites the FMU:
 * binaries/linux64/<id>.so is the native shim ``fmu_src/dablib_fmi_shim.c`` (compiled here
   with the C compiler ``$CC`` or ``cc``) in front of pythonfmu's wrapper, which gives fmi2Error
   for refused parameters and always passes errors to the host's logger;
-* resources/dablib_fmi_build.json records the dablib_fmi version and source digest: an FMU
-  refuses to initialise when the installed dablib_fmi differs from the one it was built from;
-* documentation/index.html describes the block, its variables and an example.
+* resources/ carries the dablib_fmi sources the slaves need (:data:`BUNDLE`: the model, the
+  simulation and the FMI slave runtime, not the workbench) as the package folder
+  ``_dablib_fmi_<digest>/``, the loader ``dablib_fmi_boot.py`` that imports it under that
+  private name (interface.md §2.1), ``dablib_fmi_build.json`` (model, version, digest) and
+  ``requirements.txt`` (the host's needs, pythonfmu's ``deploy`` convention);
+* documentation/index.html describes the block, its host requirements, its variables and an
+  example.
 
 The build fails (``RuntimeError``) if ``fmpy validate`` reports any problem.
 """
@@ -22,6 +26,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import html
+import importlib.util
 import json
 import os
 import shutil
@@ -34,15 +39,38 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from dablib_fmi import __version__
-from dablib_fmi.fmi.variables import BUILD_INFO, FMUS, FmuSpec, source_digest
+from .. import __version__
+from .variables import BUILD_INFO, FMUS, FmuSpec
 
-__all__ = ["FMU_NAMES", "FMU_SRC", "build_all", "build_fmu", "model_description", "main"]
+__all__ = ["BUNDLE", "FMU_NAMES", "FMU_SRC", "REQUIREMENTS", "build_all", "build_fmu",
+           "bundle_files", "model_digest", "model_description", "main"]
 
 FMU_NAMES = tuple(FMUS)
-#: The slave sources (a source checkout: fmu_src/ next to the package).
-FMU_SRC = Path(__file__).resolve().parents[2] / "fmu_src"
 SHIM_SOURCE = "dablib_fmi_shim.c"
+BOOT_SOURCE = "dablib_fmi_boot.py"
+
+
+def _find_fmu_src() -> Path:
+    """fmu_src/ of a source checkout, else the copy a wheel installs as ``dablib_fmi_fmu_src``."""
+    checkout = Path(__file__).resolve().parents[2] / "fmu_src"
+    if (checkout / SHIM_SOURCE).exists():
+        return checkout
+    spec = importlib.util.find_spec("dablib_fmi_fmu_src")
+    if spec is not None and spec.submodule_search_locations:
+        return Path(list(spec.submodule_search_locations)[0])
+    return checkout
+
+
+#: The slave sources, the loader and the native shim (fmu_src/ at the top of the project,
+#: installed by a wheel as the data package ``dablib_fmi_fmu_src``).
+FMU_SRC = _find_fmu_src()
+#: The parts of the dablib_fmi package an FMU carries (paths relative to the package; a
+#: trailing ``/`` takes every module below the folder).
+BUNDLE = ("__init__.py", "model/", "sim/", "fmi/__init__.py", "fmi/slave.py", "fmi/plant.py",
+          "fmi/variables.py")
+#: resources/requirements.txt of every FMU: what the host's Python needs (interface.md §2.1).
+REQUIREMENTS = "numpy>=1.24\nnumba>=0.59\n"
+_PKG_DIR = Path(__file__).resolve().parents[1]
 INNER_LIB = "libpythonfmu-export.so"
 #: DefaultExperiment of every FMU [s].
 DEFAULT_EXPERIMENT = {"startTime": "0", "stopTime": "1500", "stepSize": "1"}
@@ -65,6 +93,31 @@ _LOG_CATEGORIES = (
     ("logAll", "Log all messages."),
 )
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+def _boot():
+    """The FMU loader module fmu_src/dablib_fmi_boot.py (its digest function is the FMU's)."""
+    spec = importlib.util.spec_from_file_location("_dablib_fmi_boot_build", FMU_SRC / BOOT_SOURCE)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def bundle_files() -> dict[str, bytes]:
+    """The package sources an FMU carries, ``{path relative to dablib_fmi/: bytes}``."""
+    files: dict[str, bytes] = {}
+    for part in BUNDLE:
+        paths = sorted((_PKG_DIR / part).rglob("*.py")) if part.endswith("/") else [
+            _PKG_DIR / part]
+        for path in paths:
+            if "__pycache__" not in path.parts:
+                files[path.relative_to(_PKG_DIR).as_posix()] = path.read_bytes()
+    return files
+
+
+def model_digest() -> str:
+    """Digest of :func:`bundle_files` (``dablib_fmi_boot.digest_of``): names the bundled copy."""
+    return _boot().digest_of(bundle_files())
 
 
 def _pythonfmu_version() -> str:
@@ -186,13 +239,18 @@ padding:2px 6px}}table{{border-collapse:collapse}}</style></head><body>
 <p>dablib-fmi {e(__version__)}: a bit-exact Python re-implementation of the DAMADICS Actuator
 Benchmark Library (DABLib v1.22). {e(what)}</p>
 <h2>Host requirements</h2>
-<p>A Python 3.10 or newer with <code>dablib-fmi {e(__version__)}</code> installed (the FMU
-imports the model from it and refuses to initialise if another version is installed). In a
-Python host (FMPy, libcosimpy, ecospy) nothing else is needed. A native host must find
-libpython: set <code>DABLIB_FMI_LIBPYTHON</code> to it (default: the library of the Python the
-FMU was built with) and <code>PYTHONPATH</code> to the site-packages that hold dablib-fmi.
-Linux x86-64 only for the error-reporting shim; parameter errors are reported at
-fmi2ExitInitializationMode with fmi2Error and a log message.</p>
+<p>CPython 3.10 or newer with the packages of <code>resources/requirements.txt</code>:
+{e(", ".join(REQUIREMENTS.split()))} (numba for speed: without it the model runs interpreted,
+much slower, and the FMU logs a warning). Install them with
+<code>python3 -m pip install numpy numba</code>
+(or <code>pythonfmu deploy -f {e(spec.name)}.fmu</code>).
+The FMU carries the dablib-fmi {e(__version__)} model sources it was built from: no
+dablib-fmi install and no source checkout are needed. On first use the sources are copied
+once into <code>~/.cache/dablib-fmi/models/</code> (<code>$XDG_CACHE_HOME</code> if set), so
+that numba's compiled kernels are reused from the second instantiation on. Native (C/C++)
+hosts load libpython themselves (see docs/fmu.md of dablib-fmi; <code>DABLIB_FMI_LIBPYTHON</code>
+overrides it). Linux x86-64. Parameter errors are reported at fmi2ExitInitializationMode with
+fmi2Error and a log message.</p>
 <h2>Example</h2>
 <pre>{e(example)}</pre>
 <h2>Variables</h2>
@@ -231,14 +289,15 @@ def _compile_shim(work: Path) -> Path:
     return out
 
 
-def _pythonfmu_build(spec: FmuSpec, work: Path, info: Path) -> Path:
+def _pythonfmu_build(spec: FmuSpec, work: Path, project_files: list[Path]) -> Path:
     """Run pythonfmu's builder on the slave (restoring sys.path afterwards)."""
     from pythonfmu import FmuBuilder
 
     script = FMU_SRC / f"{spec.module}.py"
     saved = list(sys.path)
     try:
-        return Path(FmuBuilder.build_FMU(script, dest=work / spec.name, project_files=[info]))
+        return Path(FmuBuilder.build_FMU(script, dest=work / spec.name,
+                                         project_files=project_files))
     finally:
         sys.path[:] = saved
 
@@ -280,11 +339,22 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
     """Build one FMU into ``out_dir`` (see the module docstring); returns its path."""
     stage = work / f"{spec.name}-info"
     stage.mkdir(parents=True, exist_ok=True)
+    boot = _boot()
+    files = bundle_files()
+    digest = boot.digest_of(files)
+    bundle = stage / f"{boot.BUNDLE_PREFIX}{digest}"
+    for rel, data in files.items():
+        (bundle / rel).parent.mkdir(parents=True, exist_ok=True)
+        (bundle / rel).write_bytes(data)
+    if boot.bundle_digest(str(bundle)) != digest:
+        raise RuntimeError(f"the bundled sources in {bundle} do not have the digest {digest}")
     info = stage / BUILD_INFO
     info.write_text(json.dumps({"model": spec.name, "version": __version__,
-                                "digest": source_digest(),
+                                "digest": digest,
                                 "pythonfmu": _pythonfmu_version()}, indent=1) + "\n")
-    raw = _pythonfmu_build(spec, work, info)
+    req = stage / "requirements.txt"
+    req.write_text(REQUIREMENTS)
+    raw = _pythonfmu_build(spec, work, [info, req, FMU_SRC / BOOT_SOURCE, bundle])
     with zipfile.ZipFile(raw) as zf:
         members = {n: zf.read(n) for n in zf.namelist() if not n.endswith("/")}
     _check_pythonfmu_xml(spec, members.pop("modelDescription.xml"))
@@ -323,14 +393,14 @@ def build_all(out_dir: str | os.PathLike = "dist", names: tuple[str, ...] | None
         if n not in FMUS:
             raise ValueError(f"unknown FMU {n!r}; known: {', '.join(FMU_NAMES)}")
     if not (FMU_SRC / SHIM_SOURCE).exists():
-        raise RuntimeError(f"dablib-fmi build needs the slave sources in {FMU_SRC} (a source "
-                           "checkout of dablib-fmi)")
+        raise RuntimeError(f"dablib-fmi build needs the slave sources in {FMU_SRC} (fmu_src/ "
+                           "of a checkout, or the dablib_fmi_fmu_src package of a wheel)")
     out = Path(out_dir)
     with tempfile.TemporaryDirectory(prefix="dablib_fmi_build_") as tmp:
         work = Path(tmp)
         shim = _compile_shim(work)
         paths = [build_fmu(FMUS[n], out, shim, work, validate=validate) for n in names]
-    from dablib_fmi.fmi.ssp import SSP_FMUS, write_example4_ssp
+    from .ssp import SSP_FMUS, write_example4_ssp
 
     if set(SSP_FMUS) <= set(names):  # every FMU of the Example IV system was built
         paths.append(write_example4_ssp(out / "Example4.ssp", out))

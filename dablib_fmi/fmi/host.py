@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi.io import sha256_file
-from dablib_fmi.sim.blocks import DGEN_COLUMNS
-from dablib_fmi.sim.engine import SOLVERS, check_step
-from dablib_fmi.sim.scenarios import MODES, parse_mode, scenario
+from ..io import sha256_file
+from ..sim.blocks import DGEN_COLUMNS
+from ..sim.engine import SOLVERS, check_step
+from ..sim.scenarios import MODES, parse_mode, scenario
 
 __all__ = ["FmuError", "FmuSession", "default_fmu", "fmu_info", "run_dgen_fmu"]
 
@@ -33,14 +33,13 @@ def default_fmu(name: str) -> Path:
     """The FMU ``name`` (e.g. ``"DGen"``) built from the installed dablib_fmi sources.
 
     Built on first use into ``$DABLIB_FMI_FMU_DIR`` or ``~/.cache/dablib-fmi/fmu/<digest>/``
-    (the digest of the installed sources, so a changed package builds afresh).
+    (the digest of the sources an FMU carries, so a changed package builds afresh).
     """
-    from dablib_fmi.fmi.build import build_all
-    from dablib_fmi.fmi.variables import source_digest
+    from .build import build_all, model_digest
 
     base = os.environ.get("DABLIB_FMI_FMU_DIR") or os.path.join(
         os.path.expanduser("~"), ".cache", "dablib-fmi", "fmu")
-    folder = Path(base) / source_digest()
+    folder = Path(base) / model_digest()
     path = folder / f"{name}.fmu"
     if not path.exists():
         build_all(folder, (name,))

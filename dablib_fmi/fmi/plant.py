@@ -16,11 +16,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from dablib_fmi.fmi.slave import FmuSlave, guarded
-from dablib_fmi.model.faults import N_FAULTS
-from dablib_fmi.sim.engine import check_step
-from dablib_fmi.sim.example4 import PController, Tank, pipes
-from dablib_fmi.sim.process import ProcTran, proc_bv, proc_f7, proc_f16, proc_f18
+from ..model.faults import N_FAULTS
+from ..sim.engine import check_step
+from ..sim.example4 import PController, Tank, pipes
+from ..sim.process import ProcTran, proc_bv, proc_f7, proc_f16, proc_f18
+from .slave import FmuSlave, guarded
 
 __all__ = ["PlantModel", "MODELS", "PlantSlave"]
 

@@ -12,14 +12,20 @@ and, on that path, releases its instance twice):
   normally; the FMU's native shim (``fmu_src/dablib_fmi_shim.c``) turns a call that logged an
   error into the return value fmi2Error;
 * bad parameters are refused at fmi2ExitInitializationMode, a communication step that is
-  not a multiple of ``step_size`` at fmi2DoStep; after an error every further step fails.
+  not a multiple of ``step_size`` at fmi2DoStep; after an error every further step fails;
+* fmi2DeSerializeFMUstate refuses bytes that are not a state of this FMU build (format tag,
+  model identifier, GUID, version, array shapes) with fmi2Error and leaves the instance as
+  it was.
+
+Inside an FMU this module is part of the FMU's own dablib_fmi copy, imported under the
+private name ``_dablib_fmi_<digest>`` (fmu_src/dablib_fmi_boot.py, interface.md §2.1).
 """
 
 from __future__ import annotations
 
-import ctypes
 import json
 import os
+import re
 from typing import Any, ClassVar
 
 import numpy as np
@@ -28,27 +34,23 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from dablib_fmi import __version__
-from dablib_fmi.fmi.variables import BUILD_INFO, FMUS, Var, source_digest
-from dablib_fmi.model.faults import N_FAULTS, FaultSchedule
-from dablib_fmi.sim.engine import Engine, check_step
-from dablib_fmi.sim.scenarios import MODES, scenario
+from .. import __version__
+from ..model import _jit
+from ..model.faults import N_FAULTS, FaultSchedule
+from ..sim.engine import Engine, check_step
+from ..sim.scenarios import MODES, scenario
+from .variables import BUILD_INFO, FMUS, Var
 
-__all__ = ["FmuSlave", "pin_module"]
+__all__ = ["FmuSlave", "STATE_FORMAT", "INTERPRETED_SLOWDOWN"]
 
-
-def pin_module(module_globals: dict) -> None:
-    """Hold one extra reference to a slave module's ``__dict__``.
-
-    pythonfmu 0.7.0's native loader (``findClass``) releases the slave module's globals once
-    per fmi2Instantiate although it only borrowed them; the dictionary is then freed one
-    release too early during interpreter shutdown, which aborts the host process at exit
-    (a use-after-free, pythonfmu issue #229).  Every slave module calls this at module level;
-    the loader executes the module body once per instantiation, so each lost reference is
-    replaced and the dictionary simply stays alive until the process ends.  The reference is
-    a C-level one (not a container), so the cycle collector counts it as external.
-    """
-    ctypes.pythonapi.Py_IncRef(ctypes.py_object(module_globals))
+#: Format tag of the serialised FMU states (fmi2SerializeFMUstate).
+STATE_FORMAT = "dablib-fmi FMU state 1"
+#: The top-level name of this copy of the package (``_dablib_fmi_<digest>`` inside an FMU).
+_PKG = __name__.split(".")[0]
+#: Wall-time factor of the interpreted model against the numba kernel, rounded down: Act,
+#: ode4, noise on, 1 s held steps of 0.0025 s: 170 ms against 0.395 ms per simulated second,
+#: 430x (2026-12-17, docs/fmu.md).
+INTERPRETED_SLOWDOWN = 400
 
 
 def _pythonfmu_var(v: Var, getter, setter):
@@ -104,6 +106,7 @@ class FmuSlave(Fmi2Slave):
                         if v.causality == "input" and not v.name.startswith("f[")]
         self._faults = [f"f[{i}]" for i in range(1, N_FAULTS + 1)]
         self._build_error = self._check_build(kwargs.get("resources"))
+        self._guid = self._read_guid(kwargs.get("resources"))
 
     # ---- variables ----
     def _getter(self, name: str):
@@ -123,7 +126,13 @@ class FmuSlave(Fmi2Slave):
         return set_value
 
     def _check_build(self, resources: str | None) -> str | None:
-        """None if this FMU was built from the installed dablib_fmi sources, else the reason."""
+        """None if this FMU's build information matches this copy of the package, else why.
+
+        Inside an FMU the package is the FMU's own copy ``_dablib_fmi_<digest>`` (its digest
+        was checked when it was loaded); outside one (the build) there is nothing to check.
+        """
+        if not _PKG.startswith("_dablib_fmi_"):
+            return None
         path = os.path.join(resources or "", BUILD_INFO)
         try:
             with open(path, encoding="utf-8") as fh:
@@ -131,13 +140,27 @@ class FmuSlave(Fmi2Slave):
         except (OSError, ValueError) as exc:
             return (f"{self.model}.fmu has no readable {BUILD_INFO} ({exc}); build the FMUs "
                     "with `dablib-fmi build`")
-        digest = source_digest()
-        if info.get("digest") != digest or info.get("model") != self.model:
-            return (f"{self.model}.fmu was built from dablib-fmi {info.get('version')} "
-                    f"(sources {info.get('digest')}) but this Python has dablib-fmi "
-                    f"{__version__} (sources {digest}) installed; rebuild the FMU with "
-                    "`dablib-fmi build` or install the dablib-fmi it was built with")
+        if _PKG != f"_dablib_fmi_{info.get('digest')}" or info.get("model") != self.model:
+            # e.g. another build of this FMU loaded before in this process: pythonfmu imports
+            # a slave module once per process, by name
+            return (f"this {info.get('model')}.fmu was built from dablib-fmi "
+                    f"{info.get('version')} (sources {info.get('digest')}), but this process "
+                    f"runs {self.model} from {_PKG} (loaded first, by another build of the FMU "
+                    "or a damaged one); use one build per process, or rebuild the FMU with "
+                    "`dablib-fmi build`")
         return None
+
+    @staticmethod
+    def _read_guid(resources: str | None) -> str:
+        """The GUID of the FMU from modelDescription.xml beside resources/ ('' if unknown)."""
+        try:
+            with open(os.path.join(resources or "", os.pardir, "modelDescription.xml"),
+                      "rb") as fh:
+                head = fh.read(4096).decode("utf-8", "replace")
+        except OSError:
+            return ""
+        m = re.search(r'\sguid="([^"]*)"', head)
+        return m.group(1) if m else ""
 
     def _fail(self, message: str) -> None:
         """Log ``message`` with fmi2Error and remember it (the FMU refuses to step on)."""
@@ -206,6 +229,8 @@ class FmuSlave(Fmi2Slave):
             self._fail(f"invalid parameters: {exc}")
             return
         self._running = True
+        if not _jit.JIT:
+            self.log(f"{self.model}: {_interpreted_reason()}", Fmi2Status.warning)
         if self.spec.block != "DGen":
             self._set_engine_inputs()
             self._publish(self._engine.outputs())
@@ -339,15 +364,89 @@ class FmuSlave(Fmi2Slave):
         if self.spec.block == "DGen":
             self._held = np.array(state["held"], dtype=np.float64)
 
-    @staticmethod
-    def _fmu_state_to_bytes(state: dict) -> bytes:
-        """fmi2SerializeFMUstate: JSON (floats are written repr-exact)."""
-        return json.dumps(state).encode("utf-8")
+    def _fmu_state_to_bytes(self, state: dict) -> bytes:
+        """fmi2SerializeFMUstate: JSON (floats repr-exact) with a header naming this FMU."""
+        return json.dumps({"format": STATE_FORMAT, "model": self.model, "guid": self._guid,
+                           "version": __version__, "state": state}).encode("utf-8")
 
-    @staticmethod
-    def _fmu_state_from_bytes(data: bytes) -> dict:
-        """fmi2DeSerializeFMUstate; bytes that are not a state give a state that is refused."""
+    def _fmu_state_from_bytes(self, data: bytes) -> dict:
+        """fmi2DeSerializeFMUstate: the state, after checking that it is one of this FMU.
+
+        Refused with fmi2Error (the instance is left unchanged; the returned state is
+        refused again by fmi2SetFMUstate): bytes that are not JSON, another format tag,
+        another model identifier, GUID or dablib-fmi version, or arrays of other shapes.
+        """
         try:
-            return json.loads(data.decode("utf-8"))
-        except Exception:  # noqa: BLE001 - must not raise into the native wrapper
-            return {"invalid": True}
+            why = None
+            try:
+                doc = json.loads(bytes(data).decode("utf-8"))
+            except (UnicodeDecodeError, ValueError):
+                doc, why = None, f"not a serialised FMU state ({len(data)} bytes of garbage)"
+            if why is None:
+                why = self._state_mismatch(doc)
+            if why is None:
+                return doc["state"]
+            self.log(f"{self.model}: fmi2DeSerializeFMUstate refused: {why}", Fmi2Status.error)
+        except Exception as exc:  # noqa: BLE001 - must not raise into the native wrapper
+            self.log(f"{self.model}: fmi2DeSerializeFMUstate refused: {type(exc).__name__}: "
+                     f"{exc}", Fmi2Status.error)
+        return {"invalid": True}
+
+    def _state_mismatch(self, doc: Any) -> str | None:
+        """Why ``doc`` (a decoded serialised state) is not a state of this FMU; None if it is."""
+        if not isinstance(doc, dict) or doc.get("format") != STATE_FORMAT:
+            tag = doc.get("format") if isinstance(doc, dict) else None
+            return f"format tag {tag!r}, expected {STATE_FORMAT!r}"
+        for key, mine in (("model", self.model), ("guid", self._guid),
+                          ("version", __version__)):
+            if doc.get(key) != mine:
+                return (f"a state of {key} {doc.get(key)!r}, this FMU has {key} {mine!r}"
+                        + (" (another FMU's state)" if key != "version" else ""))
+        state = doc.get("state")
+        if not isinstance(state, dict) or not isinstance(state.get("values"), dict):
+            return "the state has no variable values"
+        if set(state["values"]) != set(self._v):
+            return "the state's variables are not this FMU's variables"
+        return self._shape_mismatch(state)
+
+    def _shape_mismatch(self, state: dict) -> str | None:
+        """Why the simulation part of ``state`` has wrong array shapes; None if it fits."""
+        if "engine" not in state:
+            return None
+        arrays = state["engine"]
+        want = _ENGINE_SHAPES.get(self.spec.block)
+        if want is None:
+            want = _ENGINE_SHAPES[self.spec.block] = tuple(
+                np.shape(a) for a in _reference_engine(self.spec.block).get_state())
+        if not isinstance(arrays, list) or len(arrays) != len(want):
+            return f"the engine state has not {len(want)} arrays"
+        for i, (a, shape) in enumerate(zip(arrays, want)):
+            got = np.shape(np.asarray(a, dtype=np.float64))
+            if got != shape:
+                return f"engine state array {i} has the shape {got}, expected {shape}"
+        if self.spec.block == "DGen":
+            held = _ENGINE_SHAPES.get("DGen:held")
+            if held is None:
+                held = _ENGINE_SHAPES["DGen:held"] = np.shape(
+                    _reference_engine("DGen").outputs())
+            got = np.shape(np.asarray(state.get("held"), dtype=np.float64))
+            if got != held:
+                return f"DGen's held sample has the shape {got}, expected {held}"
+        return None
+
+
+_ENGINE_SHAPES: dict[str, tuple] = {}
+
+
+def _reference_engine(block: str) -> Engine:
+    """A default Engine of ``block`` (Act for DGen), for the shapes of its state arrays."""
+    if block == "DGen":
+        return Engine("Act", noise=True, sources="dgen")
+    return Engine(block)
+
+
+def _interpreted_reason() -> str:
+    """The warning of an FMU that runs without numba."""
+    why = _jit.NUMBA_ERROR or "DABLIB_FMI_JIT=0"
+    return (f"numba is not available ({why}): the model runs interpreted, about "
+            f"{INTERPRETED_SLOWDOWN} times slower; install it with `python3 -m pip install numba`")

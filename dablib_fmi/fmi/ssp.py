@@ -33,7 +33,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from dablib_fmi.sim.example4 import TRANSDUCERS
+from ..sim.example4 import TRANSDUCERS
 
 __all__ = ["SspError", "COMPONENTS", "CONNECTIONS", "SSP_FMUS", "SIGNALS", "COMM_STEP",
            "write_example4_ssp", "check_ssp", "run_fmpy", "run_libcosim"]
@@ -118,8 +118,8 @@ def _connector_kinds() -> dict[tuple[str, str], str]:
 
 
 def _ssd(fmu_vars: dict[str, dict]) -> bytes:
-    from dablib_fmi import __version__
-    from dablib_fmi.fmi.build import _UNITS
+    from .. import __version__
+    from .build import _UNITS
 
     for p, u in NS.items():
         ET.register_namespace(p, u)

@@ -11,21 +11,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dablib_fmi.model import kernel as K
-from dablib_fmi.model._jit import _package_digest
-from dablib_fmi.model.faults import N_FAULTS
-from dablib_fmi.sim.engine import DEFAULT_SEEDS
-from dablib_fmi.sim.scenarios import MODES
+from ..model import kernel as K
+from ..model.faults import N_FAULTS
+from ..sim.engine import DEFAULT_SEEDS
+from ..sim.scenarios import MODES
 
-__all__ = ["Var", "FmuSpec", "FMUS", "PLANT_FMUS", "BUILD_INFO", "source_digest"]
+__all__ = ["Var", "FmuSpec", "FMUS", "PLANT_FMUS", "BUILD_INFO"]
 
 #: Build information file in every FMU's resources/ (written by dablib_fmi.fmi.build).
 BUILD_INFO = "dablib_fmi_build.json"
-
-
-def source_digest() -> str:
-    """SHA-256 prefix over the installed dablib_fmi sources (the FMU/package version check)."""
-    return _package_digest()
 
 
 @dataclass(frozen=True)

@@ -15,17 +15,23 @@ import struct
 __all__ = ["JIT", "njit", "f2i", "i2f"]
 
 JIT = os.environ.get("DABLIB_FMI_JIT", "1") != "0"
+#: Why numba could not be imported (None if it was, or if DABLIB_FMI_JIT=0 switched it off).
+NUMBA_ERROR: str | None = None
 if JIT:
     try:
         import numba
         from numba import types
         from numba.extending import intrinsic
-    except ImportError:  # pragma: no cover - exercised where numba is absent
+    except ImportError as _exc:  # exercised where numba is absent (tests/test_bundle.py)
         JIT = False
+        NUMBA_ERROR = f"{type(_exc).__name__}: {_exc}"
 
 
 #: The package root (``dablib_fmi/``): every module below it, in any subfolder, is ours.
 _PKG_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: The top-level name the package was imported under: ``dablib_fmi``, or ``_dablib_fmi_<digest>``
+#: for the copy an FMU carries (fmu_src/dablib_fmi_boot.py), which keeps its own kernel cache.
+_PKG_NAME = __name__.split(".")[0]
 
 
 def _package_sources() -> list[tuple[str, bytes]]:
@@ -48,7 +54,7 @@ def _package_digest() -> str:
 
     h = hashlib.sha256()
     for rel, text in _package_sources():
-        if rel == "model/_jit.py" or b"dablib_fmi.model._jit" in text:
+        if rel == "model/_jit.py" or b"._jit import" in text:  # imports are relative
             h.update(rel.encode() + b"\0" + text)
     return h.hexdigest()[:20]
 
@@ -71,9 +77,12 @@ if JIT:
             self._py_file = py_file
             self._lineno = py_func.__code__.co_firstlineno
             base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-                os.path.expanduser("~"), ".cache", "dablib-fmi", "numba"
-            )
-            self._cache_path = os.path.join(base, _DIGEST)
+                os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
+                                                                 ".cache"),
+                "dablib-fmi", "numba")
+            # a bundled copy caches apart: its machine code names its own modules
+            sub = _DIGEST if _PKG_NAME == "dablib_fmi" else f"{_PKG_NAME}-{_DIGEST}"
+            self._cache_path = os.path.join(base, sub)
 
         def get_cache_path(self):
             return self._cache_path

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dablib_fmi.model._jit import njit
-from dablib_fmi.model.blockmath import sgn
+from ._jit import njit
+from .blockmath import sgn
 
 __all__ = [
     "BACKLASH_STATE", "backlash_init", "backlash_major", "backlash_output", "backlash_commit",

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dablib_fmi.model._jit import f2i, njit
+from ._jit import f2i, njit
 
 __all__ = ["clip", "sgn", "table", "lookup", "gate", "memo_hit", "memo_store"]
 

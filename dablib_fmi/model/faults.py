@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from dablib_fmi.model._jit import njit
-from dablib_fmi.model.blockmath import clip
+from ._jit import njit
+from .blockmath import clip
 
 __all__ = [
     "N_FAULTS",

@@ -25,7 +25,7 @@ import struct
 
 import numpy as np
 
-from dablib_fmi.model._jit import JIT, f2i, i2f, njit
+from ._jit import JIT, f2i, i2f, njit
 
 __all__ = ["sin", "cos", "asin", "exp", "log", "rem_pio2", "kernel_rem_pio2"]
 

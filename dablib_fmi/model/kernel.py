@@ -19,19 +19,19 @@ import math
 
 import numpy as np
 
-from dablib_fmi.model import fdlibm
-from dablib_fmi.model._jit import njit
-from dablib_fmi.model.backlash import BACKLASH_STATE, backlash_major, backlash_output
-from dablib_fmi.model.blockmath import clip, gate, memo_hit, memo_store
-from dablib_fmi.model.faults import (
+from . import fdlibm
+from ._jit import njit
+from .backlash import BACKLASH_STATE, backlash_major, backlash_output
+from .blockmath import clip, gate, memo_hit, memo_store
+from .faults import (
     bypass_opening_f18,
     evaporation_f7,
     fgen,
     pressure_change_f17,
     supply_drop_f16,
 )
-from dablib_fmi.model.noise import NOISE_GAIN, SINE_AMPLITUDE, SINE_OMEGA, accept_pair, polar_normal
-from dablib_fmi.model.positioner import (
+from .noise import NOISE_GAIN, SINE_AMPLITUDE, SINE_OMEGA, accept_pair, polar_normal
+from .positioner import (
     FILTER_A,
     FILTER_C,
     angle_to_pv,
@@ -40,7 +40,7 @@ from dablib_fmi.model.positioner import (
     feedback_angle,
     rod_sensor,
 )
-from dablib_fmi.model.servomotor import (
+from .servomotor import (
     M_HI,
     P_ATM,
     P_HI,
@@ -55,8 +55,8 @@ from dablib_fmi.model.servomotor import (
     supply_measurement,
     travel_bound,
 )
-from dablib_fmi.model.transducer import tranducer
-from dablib_fmi.model.valve import (
+from .transducer import tranducer
+from .valve import (
     CACHE_SIZE,
     bypass_flow,
     plug_force,

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 
-from dablib_fmi.model import fdlibm
-from dablib_fmi.model._jit import njit
+from . import fdlibm
+from ._jit import njit
 
 __all__ = [
     "NOISE_GAIN",

@@ -7,9 +7,9 @@ feedback backlash state live in the solver (core-actuator.md §6).
 
 from __future__ import annotations
 
-from dablib_fmi.model import fdlibm
-from dablib_fmi.model._jit import njit
-from dablib_fmi.model.blockmath import clip, lookup, table
+from . import fdlibm
+from ._jit import njit
+from .blockmath import clip, lookup, table
 
 __all__ = [
     "FILTER_A",

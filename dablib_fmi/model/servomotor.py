@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import math
 
-from dablib_fmi.model._jit import njit
-from dablib_fmi.model.blockmath import clip, sgn
+from ._jit import njit
+from .blockmath import clip, sgn
 
 __all__ = [
     "P_ATM",

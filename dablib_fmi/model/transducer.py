@@ -6,8 +6,8 @@ ADist disturbances ((v + sine) + noise, blocks.md §2) -> clamp.
 
 from __future__ import annotations
 
-from dablib_fmi.model._jit import njit
-from dablib_fmi.model.blockmath import clip
+from ._jit import njit
+from .blockmath import clip
 
 __all__ = ["tranducer"]
 

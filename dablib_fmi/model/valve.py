@@ -10,9 +10,9 @@ import math
 
 import numpy as np
 
-from dablib_fmi.model import fdlibm
-from dablib_fmi.model._jit import njit
-from dablib_fmi.model.blockmath import clip, lookup, memo_hit, memo_store, table
+from . import fdlibm
+from ._jit import njit
+from .blockmath import clip, lookup, memo_hit, memo_store, table
 
 __all__ = [
     "LN10", "vapour_pressure", "water_density", "valve_opening", "valve_inlet", "plug_force",

@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
-from dablib_fmi.model.faults import FaultSchedule
-from dablib_fmi.sim.engine import Engine, Result
-from dablib_fmi.sim.scenarios import Scenario, scenario
+from ..model.faults import FaultSchedule
+from .engine import Engine, Result
+from .scenarios import Scenario, scenario
 
 __all__ = ["Inputs", "act", "extact", "procact", "dgen", "cordgen", "DGEN_COLUMNS",
            "ACT_COLUMNS", "EXTACT_COLUMNS", "PROCACT_COLUMNS"]

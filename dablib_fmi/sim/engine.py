@@ -18,11 +18,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dablib_fmi.model import kernel as K
-from dablib_fmi.model.backlash import backlash_init
-from dablib_fmi.model.faults import N_FAULTS, FaultSchedule
-from dablib_fmi.model.noise import seed_state
-from dablib_fmi.model.servomotor import M0, P_ATM
+from ..model import kernel as K
+from ..model.backlash import backlash_init
+from ..model.faults import N_FAULTS, FaultSchedule
+from ..model.noise import seed_state
+from ..model.servomotor import M0, P_ATM
 
 __all__ = ["SOLVERS", "DEFAULT_SEEDS", "Engine", "Result", "channel_seeds", "check_step"]
 

@@ -41,10 +41,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dablib_fmi.model import kernel as K
-from dablib_fmi.model.faults import N_FAULTS
-from dablib_fmi.sim.engine import Engine, Result, check_step
-from dablib_fmi.sim.process import ProcTran, proc_bv, proc_f7, proc_f16, proc_f18
+from ..model import kernel as K
+from ..model.faults import N_FAULTS
+from .engine import Engine, Result, check_step
+from .process import ProcTran, proc_bv, proc_f7, proc_f16, proc_f18
 
 __all__ = ["STEP", "TRANSDUCERS", "COLUMNS", "Tank", "pipes", "PController", "transducers",
            "run_example4", "checks"]

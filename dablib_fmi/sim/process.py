@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 
-from dablib_fmi.model.faults import N_FAULTS, bypass_opening_f18, evaporation_f7, supply_drop_f16
-from dablib_fmi.model.noise import NOISE_GAIN, draw_normal, mains_sine, seed_state
-from dablib_fmi.model.transducer import tranducer
-from dablib_fmi.model.valve import bypass_valve
+from ..model.faults import N_FAULTS, bypass_opening_f18, evaporation_f7, supply_drop_f16
+from ..model.noise import NOISE_GAIN, draw_normal, mains_sine, seed_state
+from ..model.transducer import tranducer
+from ..model.valve import bypass_valve
 
 __all__ = ["fsel", "nfsel", "proc_bv", "proc_f7", "proc_f16", "proc_f18", "ProcTran"]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dablib_fmi.model.faults import FaultSchedule
+from ..model.faults import FaultSchedule
 
 __all__ = [
     "MODES", "Scenario", "scenario", "valid_modes", "all_scenarios", "parse_fault", "parse_mode",

@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from dablib_fmi.parsers import integer, number
+from ..parsers import integer, number
 
 __all__ = ["add_subcommands"]
 
@@ -23,7 +23,7 @@ def _formats(args: argparse.Namespace) -> tuple[str, ...]:
 
 
 def _check_step_size(step_size: float) -> None:
-    from dablib_fmi.sim.engine import check_step
+    from ..sim.engine import check_step
 
     check_step(step_size, 1.0, "DGen's 1 s sample time")
 
@@ -44,7 +44,7 @@ def _print_report(rep, what: str) -> None:
 
 
 def _benchmark(args: argparse.Namespace) -> int:
-    from dablib_fmi.workbench import manifest, plans
+    from . import manifest, plans
 
     if args.step != 1:
         hint = ("Step II data sets come from a scenario file: dablib-fmi hidden --scenarios "
@@ -59,7 +59,7 @@ def _benchmark(args: argparse.Namespace) -> int:
         if args.engine == "fmu":
             raise ValueError("custom scenarios run CorDGen, which has no FMU (DGen.fmu has "
                              "only the 44 Step I scenarios); use --engine core")
-        from dablib_fmi.workbench.hidden import custom_plan, load_scenarios
+        from .hidden import custom_plan, load_scenarios
 
         scs = load_scenarios(args.scenarios, step_size=args.step_size)
         seeds = plans.seeds_for(args.runs, args.first_seed)
@@ -87,7 +87,7 @@ def _benchmark(args: argparse.Namespace) -> int:
 
 
 def _hidden(args: argparse.Namespace) -> int:
-    from dablib_fmi.workbench.hidden import generate_hidden
+    from .hidden import generate_hidden
 
     _check_step_size(args.step_size)
     rep = generate_hidden(args.scenarios, args.out, key=args.key, formats=_formats(args),
@@ -101,7 +101,7 @@ def _hidden(args: argparse.Namespace) -> int:
 
 
 def _score(args: argparse.Namespace) -> int:
-    from dablib_fmi.workbench import scoring
+    from . import scoring
 
     data, dec = Path(args.data), Path(args.decisions)
     if data.is_dir():
@@ -133,7 +133,7 @@ def _score(args: argparse.Namespace) -> int:
         print(f"note: {note}", file=sys.stderr)
     print(f"wrote {pj}\nwrote {pc}")
     if args.plot:
-        from dablib_fmi.workbench.plots import plot_score
+        from .plots import plot_score
 
         print(f"wrote {plot_score(s, prefix.with_name(prefix.name + '.png'))}")
     return 0

@@ -9,9 +9,9 @@ from __future__ import annotations
 import re
 import threading
 
-from dablib_fmi import __version__
-from dablib_fmi.workbench.plans import GenConfig, RunSpec
-from dablib_fmi.workbench.runs import execute, model_digest, worker_info
+from .. import __version__
+from .plans import GenConfig, RunSpec
+from .runs import execute, model_digest, worker_info
 
 __all__ = ["run_pool", "run_dask", "check_scheduler_address"]
 
@@ -49,7 +49,7 @@ def run_pool(todo: list[RunSpec], cfg: GenConfig, n: int, commit, prog) -> None:
     ctx = multiprocessing.get_context("spawn")
     queue = ctx.Queue() if prog.enabled else None
     if cfg.engine == "core" and any(s.kind == "dgen" for s in todo):
-        from dablib_fmi.sim.blocks import dgen
+        from ..sim.blocks import dgen
 
         dgen(0, "abrupt-small", 1.0)  # compile or load the kernel once, before the workers
     stop = threading.Event()

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi.model.faults import FaultSchedule
+from ..model.faults import FaultSchedule
 
 __all__ = ["CustomScenario", "load_scenarios", "parse_scenarios", "run_cordgen",
            "custom_plan", "generate_hidden", "load_answer_key", "KEY_FORMAT"]
@@ -66,7 +66,7 @@ class CustomScenario:
 
     def record(self) -> dict:
         """JSON-able description (end = None for never)."""
-        from dablib_fmi.workbench.plans import _schedule_record
+        from .plans import _schedule_record
 
         return {"name": self.name, "t_stop": self.t_stop, "t_on": self.t_on,
                 "t_hor": self.t_hor, "noise_seed": self.noise_seed, "as_wired": self.as_wired,
@@ -95,7 +95,7 @@ def _on_grid(t: float, h: float) -> bool:
 
 
 def _parse_fault(where: str, d) -> FaultSchedule:
-    from dablib_fmi.sim.scenarios import parse_fault
+    from ..sim.scenarios import parse_fault
 
     if not isinstance(d, dict):
         raise ValueError(f"{where}: a fault must be a table/object with keys "
@@ -263,8 +263,8 @@ def run_cordgen(faults: Sequence[FaultSchedule], t_stop: float, *, as_wired: boo
     ``as_wired=True``: the actuator gets the zero vector (DABLib v1.22 as wired); ``f`` is
     still the profile.
     """
-    from dablib_fmi.sim.blocks import DGEN_COLUMNS
-    from dablib_fmi.sim.engine import Engine
+    from ..sim.blocks import DGEN_COLUMNS
+    from ..sim.engine import Engine
 
     faults = sorted(faults, key=lambda s: s.start)
     for a, b in zip(faults, faults[1:]):
@@ -307,8 +307,8 @@ def run_cordgen(faults: Sequence[FaultSchedule], t_stop: float, *, as_wired: boo
 def custom_plan(scenarios: Sequence[CustomScenario], seeds: Sequence[int], *,
                 t_stop: float | None = None, labels: bool = True) -> list:
     """Run specs of custom scenarios: each with its own noise_seed, else each seed of ``seeds``."""
-    from dablib_fmi.io import json_safe
-    from dablib_fmi.workbench.plans import RunSpec, run_id_for
+    from ..io import json_safe
+    from .plans import RunSpec, run_id_for
 
     plan = []
     for sc in scenarios:
@@ -377,12 +377,12 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
     zone [s].  Started again with the same file, the set is resumed with the key's seeds.
     Returns the :class:`~dablib_fmi.workbench.manifest.GenerationReport`.
     """
-    from dablib_fmi import __version__
-    from dablib_fmi.io import json_safe, write_json
-    from dablib_fmi.sim.engine import SOLVERS, check_step
-    from dablib_fmi.workbench.manifest import generate, preflight
-    from dablib_fmi.workbench.plans import GenConfig, RunSpec
-    from dablib_fmi.workbench.runs import model_digest
+    from .. import __version__
+    from ..io import json_safe, write_json
+    from ..sim.engine import SOLVERS, check_step
+    from .manifest import generate, preflight
+    from .plans import GenConfig, RunSpec
+    from .runs import model_digest
 
     if solver not in SOLVERS:
         raise ValueError(f"--solver must be one of ode4, ode5, got {solver!r}")

@@ -30,11 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi import __version__
-from dablib_fmi.io import atomic_path, json_safe, sha256_file, write_json
-from dablib_fmi.workbench.executors import check_scheduler_address, run_dask, run_pool
-from dablib_fmi.workbench.plans import GenConfig, RunSpec
-from dablib_fmi.workbench.runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute, model_digest
+from .. import __version__
+from ..io import atomic_path, json_safe, sha256_file, write_json
+from .executors import check_scheduler_address, run_dask, run_pool
+from .plans import GenConfig, RunSpec
+from .runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute, model_digest
 
 __all__ = ["MANIFEST", "GenerationReport", "generate", "preflight", "load_manifest",
            "iter_run_files"]
@@ -340,7 +340,7 @@ class _NoProgress:
 
 
 def _make_progress(progress: bool | None, total: float, n: int, stream):
-    from dablib_fmi.workbench.progress import Progress
+    from .progress import Progress
 
     p = Progress(total, n, stream=stream, enabled=progress)
     return p if p.enabled else _NoProgress()
@@ -358,7 +358,7 @@ def _prepare_fmu(cfg: GenConfig, *, local: bool) -> tuple[GenConfig, dict]:
     try:
         import fmpy  # noqa: F401
 
-        from dablib_fmi.fmi import host
+        from ..fmi import host
     except ImportError as exc:
         raise ValueError(f"--engine fmu needs FMPy and pythonfmu ({exc}); install them with "
                          "pip install -e '.[fmu]', or use --engine core") from None

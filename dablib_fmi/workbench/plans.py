@@ -11,7 +11,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
-from dablib_fmi.sim.scenarios import (
+from ..sim.scenarios import (
     Scenario,
     all_scenarios,
     parse_fault,
@@ -127,7 +127,7 @@ def select_scenarios(faults: str | Sequence[str] | None = None,
 
 
 def check_t_stop(name: str, value: float, step_size: float) -> float:
-    from dablib_fmi.sim.engine import check_step
+    from ..sim.engine import check_step
 
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
             math.isfinite(value) and value > 0):
@@ -143,7 +143,7 @@ def step1_plan(faults=None, modes=None, *, runs: int = 1, first_seed: int = 0,
     """Runs of the Step I set: the selected scenarios (blocks.md §13.5) over their horizons
     (or ``t_stop`` [s]) times ``runs`` noise seeds, plus the NO FAULT reference run
     (``none-abrupt-small``, default 1 500 s or ``t_stop``)."""
-    from dablib_fmi.workbench.picalc import benchmark_zone
+    from .picalc import benchmark_zone
 
     scs = select_scenarios(faults, modes)
     seeds = seeds_for(runs, first_seed)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi.io import atomic_path
+from ..io import atomic_path
 
 __all__ = ["plot_run", "plot_table", "plot_score"]
 
@@ -98,7 +98,7 @@ def plot_table(run: str | os.PathLike, out: str | os.PathLike | None = None) -> 
 
     Grey: set-up zone (t < 300 s); red: fault present.  Default PNG: RUN with ``.png``.
     """
-    from dablib_fmi.workbench.runs import read_run
+    from .runs import read_run
 
     run = Path(run)
     table = read_run(run)
@@ -114,7 +114,7 @@ def plot_score(score, out: str | os.PathLike) -> Path:
     faults; zones shaded (grey set-up, blue after t_hor, red fault present); the main indexes
     in the title.  ``score`` is a :class:`dablib_fmi.workbench.scoring.RunScore` from
     ``score_run``."""
-    from dablib_fmi.workbench.runs import read_run
+    from .runs import read_run
 
     table = read_run(score.run)
     ix = score.indexes

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi import __version__
-from dablib_fmi.workbench.plans import GenConfig, RunSpec
+from .. import __version__
+from .plans import GenConfig, RunSpec
 
 __all__ = ["COLUMNS", "LABEL_COLUMNS", "SIGNAL_COLUMNS", "model_digest", "worker_info", "execute",
            "encode_table", "read_run", "read_csv_table"]
@@ -51,7 +51,7 @@ _UNITS = {c[0]: c[1] for c in SIGNAL_COLUMNS}
 
 def model_digest() -> str:
     """Digest of the installed model sources (the numba cache key; same as the FMUs' check)."""
-    from dablib_fmi.model import _jit
+    from ..model import _jit
 
     return _jit._package_digest()
 
@@ -90,7 +90,7 @@ def execute(spec: RunSpec, cfg: GenConfig, sink: Callable | None = None) -> dict
     fmu_guid = None
     if spec.kind == "dgen":
         if cfg.engine == "fmu":
-            from dablib_fmi.fmi.host import default_fmu, fmu_info, run_dgen_fmu
+            from ..fmi.host import default_fmu, fmu_info, run_dgen_fmu
 
             path = cfg.fmu_path if cfg.fmu_path and Path(cfg.fmu_path).is_file() else None
             path = Path(path) if path else default_fmu("DGen")
@@ -99,14 +99,14 @@ def execute(spec: RunSpec, cfg: GenConfig, sink: Callable | None = None) -> dict
                                 fmu_path=path, progress=progress)
             fmu_guid = fmu_info(path)["guid"]
         else:
-            from dablib_fmi.sim.blocks import dgen
+            from ..sim.blocks import dgen
 
             data = dgen(spec.fault, spec.mode, spec.t_stop, solver=cfg.solver,
                         step_size=cfg.step_size, noise_seed=spec.seed, progress=progress).data
         fault_col: int | np.ndarray = spec.fault
     elif spec.kind == "cordgen":
-        from dablib_fmi.model.faults import FaultSchedule
-        from dablib_fmi.workbench.hidden import run_cordgen
+        from ..model.faults import FaultSchedule
+        from .hidden import run_cordgen
 
         scheds = [FaultSchedule(**{**d, "end": math.inf if d["end"] is None else d["end"]})
                   for d in spec.faults]

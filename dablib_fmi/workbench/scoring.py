@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dablib_fmi.io import atomic_path, json_safe, write_json
-from dablib_fmi.workbench.manifest import MANIFEST, load_manifest
-from dablib_fmi.workbench.picalc import INDEX_NAMES, benchmark_zone, picalc_trace
-from dablib_fmi.workbench.runs import read_run
+from ..io import atomic_path, json_safe, write_json
+from .manifest import MANIFEST, load_manifest
+from .picalc import INDEX_NAMES, benchmark_zone, picalc_trace
+from .runs import read_run
 
 __all__ = ["DECISION_COLUMNS", "INDEX_UNITS", "RunScore", "read_decisions", "score_run",
            "write_score", "score_directory", "summary_markdown", "SCORE_COLUMNS"]
@@ -100,7 +100,7 @@ def read_decisions(path: str | os.PathLike) -> dict[str, np.ndarray]:
         raise ValueError(f"decision file {str(path)!r} does not exist")
     suffix = path.suffix.lower()
     if suffix == ".csv":
-        from dablib_fmi.workbench.runs import read_csv_table
+        from .runs import read_csv_table
 
         table = read_csv_table(path, what="decision file")
     elif suffix == ".parquet":
@@ -159,7 +159,7 @@ def _key_entry(key: dict, run_path: Path, run_id: str | None) -> dict:
 def _resolve(run_path: Path, table: dict, *, key: dict | None, fault, mode: str | None,
              t_on: float | None, t_hor: float | None):
     """Zone (benchmark, t_on, t_hor [s]), ids, and the fault strength of a run."""
-    from dablib_fmi.sim.scenarios import parse_fault, parse_mode
+    from ..sim.scenarios import parse_fault, parse_mode
 
     rec = _find_manifest_record(run_path)
     ids = {"run_id": run_path.stem, "scenario_id": run_path.stem, "fault": None, "mode": None,
@@ -211,7 +211,7 @@ def _resolve(run_path: Path, table: dict, *, key: dict | None, fault, mode: str 
     if "f" in table:
         fs = np.asarray(table["f"], dtype=np.float64)
     else:
-        from dablib_fmi.workbench.hidden import key_schedules
+        from .hidden import key_schedules
 
         scheds = key_schedules(entry)
         fs = np.array([sum(s.value(float(x)) for s in scheds) for x in t], dtype=np.float64)
@@ -241,7 +241,7 @@ def score_run(run: str | os.PathLike, decisions: str | os.PathLike, *,
     if "t" not in table:
         raise ValueError(f"run file {run_path.name} has no column 't'")
     if isinstance(key, (str, os.PathLike)):
-        from dablib_fmi.workbench.hidden import load_answer_key
+        from .hidden import load_answer_key
 
         key = load_answer_key(key)
     dec = read_decisions(decisions)
@@ -383,7 +383,7 @@ def aggregate(scores: Sequence[RunScore]) -> list[dict]:
 
 
 def _fault_title(fault: int | None) -> str:
-    from dablib_fmi.model.faults import FAULT_NAMES
+    from ..model.faults import FAULT_NAMES
 
     if not fault:
         return "NO FAULT (reference run)"
@@ -396,7 +396,7 @@ def summary_markdown(rows: Sequence[dict], title: str = "PICalc scores") -> str:
     Step I: one table per fault, indexes down, failure modes across ("S1-FF-fxx").  Custom
     and hidden scenarios: one table, a scenario per row, with the detection/isolation moments.
     """
-    from dablib_fmi.sim.scenarios import MODES
+    from ..sim.scenarios import MODES
 
     mode_titles = {"abrupt-small": "Abrupt small", "abrupt-medium": "Abrupt medium",
                    "abrupt-large": "Abrupt big", "incipient": "Incipient"}
@@ -439,7 +439,7 @@ def _cell(name: str, row: dict) -> str:
 
 def _run_files(data_dir: Path) -> list[Path]:
     if (data_dir / MANIFEST).is_file():
-        from dablib_fmi.workbench.manifest import iter_run_files
+        from .manifest import iter_run_files
 
         return [p for _, p in iter_run_files(data_dir)]
     files: dict[str, Path] = {}
@@ -486,7 +486,7 @@ def score_directory(data_dir: str | os.PathLike, decisions_dir: str | os.PathLik
                          f"runs of {str(data_dir)!r} (e.g. {runs[0].stem}.csv)")
     keydoc = None
     if key is not None:
-        from dablib_fmi.workbench.hidden import load_answer_key
+        from .hidden import load_answer_key
 
         keydoc = load_answer_key(key)
     scores = [score_run(by_stem[stem], decs[stem], key=keydoc) for stem in by_stem
@@ -502,7 +502,7 @@ def score_directory(data_dir: str | os.PathLike, decisions_dir: str | os.PathLik
     _write_text(paths["summary_csv"], _csv_text(summary, sum_cols))
     _write_text(paths["summary_md"], summary_markdown(summary))
     if plot:
-        from dablib_fmi.workbench.plots import plot_score
+        from .plots import plot_score
 
         for s in scores:
             paths[f"plot:{s.run_id}"] = plot_score(s, out / f"{s.run_id}.png")

@@ -1,0 +1,258 @@
+"""Loader of the dablib_fmi copy that every dablib-fmi FMU carries (interface.md §2.1).
+
+An FMU's ``resources/`` holds, beside its slave module and this file, the dablib_fmi sources it
+was built from (the model, the simulation and the FMI slave runtime) as the package folder
+``_dablib_fmi_<digest>/``; ``<digest>`` is :func:`bundle_digest` of that folder, recorded in
+``dablib_fmi_build.json``.  A host therefore needs only CPython >= 3.10 with numpy (and numba
+for speed): no dablib-fmi install and no source checkout.
+
+:func:`slave_base` (called by each slave module) does, once per process and FMU build:
+
+1. checks that numpy can be imported; if not, the FMU's slave class only logs one fmi2Error
+   line naming the package and the command that installs it;
+2. copies the bundled package, once per machine, into the user cache
+   ``$XDG_CACHE_HOME/dablib-fmi/models/<digest>/`` (default ``~/.cache``), under a file lock
+   (``fcntl``) so that concurrent first uses do not race, and checks the copy's digest.  Hosts
+   unpack an FMU into a new temporary folder each time; the fixed folder keeps numba's kernel
+   cache (and Python's byte code) valid from the second instantiation on;
+3. imports the copy under its private name ``_dablib_fmi_<digest>``: every import inside the
+   package is relative, so it never mixes with an installed ``dablib_fmi`` of another version
+   (or another FMU's copy) in the same process.
+
+Outside an FMU (``pythonfmu`` importing the slave from ``fmu_src/`` during ``dablib-fmi
+build``, where no ``dablib_fmi_build.json`` lies beside the slave), the installed dablib_fmi
+is used.
+
+This file is shipped into every FMU and may be imported by the slaves of FMUs built by
+other dablib-fmi versions in the same process (the module name is fixed), so its interface
+(:func:`slave_base`, :func:`pin_module`, :func:`bundle_digest`) must stay compatible.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import importlib.util
+import json
+import os
+import shutil
+import sys
+from types import ModuleType
+
+__all__ = ["BUILD_INFO", "BUNDLE_PREFIX", "bundle_digest", "cache_root", "digest_of",
+           "load_bundle", "pin_module", "slave_base"]
+
+#: Build information file beside the slave in resources/ (written by dablib_fmi.fmi.build).
+BUILD_INFO = "dablib_fmi_build.json"
+#: Name prefix of the bundled package folder and of its private module name.
+BUNDLE_PREFIX = "_dablib_fmi_"
+_COMPLETE = "COMPLETE"
+_KINDS = {"FmuSlave": ("fmi.slave", "FmuSlave"), "PlantSlave": ("fmi.plant", "PlantSlave")}
+
+
+def pin_module(module_globals: dict) -> None:
+    """Hold one extra reference to a slave module's ``__dict__``.
+
+    pythonfmu 0.7.0's native loader (``findClass``) releases the slave module's globals once
+    per fmi2Instantiate although it only borrowed them; the dictionary is then freed one
+    release too early during interpreter shutdown, which aborts the host process at exit
+    (a use-after-free, pythonfmu issue #229).  Every slave module calls this at module level;
+    the loader executes the module body once per instantiation, so each lost reference is
+    replaced and the dictionary simply stays alive until the process ends.  The reference is
+    a C-level one (not a container), so the cycle collector counts it as external.
+    """
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(module_globals))
+
+
+def digest_of(files: dict[str, bytes]) -> str:
+    """SHA-256 prefix (20 hex digits) over ``{relative path: bytes}``.
+
+    Each file contributes its ``/``-separated path, a NUL byte and its bytes, in sorted path
+    order.  The build computes the digest of the files it bundles with this function.
+    """
+    h = hashlib.sha256()
+    for rel in sorted(files):
+        h.update(rel.encode() + b"\0" + files[rel])
+    return h.hexdigest()[:20]
+
+
+def bundle_digest(folder: str) -> str:
+    """:func:`digest_of` the ``.py`` files below ``folder`` (``__pycache__`` skipped)."""
+    files = {}
+    for root, dirs, names in os.walk(folder):
+        dirs[:] = [d for d in dirs if d != "__pycache__"]
+        for name in names:
+            if name.endswith(".py"):
+                path = os.path.join(root, name)
+                with open(path, "rb") as fh:
+                    files[os.path.relpath(path, folder).replace(os.sep, "/")] = fh.read()
+    return digest_of(files)
+
+
+def cache_root() -> str:
+    """``$XDG_CACHE_HOME/dablib-fmi/models`` (default ``~/.cache/dablib-fmi/models``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "dablib-fmi", "models")
+
+
+class _Lock:
+    """An exclusive advisory lock on ``path`` (fcntl; no lock where fcntl is absent)."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def __enter__(self) -> _Lock:
+        self.fh = open(self.path, "a+b")  # noqa: SIM115 - closed in __exit__
+        try:
+            import fcntl
+
+            fcntl.flock(self.fh.fileno(), fcntl.LOCK_EX)
+        except ImportError:  # pragma: no cover - not POSIX
+            pass
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.fh.close()  # closing releases the lock
+
+
+def _materialize(src: str, digest: str) -> str:
+    """Copy the bundled package ``src`` into the user cache once; returns its folder there."""
+    name = BUNDLE_PREFIX + digest
+    root = cache_root()
+    target = os.path.join(root, digest)
+    marker = os.path.join(target, _COMPLETE)
+    if os.path.exists(marker):
+        return os.path.join(target, name)
+    os.makedirs(root, exist_ok=True)
+    with _Lock(os.path.join(root, f"{digest}.lock")):
+        if os.path.exists(marker):  # another process finished the copy meanwhile
+            return os.path.join(target, name)
+        tmp = os.path.join(root, f".{digest}.{os.getpid()}.tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(src, os.path.join(tmp, name),
+                        ignore=shutil.ignore_patterns("__pycache__"))
+        got = bundle_digest(os.path.join(tmp, name))
+        if got != digest:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise RuntimeError(f"the FMU's bundled model sources are damaged (digest {got}, "
+                               f"built as {digest}); rebuild the FMU with `dablib-fmi build`")
+        with open(os.path.join(tmp, _COMPLETE), "w", encoding="utf-8") as fh:
+            fh.write(digest + "\n")
+        shutil.rmtree(target, ignore_errors=True)  # a copy left half-done by a killed process
+        os.replace(tmp, target)
+    return os.path.join(target, name)
+
+
+def load_bundle(resources: str) -> ModuleType:
+    """Import the dablib_fmi copy of the FMU whose resources folder is ``resources``.
+
+    Returns the package module ``_dablib_fmi_<digest>`` (already imported: from
+    ``sys.modules``).  Raises ``RuntimeError`` with the reason if the FMU is damaged.
+    """
+    with open(os.path.join(resources, BUILD_INFO), encoding="utf-8") as fh:
+        info = json.load(fh)
+    digest = str(info.get("digest", ""))
+    name = BUNDLE_PREFIX + digest
+    mod = sys.modules.get(name)
+    if mod is not None:
+        return mod
+    src = os.path.join(resources, name)
+    if not os.path.isfile(os.path.join(src, "__init__.py")):
+        raise RuntimeError(f"{info.get('model', 'this')}.fmu carries no model sources "
+                           f"resources/{name}/ (built from dablib-fmi {info.get('version')} "
+                           f"(sources {digest})); rebuild the FMU with `dablib-fmi build`")
+    try:
+        folder = _materialize(src, digest)
+    except OSError:  # no writable user cache: import from the unpacked FMU (slower re-runs)
+        if bundle_digest(src) != digest:
+            raise RuntimeError(f"the FMU's bundled model sources are damaged (built as "
+                               f"{digest}); rebuild the FMU with `dablib-fmi build`") from None
+        folder = src
+    spec = importlib.util.spec_from_file_location(
+        name, os.path.join(folder, "__init__.py"), submodule_search_locations=[folder])
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    try:
+        spec.loader.exec_module(mod)
+    except BaseException:
+        for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
+            del sys.modules[key]
+        raise
+    return mod
+
+
+def _missing_package(exc: ImportError) -> str | None:
+    """The message for a missing required package, or None if ``exc`` is something else."""
+    missing = (exc.name or "").split(".")[0]
+    if missing not in ("numpy",):
+        return None
+    return (f"the Python package {missing} is missing: this FMU needs CPython >= 3.10 with "
+            f"numpy (and numba for speed); install it with `python3 -m pip install {missing}` "
+            f"into the Python at {sys.prefix} (Python {sys.version.split()[0]}): {exc}")
+
+
+def _unavailable(model: str, message: str) -> type:
+    """A slave class that refuses every call with ``message`` (fmi2Error, no traceback)."""
+    from pythonfmu import Fmi2Slave
+    from pythonfmu.enums import Fmi2Status
+
+    text = f"{model}: {message}"
+
+    class Unavailable(Fmi2Slave):
+        """Stands in for the slave when the FMU cannot run in this Python."""
+
+        def __init__(self, **kwargs) -> None:
+            super().__init__(**kwargs)
+            self.modelName = model
+
+        def _refuse(self, *args):
+            self.log(text, Fmi2Status.error)
+
+        def _zeros(self, vrs):
+            self._refuse()
+            return [0] * len(vrs)
+
+        setup_experiment = enter_initialization_mode = exit_initialization_mode = _refuse
+        terminate = set_real = set_integer = set_boolean = set_string = _refuse
+        get_real = get_integer = get_boolean = get_string = _zeros
+
+        def do_step(self, current_time, step_size) -> bool:
+            self._refuse()
+            return False
+
+        def _get_fmu_state(self) -> dict:
+            self._refuse()
+            return {}
+
+        def _set_fmu_state(self, state) -> None:
+            self._refuse()
+
+    return Unavailable
+
+
+def slave_base(slave_file: str, kind: str = "FmuSlave") -> type:
+    """The base class for the slave module at ``slave_file`` (``FmuSlave`` or ``PlantSlave``).
+
+    In an FMU (``dablib_fmi_build.json`` beside ``slave_file``) it comes from the FMU's own
+    dablib_fmi copy (:func:`load_bundle`); otherwise from the installed dablib_fmi.  When the
+    FMU cannot run here (numpy missing, damaged FMU) it is a class whose every call logs the
+    reason as one fmi2Error line.
+    """
+    module, attr = _KINDS[kind]
+    resources = os.path.dirname(os.path.abspath(slave_file))
+    model = os.path.basename(slave_file)
+    if not os.path.exists(os.path.join(resources, BUILD_INFO)):
+        pkg = importlib.import_module("dablib_fmi." + module)  # building: the installed one
+        return getattr(pkg, attr)
+    try:
+        with open(os.path.join(resources, BUILD_INFO), encoding="utf-8") as fh:
+            model = str(json.load(fh).get("model", model))
+        import numpy  # noqa: F401 - checked first: its absence gets a clear message
+
+        pkg = load_bundle(resources)
+        return getattr(importlib.import_module(f"{pkg.__name__}.{module}"), attr)
+    except ImportError as exc:
+        message = _missing_package(exc) or f"cannot import the model: {type(exc).__name__}: {exc}"
+    except Exception as exc:  # noqa: BLE001 - the host gets the reason, never a traceback
+        message = f"cannot load the model: {type(exc).__name__}: {exc}"
+    return _unavailable(model, message)
