@@ -27,7 +27,6 @@ import os
 import shutil
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import uuid
 import zipfile
@@ -203,17 +202,6 @@ fmi2ExitInitializationMode with fmi2Error and a log message.</p>
 """
 
 
-def _libpython() -> str:
-    """Path of the running interpreter's shared libpython ('' for a static build)."""
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    for name in (sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LDLIBRARY")):
-        if name and ".so" in name:
-            path = os.path.join(libdir, name)
-            if os.path.exists(path):
-                return path
-    return ""
-
-
 def _compile_shim(work: Path) -> Path:
     """Compile fmu_src/dablib_fmi_shim.c into a shared library in ``work``."""
     src = FMU_SRC / SHIM_SOURCE
@@ -222,10 +210,11 @@ def _compile_shim(work: Path) -> Path:
     if shutil.which(cc) is None:
         raise RuntimeError(f"dablib-fmi build needs a C compiler for {src.name}: '{cc}' not "
                            "found (install gcc, or set CC)")
-    lib = _libpython().replace("\\", "\\\\").replace('"', '\\"')
-    cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra",
-           f'-DDABLIB_LIBPYTHON="{lib}"', "-o", str(out), str(src), "-ldl", "-lpthread"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    # no path of this machine in the binary: it finds libpython at run time, and is
+    # compiled from its own folder and stripped (no source file name in a symbol table)
+    cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra", "-s",
+           "-o", str(out), src.name, "-ldl", "-lpthread", "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=src.parent)
     if proc.returncode != 0:
         raise RuntimeError(f"compiling {src.name} failed:\n{proc.stderr}")
     return out
@@ -286,7 +275,9 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
                                 "pythonfmu": _pythonfmu_version()}, indent=1) + "\n")
     raw = _pythonfmu_build(spec, work, info)
     with zipfile.ZipFile(raw) as zf:
-        members = {n: zf.read(n) for n in zf.namelist() if not n.endswith("/")}
+        # no binaries/win64: pythonfmu's unmodified DLL is untested here (docs/fmu.md)
+        members = {n: zf.read(n) for n in zf.namelist()
+                   if not n.endswith("/") and not n.startswith("binaries/win64/")}
     _check_pythonfmu_xml(spec, members.pop("modelDescription.xml"))
     so = f"binaries/linux64/{spec.name}.so"
     if so not in members:

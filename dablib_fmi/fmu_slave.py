@@ -15,7 +15,8 @@ and, on that path, releases its instance twice):
   normally; the FMU's native shim (``fmu_src/dablib_fmi_shim.c``) turns a call that logged an
   error into the return value fmi2Error;
 * bad parameters are refused at fmi2ExitInitializationMode, a communication step that is
-  not a multiple of ``step_size`` at fmi2DoStep; after an error every further step fails.
+  not a multiple of ``step_size`` (or too long) is refused at fmi2DoStep and changes nothing;
+  a failed initialisation or step puts the instance in error (kept by the shim).
 """
 
 from __future__ import annotations
@@ -44,6 +45,12 @@ __all__ = ["Var", "FmuSpec", "FMUS", "PLANT_FMUS", "BUILD_INFO", "FmuSlave", "pi
 
 #: Build information file in every FMU's resources/ (written by dablib_fmi.fmu_build).
 BUILD_INFO = "dablib_fmi_build.json"
+#: Log category of a refused call (state unchanged); the native shim reports it as
+#: fmi2Error with the category logStatusError and keeps the instance usable.
+REFUSED = "dablibRefused"
+#: Most solver steps in one fmi2DoStep: far above any real communication step (62 days at
+#: 0.0025 s); a larger one (1e20 s) would reach the numba kernel as a type error.
+MAX_STEPS = 2**31 - 1
 
 
 def source_digest() -> str:
@@ -519,17 +526,21 @@ class FmuSlave(Fmi2Slave):
         if eng is None:
             self._fail(self._error or "fmi2DoStep before a successful initialisation")
             return False
-        if self._error:
-            self._fail(self._error)
-            return False
+        # A refused step changes nothing and the next valid step proceeds: it is logged with
+        # the category REFUSED, which the native shim returns as fmi2Error without putting
+        # the instance in error (the shim keeps the FMI error state, fmu_src/dablib_fmi_shim.c).
         try:
             n = check_step(eng.step_size, step_size, "communication step size")
+            if n > MAX_STEPS:
+                raise ValueError(f"communication step size = {step_size!r} s is too long: at "
+                                 f"most {MAX_STEPS} steps of step_size = {eng.step_size!r} s "
+                                 f"({MAX_STEPS * eng.step_size:.6g} s) per fmi2DoStep")
         except ValueError as exc:
-            self._fail(str(exc))
+            self.log(f"{self.model}: {exc}", Fmi2Status.error, REFUSED)
             return False
         if abs(current_time - eng.time) > 1e-9 * max(1.0, abs(current_time)):
-            self._fail(f"communication point {current_time!r} s does not match the FMU time "
-                       f"{eng.time!r} s")
+            self.log(f"{self.model}: communication point {current_time!r} s does not match the "
+                     f"FMU time {eng.time!r} s", Fmi2Status.error, REFUSED)
             return False
         if self.spec.block != "DGen":
             self._set_engine_inputs()

@@ -1,17 +1,27 @@
 /*
  * A minimal native FMI 2.0 co-simulation host (no Python in the process), used by
- * tests/test_fmu.py to check that the dablib-fmi FMUs load libpython by themselves.
+ * tests/test_fmu.py and tests/test_fmu_native.py to check that the dablib-fmi FMUs find
+ * libpython by themselves, run from any folder, and follow the FMI error semantics.
  *
  *   fmi2_host EXTRACTED_FMU_DIR MODEL_ID N_STEPS VR_OUT [VR_INT VALUE]
  *
- * Instantiates the FMU, optionally sets one Integer parameter, initialises, takes N_STEPS
- * steps of 1 s and prints the Real output VR_OUT after each.  Exit code: 0 on success,
- * 10 + the fmi2Status of the first failing call.
+ * Instantiates the FMU (fmuResourceLocation: the folder's resources/ as a file URI with
+ * every byte outside [A-Za-z0-9/._~-] percent-encoded, as RFC 8089 asks), optionally sets
+ * one Integer parameter, initialises, takes N_STEPS steps of 1 s and prints the Real output
+ * VR_OUT after each.  Exit code: 0 on success, 10 + the fmi2Status of the first failing call.
+ *
+ * With FMI2_HOST_STEPS set (e.g. "1,0.001,1,T,1"), N_STEPS is ignored and the host runs that
+ * script instead, going on after failures: a number is an fmi2DoStep of that size from the
+ * current time (which advances only when the step returns fmi2OK), T is fmi2Terminate, R is
+ * fmi2Reset followed by a new initialisation.  Each action prints "ACTION -> STATUS [y]"
+ * (after "init -> STATUS" of fmi2ExitInitializationMode); the exit code is then 0.
+ * FMI2_HOST_LOGGING=1 instantiates with loggingOn; FMI2_HOST_URI overrides the URI.
  */
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 typedef void *Comp;
 typedef struct {
@@ -31,22 +41,37 @@ static void logger(void *env, const char *name, int status, const char *cat, con
     vprintf(msg, ap);
     printf("\n");
     va_end(ap);
+    fflush(stdout);
 }
 
 #define LOAD(var, name) *(void **)(&var) = dlsym(lib, name); if (!var) { printf("no %s\n", name); return 2; }
 #define CHECK(call) do { int st_ = (call); if (st_ > 1) { printf("%s -> status %d\n", #call, st_); return 10 + st_; } } while (0)
 
+static void file_uri(char *out, size_t n, const char *dir)
+{
+    static const char keep[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789/._~-";
+    size_t o = (size_t)snprintf(out, n, "file://");
+    char path[8300], abs[8192];
+    snprintf(path, sizeof path, "%s/resources", realpath(dir, abs) ? abs : dir);
+    for (const unsigned char *p = (const unsigned char *)path; *p && o + 4 < n; ++p) {
+        if (strchr(keep, *p)) out[o++] = (char)*p;
+        else o += (size_t)snprintf(out + o, n - o, "%%%02X", *p);
+    }
+    out[o] = '\0';
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 5) { fprintf(stderr, "usage: %s DIR ID N VR_OUT [VR_INT VALUE]\n", argv[0]); return 2; }
-    char path[4096], uri[4200];
+    char path[8192], uri[30000];
     snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", argv[1], argv[2]);
-    snprintf(uri, sizeof uri, "file://%s/resources", argv[1]);
+    file_uri(uri, sizeof uri, argv[1]);
+    if (getenv("FMI2_HOST_URI")) snprintf(uri, sizeof uri, "%s", getenv("FMI2_HOST_URI"));
     void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!lib) { printf("dlopen: %s\n", dlerror()); return 2; }
     Comp (*inst)(const char *, int, const char *, const char *, const Callbacks *, int, int);
     int (*setup)(Comp, int, double, double, int, double);
-    int (*enter)(Comp), (*exitm)(Comp), (*term)(Comp);
+    int (*enter)(Comp), (*exitm)(Comp), (*term)(Comp), (*reset)(Comp);
     int (*step)(Comp, double, double, int);
     int (*getr)(Comp, const unsigned *, size_t, double *);
     int (*seti)(Comp, const unsigned *, size_t, const int *);
@@ -54,9 +79,10 @@ int main(int argc, char **argv)
     LOAD(inst, "fmi2Instantiate"); LOAD(setup, "fmi2SetupExperiment");
     LOAD(enter, "fmi2EnterInitializationMode"); LOAD(exitm, "fmi2ExitInitializationMode");
     LOAD(term, "fmi2Terminate"); LOAD(step, "fmi2DoStep"); LOAD(getr, "fmi2GetReal");
-    LOAD(seti, "fmi2SetInteger"); LOAD(freei, "fmi2FreeInstance");
+    LOAD(seti, "fmi2SetInteger"); LOAD(freei, "fmi2FreeInstance"); LOAD(reset, "fmi2Reset");
     Callbacks cb = {logger, calloc, free, NULL, NULL};
-    Comp c = inst("native", 1, "", uri, &cb, 0, 0);
+    const char *logging = getenv("FMI2_HOST_LOGGING");
+    Comp c = inst("native", 1, "", uri, &cb, 0, logging && *logging == '1');
     if (!c) { printf("fmi2Instantiate failed\n"); return 14; }
     CHECK(setup(c, 0, 0.0, 0.0, 0, 0.0));
     CHECK(enter(c));
@@ -65,8 +91,37 @@ int main(int argc, char **argv)
         int value = atoi(argv[6]);
         CHECK(seti(c, &vr, 1, &value));
     }
-    CHECK(exitm(c));
     unsigned out = (unsigned)atoi(argv[4]);
+    const char *script = getenv("FMI2_HOST_STEPS");
+    if (!script) CHECK(exitm(c));
+    else printf("init -> %d\n", exitm(c));
+    if (script) {
+        char buf[4096];
+        snprintf(buf, sizeof buf, "%s", script);
+        double t = 0.0;
+        for (char *tok = strtok(buf, ","); tok; tok = strtok(NULL, ",")) {
+            if (strcmp(tok, "T") == 0) {
+                printf("T -> %d\n", term(c));
+            } else if (strcmp(tok, "R") == 0) {
+                int st = reset(c);
+                if (st <= 1) st = setup(c, 0, 0.0, 0.0, 0, 0.0);
+                if (st <= 1) st = enter(c);
+                if (st <= 1) st = exitm(c);
+                t = 0.0;
+                printf("R -> %d\n", st);
+            } else {
+                double h = strtod(tok, NULL), y = -1.0;
+                int st = step(c, t, h, 1);
+                int sg = getr(c, &out, 1, &y);
+                if (st == 0) t += h;
+                printf("%s -> %d %.17g %d\n", tok, st, y, sg);
+            }
+            fflush(stdout);
+        }
+        freei(c);
+        dlclose(lib);
+        return 0;
+    }
     for (int k = 0; k < atoi(argv[3]); ++k) {
         double y;
         CHECK(step(c, (double)k, 1.0, 1));
