@@ -317,9 +317,13 @@ def test_bad_communication_step_gives_fmi2error(fmus):
     with pytest.raises(FmuError, match=r"status 3 \(error\)[\s\S]*0.001 s is not an integer "
                                        r"multiple of step_size = 0.0025 s"):
         r.step(0.0, 0.001)
-    with pytest.raises(FmuError, match="status 3"):  # and stays failed
-        r.step(0.0, 1.0)
+    r.step(0.0, 1.0)  # a refused step changes nothing: the next valid step proceeds ...
+    got = r.get()
     r.close()
+    ref = Runner(fmus["ACT"], {})
+    ref.step(0.0, 1.0)
+    assert _bits(got) == _bits(ref.get())  # ... from the unchanged state
+    ref.close()
 
 
 def test_nonzero_start_time_is_an_error(fmus):
