@@ -48,6 +48,10 @@ BUILD_INFO = "dablib_fmi_build.json"
 BUNDLE_PREFIX = "_dablib_fmi_"
 _COMPLETE = "COMPLETE"
 _KINDS = {"FmuSlave": ("fmi.slave", "FmuSlave"), "PlantSlave": ("fmi.plant", "PlantSlave")}
+#: slave_base's answers.  pythonfmu executes a slave module's body again at every
+#: instantiation, in the module's first globals (so with the ``__file__`` of the first unpack,
+#: which the host may have deleted since): the first answer stays.
+_BASES: dict[tuple[str, str], type] = {}
 
 
 def pin_module(module_globals: dict) -> None:
@@ -238,6 +242,13 @@ def slave_base(slave_file: str, kind: str = "FmuSlave") -> type:
     FMU cannot run here (numpy missing, damaged FMU) it is a class whose every call logs the
     reason as one fmi2Error line.
     """
+    key = (os.path.abspath(slave_file), kind)
+    if key not in _BASES:
+        _BASES[key] = _slave_base(slave_file, kind)
+    return _BASES[key]
+
+
+def _slave_base(slave_file: str, kind: str) -> type:
     module, attr = _KINDS[kind]
     resources = os.path.dirname(os.path.abspath(slave_file))
     model = os.path.basename(slave_file)

@@ -66,15 +66,6 @@ INTERFACE = {
 BLOCK = {"ACT": "Act", "ExtAct": "ExtAct", "ProcAct": "ProcAct"}
 
 
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory) -> dict[str, Path]:
-    out = tmp_path_factory.mktemp("dist")
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--out", str(out)],
-                          capture_output=True, text=True, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
-    return {n: out / f"{n}.fmu" for n in INTERFACE}
-
-
 def _bits(a) -> bytes:
     return np.ascontiguousarray(np.asarray(a, dtype=np.float64)).tobytes()
 

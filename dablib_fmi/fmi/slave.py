@@ -12,7 +12,8 @@ and, on that path, releases its instance twice):
   normally; the FMU's native shim (``fmu_src/dablib_fmi_shim.c``) turns a call that logged an
   error into the return value fmi2Error;
 * bad parameters are refused at fmi2ExitInitializationMode, a communication step that is
-  not a multiple of ``step_size`` at fmi2DoStep; after an error every further step fails;
+  not a multiple of ``step_size`` (or too long) is refused at fmi2DoStep and changes nothing;
+  a failed initialisation or step puts the instance in error (kept by the shim);
 * fmi2DeSerializeFMUstate refuses bytes that are not a state of this FMU build (format tag,
   model identifier, GUID, version, array shapes) with fmi2Error and leaves the instance as
   it was.
@@ -23,9 +24,11 @@ private name ``_dablib_fmi_<digest>`` (fmu_src/dablib_fmi_boot.py, interface.md 
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import re
+import weakref
 from typing import Any, ClassVar
 
 import numpy as np
@@ -41,8 +44,14 @@ from ..sim.engine import Engine, check_step
 from ..sim.scenarios import MODES, scenario
 from .variables import BUILD_INFO, FMUS, Var
 
-__all__ = ["FmuSlave", "STATE_FORMAT", "INTERPRETED_SLOWDOWN"]
+__all__ = ["FmuSlave", "INTERPRETED_SLOWDOWN", "MAX_STEPS", "REFUSED", "STATE_FORMAT"]
 
+#: Log category of a refused call (state unchanged); the native shim reports it as
+#: fmi2Error with the category logStatusError and keeps the instance usable.
+REFUSED = "dablibRefused"
+#: Most solver steps in one fmi2DoStep: far above any real communication step (62 days at
+#: 0.0025 s); a larger one (1e20 s) would reach the numba kernel as a type error.
+MAX_STEPS = 2**31 - 1
 #: Format tag of the serialised FMU states (fmi2SerializeFMUstate).
 STATE_FORMAT = "dablib-fmi FMU state 1"
 #: The top-level name of this copy of the package (``_dablib_fmi_<digest>`` inside an FMU).
@@ -107,6 +116,7 @@ class FmuSlave(Fmi2Slave):
         self._faults = [f"f[{i}]" for i in range(1, N_FAULTS + 1)]
         self._build_error = self._check_build(kwargs.get("resources"))
         self._guid = self._read_guid(kwargs.get("resources"))
+        _INSTANCES.add(self)
 
     # ---- variables ----
     def _getter(self, name: str):
@@ -245,17 +255,21 @@ class FmuSlave(Fmi2Slave):
         if eng is None:
             self._fail(self._error or "fmi2DoStep before a successful initialisation")
             return False
-        if self._error:
-            self._fail(self._error)
-            return False
+        # A refused step changes nothing and the next valid step proceeds: it is logged with
+        # the category REFUSED, which the native shim returns as fmi2Error without putting
+        # the instance in error (the shim keeps the FMI error state, fmu_src/dablib_fmi_shim.c).
         try:
             n = check_step(eng.step_size, step_size, "communication step size")
+            if n > MAX_STEPS:
+                raise ValueError(f"communication step size = {step_size!r} s is too long: at "
+                                 f"most {MAX_STEPS} steps of step_size = {eng.step_size!r} s "
+                                 f"({MAX_STEPS * eng.step_size:.6g} s) per fmi2DoStep")
         except ValueError as exc:
-            self._fail(str(exc))
+            self.log(f"{self.model}: {exc}", Fmi2Status.error, REFUSED)
             return False
         if abs(current_time - eng.time) > 1e-9 * max(1.0, abs(current_time)):
-            self._fail(f"communication point {current_time!r} s does not match the FMU time "
-                       f"{eng.time!r} s")
+            self.log(f"{self.model}: communication point {current_time!r} s does not match the "
+                     f"FMU time {eng.time!r} s", Fmi2Status.error, REFUSED)
             return False
         if self.spec.block != "DGen":
             self._set_engine_inputs()
@@ -323,18 +337,27 @@ class FmuSlave(Fmi2Slave):
 
     @guarded(lambda: {})
     def _get_fmu_state(self) -> dict:
-        """fmi2GetFMUstate: variables, status and the simulation state (JSON-able)."""
+        """fmi2GetFMUstate: variables, status and the simulation state (JSON-able), under a
+        header naming the format, this FMU (model identifier, GUID) and the version."""
         state: dict[str, Any] = {"values": dict(self._v), "error": self._error,
                                  "running": self._running}
         state.update(self._simulation_state())
-        return state
+        return {"format": STATE_FORMAT, "model": self.model, "guid": self._guid,
+                "version": __version__, "state": state}
 
     @guarded(None)
-    def _set_fmu_state(self, state: dict) -> None:
-        """fmi2SetFMUstate: restore a state of :meth:`_get_fmu_state` bit for bit."""
-        if not isinstance(state, dict) or "values" not in state:
-            self._fail(f"fmi2SetFMUstate: not a state of this FMU ({state!r:.80})")
+    def _set_fmu_state(self, doc: dict) -> None:
+        """fmi2SetFMUstate: restore a state of :meth:`_get_fmu_state` bit for bit.
+
+        A state that is not one of this FMU is refused (fmi2Error, the instance unchanged).
+        """
+        why = doc.get("refused") if isinstance(doc, dict) else None
+        why = why or self._state_mismatch(doc)
+        if why:
+            self.log(f"{self.model}: fmi2SetFMUstate refused: {why}", Fmi2Status.error,
+                     REFUSED)
             return
+        state = doc["state"]
         self._v.update(state["values"])
         self._error = state["error"]
         self._running = state["running"]
@@ -364,17 +387,21 @@ class FmuSlave(Fmi2Slave):
         if self.spec.block == "DGen":
             self._held = np.array(state["held"], dtype=np.float64)
 
-    def _fmu_state_to_bytes(self, state: dict) -> bytes:
-        """fmi2SerializeFMUstate: JSON (floats repr-exact) with a header naming this FMU."""
-        return json.dumps({"format": STATE_FORMAT, "model": self.model, "guid": self._guid,
-                           "version": __version__, "state": state}).encode("utf-8")
+    @staticmethod
+    def _fmu_state_to_bytes(doc: dict) -> bytes:
+        """fmi2SerializeFMUstate: JSON (floats repr-exact) of the :meth:`_get_fmu_state` doc."""
+        return json.dumps(doc).encode("utf-8")
 
-    def _fmu_state_from_bytes(self, data: bytes) -> dict:
+    @classmethod
+    def _fmu_state_from_bytes(cls, data: bytes) -> dict:
         """fmi2DeSerializeFMUstate: the state, after checking that it is one of this FMU.
 
-        Refused with fmi2Error (the instance is left unchanged; the returned state is
-        refused again by fmi2SetFMUstate): bytes that are not JSON, another format tag,
-        another model identifier, GUID or dablib-fmi version, or arrays of other shapes.
+        pythonfmu calls this on the slave class, not on the instance.  Refused with fmi2Error
+        (the instance is left unchanged; fmi2SetFMUstate refuses the result again): bytes that
+        are not JSON, another format tag, another model identifier, GUID or dablib-fmi
+        version, or arrays of other shapes.  The check and its message need the instance (its
+        GUID and log): with one live instance of this FMU in the process it is made here;
+        with several, which one called is unknown, and fmi2SetFMUstate makes it.
         """
         try:
             why = None
@@ -382,15 +409,24 @@ class FmuSlave(Fmi2Slave):
                 doc = json.loads(bytes(data).decode("utf-8"))
             except (UnicodeDecodeError, ValueError):
                 doc, why = None, f"not a serialised FMU state ({len(data)} bytes of garbage)"
+            live = cls._live_instances()
+            if why is None and len(live) == 1:
+                why = live[0]._state_mismatch(doc)
             if why is None:
-                why = self._state_mismatch(doc)
-            if why is None:
-                return doc["state"]
-            self.log(f"{self.model}: fmi2DeSerializeFMUstate refused: {why}", Fmi2Status.error)
+                return doc  # a state of this FMU, or left to fmi2SetFMUstate to check
+            if len(live) == 1:
+                live[0].log(f"{live[0].model}: fmi2DeSerializeFMUstate refused: {why}",
+                            Fmi2Status.error, REFUSED)
+            return {"refused": why}
         except Exception as exc:  # noqa: BLE001 - must not raise into the native wrapper
-            self.log(f"{self.model}: fmi2DeSerializeFMUstate refused: {type(exc).__name__}: "
-                     f"{exc}", Fmi2Status.error)
-        return {"invalid": True}
+            return {"refused": f"{type(exc).__name__}: {exc}"}
+
+    @classmethod
+    def _live_instances(cls) -> list:
+        """The live instances of this slave class in the process."""
+        if sum(1 for i in list(_INSTANCES) if type(i) is cls) > 1:
+            gc.collect()  # freed instances may wait in a reference cycle (hold none here)
+        return [i for i in list(_INSTANCES) if type(i) is cls]
 
     def _state_mismatch(self, doc: Any) -> str | None:
         """Why ``doc`` (a decoded serialised state) is not a state of this FMU; None if it is."""
@@ -436,6 +472,8 @@ class FmuSlave(Fmi2Slave):
 
 
 _ENGINE_SHAPES: dict[str, tuple] = {}
+#: The live slave instances of this process (fmi2DeSerializeFMUstate finds its caller here).
+_INSTANCES: weakref.WeakSet = weakref.WeakSet()
 
 
 def _reference_engine(block: str) -> Engine:

@@ -1,0 +1,370 @@
+"""FMUs that travel (issue 11, interface.md §2.1): an FMU carries its model sources and runs
+where only CPython with numpy (and numba) is installed.
+
+The FMUs come from the session fixture ``fmus`` (tests/conftest.py).  The FMU runs here are
+subprocesses driven by :data:`HOST_SCRIPT`, which needs nothing but fmpy and numpy, so the same
+script runs in this test environment and in a fresh venv without dablib-fmi.  References are
+the core's outputs computed in this process; outputs are compared bit for bit.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("fmpy")
+pytest.importorskip("pythonfmu")
+
+from test_fmu import PARAMS, Runner, _bits, _inputs, _outs, _reference  # noqa: E402
+
+from dablib_fmi import dgen  # noqa: E402
+from dablib_fmi.fmi.host import FmuError  # noqa: E402
+from dablib_fmi.sim.engine import DEFAULT_SEEDS  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The kernel cache of this machine: tests that move XDG_CACHE_HOME keep it (no recompiles).
+_NUMBA_CACHE = os.environ.get("NUMBA_CACHE_DIR") or str(Path(
+    os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "dablib-fmi" / "numba")
+
+#: Runs one FMU with fmpy's FMI 2.0 API: ``python HOST_SCRIPT FMU SPEC.json OUT.json``.
+#: SPEC: params {name: value}, inputs [per step {name: value}], dt [s], preimport (import an
+#: installed dablib_fmi first).  OUT: rows (outputs after init and after each step, as IEEE
+#: bit patterns), log, the times of instantiate / initialisation / first step [s], modules.
+HOST_SCRIPT = r'''
+import json, struct, sys, time
+t_start = time.perf_counter()
+spec = json.load(open(sys.argv[2], encoding="utf-8"))
+pre = None
+if spec.get("preimport"):
+    import dablib_fmi
+    from dablib_fmi.sim.engine import DEFAULT_SEEDS
+    pre = {"file": dablib_fmi.__file__, "version": dablib_fmi.__version__,
+           "seeds": DEFAULT_SEEDS}
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                       fmi2CallbackLoggerTYPE, free)
+path = sys.argv[1]
+md = read_model_description(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+types = {v.name: v.type for v in md.modelVariables}
+outs = [v.name for v in md.modelVariables if v.causality == "output"]
+log = []
+def logger(env, name, status, category, message):
+    log.append([status, message.decode("utf-8", "replace")])
+cb = fmi2CallbackFunctions()
+cb.logger = fmi2CallbackLoggerTYPE(logger)
+cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+                modelIdentifier=md.coSimulation.modelIdentifier, instanceName="colleague")
+def put(values):
+    for name, value in values.items():
+        if name == "f":
+            fmu.setReal([vr[f"f[{i}]"] for i in range(1, 20)], value)
+        elif types[name] == "Real":
+            fmu.setReal([vr[name]], [value])
+        elif types[name] == "Integer":
+            fmu.setInteger([vr[name]], [value])
+        else:
+            fmu.setBoolean([vr[name]], [value])
+def row():
+    return [struct.unpack("<q", struct.pack("<d", x))[0]
+            for x in fmu.getReal([vr[o] for o in outs])]
+result = {"pre": pre, "log": log, "rows": []}
+try:
+    t0 = time.perf_counter()
+    fmu.instantiate(callbacks=cb)
+    t1 = time.perf_counter()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    put(spec["params"])
+    if spec["inputs"]:
+        put(spec["inputs"][0])
+    fmu.exitInitializationMode()
+    t2 = time.perf_counter()
+    result["rows"].append(row())
+    n = spec.get("steps", len(spec["inputs"]))
+    for i in range(n):
+        if spec["inputs"]:
+            put(spec["inputs"][i])
+        fmu.doStep(i * spec["dt"], spec["dt"])
+        if i == 0:
+            t3 = time.perf_counter()
+        result["rows"].append(row())
+    result["times"] = {"process_to_instantiate": t0 - t_start, "instantiate": t1 - t0,
+                       "initialise": t2 - t1, "first_step": t3 - t2}
+    fmu.terminate()
+    fmu.freeInstance()
+except Exception as exc:
+    result["error"] = f"{type(exc).__name__}: {exc}"
+result["modules"] = sorted(m for m in sys.modules if "dablib" in m)
+json.dump(result, open(sys.argv[3], "w", encoding="utf-8"))
+'''
+
+
+def _host(python: str, fmu: Path, spec: dict, work: Path, env: dict | None = None,
+          timeout: float = 900) -> dict:
+    """Run :data:`HOST_SCRIPT` with ``python`` on ``fmu``; returns its result."""
+    work.mkdir(parents=True, exist_ok=True)
+    script, spec_file, out = work / "host.py", work / "spec.json", work / "out.json"
+    script.write_text(HOST_SCRIPT, encoding="utf-8")
+    spec_file.write_text(json.dumps(spec), encoding="utf-8")
+    proc = subprocess.run([python, str(script), str(fmu), str(spec_file), str(out)], cwd=work,
+                          env=env, capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    res = json.loads(out.read_text(encoding="utf-8"))
+    res["stderr"] = proc.stderr
+    return res
+
+
+def _floats(rows: list[list[int]]) -> np.ndarray:
+    return np.array(rows, dtype=np.int64).view(np.float64)
+
+
+def _act_spec(t_stop: int, **extra) -> dict:
+    """ACT with the PARAMS fault and the time-varying inputs of test_fmu, 1 s steps."""
+    return {"params": dict(PARAMS), "dt": 1.0,
+            "inputs": [_inputs(float(i), "Act") for i in range(t_stop)], **extra}
+
+
+def _act_reference(t_stop: int) -> np.ndarray:
+    return _reference("Act", PARAMS, 1.0, float(t_stop), _outs("ACT"), True)
+
+
+def _dgen_reference(t_stop: int) -> np.ndarray:
+    data = dgen(13, "incipient", t_stop).data
+    return np.column_stack([data[c] for c in data.dtype.names if c != "t"])
+
+
+def _env(**extra: str) -> dict:
+    """This environment without PYTHON* variables, plus ``extra``."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
+    env.update(extra)
+    return env
+
+
+def _digest(folder: Path) -> str:
+    """interface.md §2.1's model digest, written out: SHA-256 over path NUL bytes, sorted."""
+    h = hashlib.sha256()
+    for path in sorted(folder.rglob("*.py"), key=lambda p: p.relative_to(folder).as_posix()):
+        h.update(path.relative_to(folder).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()[:20]
+
+
+# ---- what the FMU carries ----
+def test_fmu_carries_its_model_sources(fmus, tmp_path):
+    with zipfile.ZipFile(fmus["ACT"]) as zf:
+        zf.extractall(tmp_path)
+    res = tmp_path / "resources"
+    info = json.loads((res / "dablib_fmi_build.json").read_text())
+    bundle = res / f"_dablib_fmi_{info['digest']}"
+    assert _digest(bundle) == info["digest"]
+    rel = {p.relative_to(bundle).as_posix() for p in bundle.rglob("*.py")}
+    assert {"model/kernel.py", "sim/engine.py", "fmi/slave.py", "__init__.py"} <= rel
+    assert not any(r.startswith(("workbench/", "cli")) or r == "fmi/build.py" for r in rel)
+    for r in rel:  # the bundled sources are the package's, byte for byte
+        assert (bundle / r).read_bytes() == (ROOT / "dablib_fmi" / r).read_bytes()
+    reqs = (res / "requirements.txt").read_text().split()
+    assert [r.split(">=")[0] for r in reqs] == ["numpy", "numba"]
+    doc = (tmp_path / "documentation" / "index.html").read_text()
+    assert "numpy" in doc and "numba" in doc and "python3 -m pip install numpy numba" in doc
+    assert (res / "dablib_fmi_boot.py").is_file()
+
+
+# ---- an installed dablib-fmi of another version in the same process ----
+def test_installed_other_version_does_not_mix(fmus, tmp_path):
+    site = tmp_path / "site"
+    shutil.copytree(ROOT / "dablib_fmi", site / "dablib_fmi",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    init = site / "dablib_fmi" / "__init__.py"
+    init.write_text(init.read_text().replace('__version__ = "0.1.0"', '__version__ = "9.9.9"'))
+    eng = site / "dablib_fmi" / "sim" / "engine.py"
+    text = eng.read_text()
+    first = str(DEFAULT_SEEDS[next(iter(DEFAULT_SEEDS))])
+    assert f": {first}," in text
+    eng.write_text(text.replace(f": {first},", f": {int(first) + 1},", 1))
+    got = _host(sys.executable, fmus["ACT"], _act_spec(6, preimport=True), tmp_path / "run",
+                _env(PYTHONPATH=str(site)))
+    assert "error" not in got, got
+    assert got["pre"]["version"] == "9.9.9"  # the other version was imported first
+    assert got["pre"]["file"].startswith(str(site))
+    assert got["pre"]["seeds"] != {k: v for k, v in DEFAULT_SEEDS.items()}
+    assert _bits(_floats(got["rows"])) == _bits(_act_reference(6))  # the FMU's own model
+    assert any(m.startswith("_dablib_fmi_") for m in got["modules"])
+    # the changed seeds would change the noise: a mixed run could not have matched
+    alt = dict(PARAMS, seed_CV=got["pre"]["seeds"]["CV"])
+    other = _reference("Act", alt, 1.0, 6.0, _outs("ACT"), True)
+    assert _bits(other) != _bits(_act_reference(6))
+
+
+# ---- the copy in the user cache ----
+def test_concurrent_first_uses_copy_once(fmus, tmp_path):
+    with zipfile.ZipFile(fmus["DGen"]) as zf:
+        zf.extractall(tmp_path / "fmu")
+    res = tmp_path / "fmu" / "resources"
+    digest = json.loads((res / "dablib_fmi_build.json").read_text())["digest"]
+    code = ("import sys, time; sys.path.insert(0, sys.argv[1]); import dablib_fmi_boot as b; "
+            "time.sleep(max(0.0, float(sys.argv[3]) - time.time())); "
+            f"print(b._materialize(sys.argv[2], {digest!r}))")
+    cache = tmp_path / "xdg"
+    start = f"{time.time() + 2.0}"
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(res),
+                               str(res / f"_dablib_fmi_{digest}"), start],
+                              env=_env(XDG_CACHE_HOME=str(cache)), stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(6)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert [p.returncode for p in procs] == [0] * 6, outs
+    models = cache / "dablib-fmi" / "models"
+    target = models / digest / f"_dablib_fmi_{digest}"
+    assert {o.strip() for o, _ in outs} == {str(target)}
+    assert sorted(p.name for p in models.iterdir()) == [digest, f"{digest}.lock"]
+    assert (models / digest / "COMPLETE").read_text().strip() == digest
+    assert _digest(target) == digest
+
+
+def test_second_unpack_imports_from_the_cache_copy(fmus, tmp_path):
+    spec = {"params": {"fault": 13, "mode": 4}, "dt": 1.0, "inputs": [], "steps": 3}
+    env = _env(XDG_CACHE_HOME=str(tmp_path / "xdg"), NUMBA_CACHE_DIR=_NUMBA_CACHE)
+    for k in range(2):  # fmpy extracts into a new temporary folder each time
+        got = _host(sys.executable, fmus["DGen"], spec, tmp_path / f"run{k}", env)
+        assert "error" not in got, got
+        assert _bits(_floats(got["rows"])) == _bits(_dgen_reference(3))
+    copies = list((tmp_path / "xdg" / "dablib-fmi" / "models").glob("*/_dablib_fmi_*"))
+    assert len(copies) == 1 and (copies[0] / "model" / "__pycache__").is_dir()
+
+
+# ---- a host without numba, without numpy ----
+_BLOCK_IMPORT = '''
+import sys
+class _Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in {BLOCKED!r}:
+            raise ModuleNotFoundError(f"No module named {{name!r}}", name=name)
+sys.meta_path.insert(0, _Block())
+'''
+
+
+def _blocker(folder: Path, *names: str) -> Path:
+    """A folder whose sitecustomize.py makes ``names`` unimportable."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "sitecustomize.py").write_text(_BLOCK_IMPORT.format(BLOCKED=set(names)))
+    return folder
+
+
+def test_without_numba_runs_interpreted_with_a_warning(fmus, tmp_path):
+    block = _blocker(tmp_path / "block", "numba", "llvmlite")
+    got = _host(sys.executable, fmus["ACT"], _act_spec(2), tmp_path / "run",
+                _env(PYTHONPATH=str(block), XDG_CACHE_HOME=str(tmp_path / "xdg")))
+    assert "error" not in got, got
+    assert _bits(_floats(got["rows"])) == _bits(_act_reference(2))  # the same bits, slowly
+    warnings = [m for s, m in got["log"] if s == 1]
+    assert len(warnings) == 1, got["log"]
+    assert "numba is not available (ModuleNotFoundError: No module named 'numba')" in warnings[0]
+    assert "about 400 times slower" in warnings[0]
+    assert "python3 -m pip install numba" in warnings[0]
+
+
+def test_without_numpy_one_clear_error(fmus, tmp_path):
+    """A native host whose Python has no numpy: one fmi2Error line, no traceback."""
+    cc = shutil.which(os.environ.get("CC", "cc"))
+    if cc is None:
+        pytest.skip("no C compiler for the native test host")
+    host = tmp_path / "fmi2_host"
+    subprocess.run([cc, "-O1", "-o", str(host), str(ROOT / "tests/data/fmi2_host.c"), "-ldl"],
+                   check=True)
+    with zipfile.ZipFile(fmus["ACT"]) as zf:
+        zf.extractall(tmp_path / "act")
+    block = _blocker(tmp_path / "block", "numpy")
+    env = _env(PYTHONPATH=str(block), XDG_CACHE_HOME=str(tmp_path / "xdg"),
+               NUMBA_CACHE_DIR=_NUMBA_CACHE)
+    proc = subprocess.run([str(host), str(tmp_path / "act"), "ACT", "2", "0"], env=env,
+                          capture_output=True, text=True, timeout=300)
+    text = proc.stdout + proc.stderr
+    assert proc.returncode == 13, text  # 10 + fmi2Error, at the first call
+    lines = [x for x in text.splitlines() if "numpy" in x]
+    assert len(lines) == 1, text
+    assert "the Python package numpy is missing" in lines[0]
+    assert "python3 -m pip install numpy" in lines[0]
+    assert "Traceback" not in text
+
+
+# ---- fmi2DeSerializeFMUstate ----
+def _blob(fmus, name: str) -> bytes:
+    r = Runner(fmus[name], dict(PARAMS))
+    r.step(0.0, 1.0)
+    state = r.fmu.getFMUstate()
+    blob = bytes(r.fmu.serializeFMUstate(state))
+    r.fmu.freeFMUstate(state)
+    r.close()
+    return blob
+
+
+@pytest.mark.parametrize("case,message", [
+    ("garbage", "not a serialised FMU state (64 bytes of garbage)"),
+    ("truncated", "not a serialised FMU state"),
+    ("ACT into ExtAct", "a state of model 'ACT', this FMU has model 'ExtAct' (another FMU's"),
+    ("other GUID", "a state of guid '{00000000-0000-0000-0000-000000000000}'"),
+    ("other version", "a state of version '0.0.1', this FMU has version"),
+    ("other tag", "format tag 'something else'"),
+    ("shape", "engine state array 0 has the shape"),
+])
+def test_deserialize_refuses_states_of_others(fmus, case, message):
+    target = "ExtAct" if case == "ACT into ExtAct" else "ACT"
+    blob = _blob(fmus, "ACT")
+    doc = json.loads(blob)
+    assert doc["format"] == "dablib-fmi FMU state 1" and doc["model"] == "ACT"
+    if case == "garbage":
+        data = bytes(range(64))
+    elif case == "truncated":
+        data = blob[: len(blob) // 2]
+    elif case == "ACT into ExtAct":
+        data = blob
+    else:
+        if case == "other GUID":
+            doc["guid"] = "{00000000-0000-0000-0000-000000000000}"
+        elif case == "other version":
+            doc["version"] = "0.0.1"
+        elif case == "other tag":
+            doc["format"] = "something else"
+        else:
+            doc["state"]["engine"][0] = doc["state"]["engine"][0][:-1]
+        data = json.dumps(doc).encode()
+    r = Runner(fmus[target], dict(PARAMS))
+    r.step(0.0, 1.0)
+    before = r.get()
+    with pytest.raises(FmuError, match="status 3") as info:
+        r.session.call("deserialize", r.fmu.deSerializeFMUstate, data)
+    assert f"fmi2DeSerializeFMUstate refused: {message}" in str(info.value)
+    assert r.get() == before  # the instance is unchanged and goes on
+    r.step(1.0, 1.0)
+    r.close()
+
+
+def test_deserialized_own_state_still_restores(fmus):
+    blob = _blob(fmus, "ACT")
+    r = Runner(fmus["ACT"], dict(PARAMS))
+    for k in range(3):
+        r.set(_inputs(float(k), "Act"))
+        r.step(float(k), 1.0)
+    r.fmu.setFMUstate(r.fmu.deSerializeFMUstate(blob))
+    r.set(_inputs(1.0, "Act"))
+    r.step(1.0, 1.0)
+    got = r.get()
+    r.close()
+    ref = Runner(fmus["ACT"], dict(PARAMS))
+    ref.step(0.0, 1.0)
+    ref.set(_inputs(1.0, "Act"))
+    ref.step(1.0, 1.0)
+    assert _bits(got) == _bits(ref.get())
+    ref.close()
