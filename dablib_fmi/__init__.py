@@ -14,8 +14,7 @@ from .model.faults import FaultSchedule
 from .sim.blocks import Inputs, act, cordgen, dgen, extact, procact
 from .sim.engine import Engine, Result
 from .sim.scenarios import MODES, all_scenarios, scenario, valid_modes
-
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "Engine",

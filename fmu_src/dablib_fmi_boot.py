@@ -47,7 +47,8 @@ BUILD_INFO = "dablib_fmi_build.json"
 #: Name prefix of the bundled package folder and of its private module name.
 BUNDLE_PREFIX = "_dablib_fmi_"
 _COMPLETE = "COMPLETE"
-_KINDS = {"FmuSlave": ("fmi.slave", "FmuSlave"), "PlantSlave": ("fmi.plant", "PlantSlave")}
+_KINDS = {"FmuSlave": ("fmi.slave", "FmuSlave"), "DGenSlave": ("fmi.slave", "DGenSlave"),
+          "PlantSlave": ("fmi.plant", "PlantSlave")}
 #: slave_base's answers.  pythonfmu executes a slave module's body again at every
 #: instantiation, in the module's first globals (so with the ``__file__`` of the first unpack,
 #: which the host may have deleted since): the first answer stays.
@@ -235,7 +236,8 @@ def _unavailable(model: str, message: str) -> type:
 
 
 def slave_base(slave_file: str, kind: str = "FmuSlave") -> type:
-    """The base class for the slave module at ``slave_file`` (``FmuSlave`` or ``PlantSlave``).
+    """The base class for the slave module at ``slave_file`` (``kind``: ``FmuSlave``,
+    ``DGenSlave`` or ``PlantSlave``).
 
     In an FMU (``dablib_fmi_build.json`` beside ``slave_file``) it comes from the FMU's own
     dablib_fmi copy (:func:`load_bundle`); otherwise from the installed dablib_fmi.  When the

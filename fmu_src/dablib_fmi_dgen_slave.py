@@ -10,7 +10,7 @@ from dablib_fmi_boot import pin_module, slave_base
 pin_module(globals())  # works around pythonfmu 0.7.0's exit crash, see pin_module
 
 
-class DGen(slave_base(__file__)):
+class DGen(slave_base(__file__, "DGenSlave")):
     """FMI 2.0 co-simulation slave DGen (interface.md §2)."""
 
     model = "DGen"

@@ -37,8 +37,9 @@ _NUMBA_CACHE = os.environ.get("NUMBA_CACHE_DIR") or str(Path(
     os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "dablib-fmi" / "numba")
 
 #: Runs one FMU with fmpy's FMI 2.0 API: ``python HOST_SCRIPT FMU SPEC.json OUT.json``.
-#: SPEC: params {name: value}, inputs [per step {name: value}], dt [s], preimport (import an
-#: installed dablib_fmi first).  OUT: rows (outputs after init and after each step, as IEEE
+#: SPEC: params {name: value}, inputs [per step {name: value}], dt [s], steps (without
+#: inputs), unzipdir (default: a new temporary folder), preimport (import an installed
+#: dablib_fmi first).  OUT: rows (outputs after init and after each step, as IEEE
 #: bit patterns), log, the times of instantiate / initialisation / first step [s], modules.
 HOST_SCRIPT = r'''
 import json, struct, sys, time
@@ -66,7 +67,8 @@ cb = fmi2CallbackFunctions()
 cb.logger = fmi2CallbackLoggerTYPE(logger)
 cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
 cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+unzipdir = extract(path, spec["unzipdir"]) if spec.get("unzipdir") else extract(path)
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName="colleague")
 def put(values):
     for name, value in values.items():
@@ -124,7 +126,7 @@ def _host(python: str, fmu: Path, spec: dict, work: Path, env: dict | None = Non
                           env=env, capture_output=True, text=True, timeout=timeout)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     res = json.loads(out.read_text(encoding="utf-8"))
-    res["stderr"] = proc.stderr
+    res["stdout"], res["stderr"] = proc.stdout, proc.stderr
     return res
 
 
@@ -368,3 +370,161 @@ def test_deserialized_own_state_still_restores(fmus):
     ref.step(1.0, 1.0)
     assert _bits(got) == _bits(ref.get())
     ref.close()
+
+
+# ---- fresh virtual environments (packages from pip's configured local wheels) ----
+def _versions(*names: str) -> list[str]:
+    from importlib.metadata import version
+
+    return [f"{n}=={version(n)}" for n in names]
+
+
+def _make_venv(path: Path, *requirements: str) -> Path:
+    """A new venv at ``path`` with ``requirements``; returns its python."""
+    subprocess.run([sys.executable, "-m", "venv", str(path)], check=True, timeout=300)
+    py = path / "bin" / "python"
+    if requirements:
+        proc = subprocess.run([str(py), "-m", "pip", "install", "-q", *requirements],
+                              capture_output=True, text=True, timeout=1200, cwd=path)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+    return py
+
+
+@pytest.fixture(scope="module")
+def colleague_python(tmp_path_factory) -> Path:
+    """A fresh venv with only numpy, numba and fmpy (the versions of this environment)."""
+    return _make_venv(tmp_path_factory.mktemp("colleague") / "venv",
+                      *_versions("numpy", "numba", "fmpy"))
+
+
+# ---- item 7: `dablib-fmi build` from a wheel ----
+@pytest.mark.slow
+def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
+    wheels = tmp_path / "wheels"
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
+                           str(wheels), str(ROOT)], capture_output=True, text=True,
+                          timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    (wheel,) = wheels.glob("dablib_fmi-*.whl")
+    with zipfile.ZipFile(wheel) as zf:
+        names = set(zf.namelist())
+    assert {"dablib_fmi_fmu_src/dablib_fmi_shim.c", "dablib_fmi_fmu_src/dablib_fmi_boot.py",
+            "dablib_fmi_fmu_src/dablib_fmi_act_slave.py"} <= names
+    py = _make_venv(tmp_path / "venv")
+    proc = subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", str(wheel)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    proc = subprocess.run([str(py), "-m", "pip", "install", "-q",
+                           *_versions("numpy", "numba", "pythonfmu", "fmpy")],
+                          capture_output=True, text=True, timeout=1200)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = tmp_path / "elsewhere"
+    out.mkdir()
+    proc = subprocess.run([str(tmp_path / "venv" / "bin" / "dablib-fmi"), "build", "--out",
+                           str(out / "dist"), "ACT"], capture_output=True, text=True,
+                          timeout=900, cwd=out, env=_env())
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    src = tmp_path / "unpacked"
+    with zipfile.ZipFile(out / "dist" / "ACT.fmu") as zf:
+        info = json.loads(zf.read("resources/dablib_fmi_build.json"))
+        zf.extractall(src)
+    bundle = src / "resources" / f"_dablib_fmi_{info['digest']}"
+    assert (bundle / "model" / "kernel.py").is_file()
+    assert _digest(bundle) == info["digest"]
+    # the wheel's sources are the checkout's: the same digest as the session's FMUs
+    with zipfile.ZipFile(fmus["ACT"]) as zf:
+        assert json.loads(zf.read("resources/dablib_fmi_build.json"))["digest"] == info["digest"]
+    where = subprocess.run([str(py), "-c", "import dablib_fmi.fmi.build as b; print(b.FMU_SRC)"],
+                           capture_output=True, text=True, cwd=out, env=_env()).stdout.strip()
+    assert "site-packages" in where and where.endswith("dablib_fmi_fmu_src")
+
+
+# ---- item 9: what a colleague does ----
+_ODD = "Kollege Messungen ä %20"  # a space, a '%' and an 'ä'
+
+
+def _native_host(tmp_path: Path) -> Path:
+    cc = shutil.which(os.environ.get("CC", "cc"))
+    if cc is None:
+        pytest.skip("no C compiler for the native test host")
+    host = tmp_path / "fmi2_host"
+    subprocess.run([cc, "-O1", "-o", str(host), str(ROOT / "tests/data/fmi2_host.c"), "-ldl"],
+                   check=True)
+    return host
+
+
+def _core_act_default_F(fmu: Path, n: int) -> list[float]:
+    """F [t/h] of the core's Act (noise on, no fault) held at ACT.fmu's input start values."""
+    from fmpy import read_model_description
+
+    from dablib_fmi.model import kernel as K
+    from dablib_fmi.sim.engine import Engine
+
+    start = {v.name: float(v.start) for v in read_model_description(str(fmu)).modelVariables
+             if v.name in ("CV", "P1", "P2", "T1")}
+    eng = Engine("Act", noise=True)
+    eng.set_inputs(f=[0.0] * 19, **start)
+    out = []
+    for _ in range(n):
+        eng.do_step(400)
+        out.append(float(eng.outputs()[K.OUT_NAMES.index("F")]))
+    return out
+
+
+@pytest.mark.slow
+def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
+    venv_bin = colleague_python.parent
+    folder = tmp_path / _ODD
+    folder.mkdir()
+    for name in ("ACT", "DGen"):
+        shutil.copy(fmus[name], folder / f"{name}.fmu")
+    home = tmp_path / "home"  # a user without caches: the first run is cold
+    home.mkdir()
+    base = {"PATH": f"{venv_bin}:/usr/bin:/bin", "HOME": str(home)}  # env -i: nothing else
+    probe = subprocess.run([str(colleague_python), "-c", "import dablib_fmi"], cwd=folder,
+                           env=base, capture_output=True, text=True)
+    assert "No module named 'dablib_fmi'" in probe.stderr  # no install, no checkout
+    refs = {"ACT": _act_reference(20), "DGen": _dgen_reference(20)}
+    specs = {"ACT": _act_spec(20), "DGen": {"params": {"fault": 13, "mode": 4}, "dt": 1.0,
+                                            "inputs": [], "steps": 20}}
+    times = {}
+    for name in ("ACT", "DGen"):
+        for k in range(2):
+            work = folder / f"run {name} {k}"
+            spec = dict(specs[name], unzipdir=str(folder / f"{name} unpacked ä% {k}"))
+            got = _host(str(colleague_python), folder / f"{name}.fmu", spec, work,
+                        dict(base, NUMBA_DEBUG_CACHE="1"))
+            assert "error" not in got, got
+            assert _bits(_floats(got["rows"])) == _bits(refs[name]), name
+            assert got["modules"] and all(m.startswith(("_dablib_fmi_", "dablib_fmi_"))
+                                          for m in got["modules"])
+            times[name, k] = got["times"]
+            if name == "ACT" and k == 0:
+                assert "data saved to" in got["stdout"]  # cold: compiled and cached
+            if k == 1:  # the second run loads every kernel from the cache
+                assert "data loaded from" in got["stdout"]
+                assert "data saved to" not in got["stdout"]
+    for (name, k), t in times.items():
+        total = t["instantiate"] + t["initialise"] + t["first_step"]
+        print(f"fmpy {name} run {k + 1}: instantiate {t['instantiate']:.3f} s, initialise "
+              f"{t['initialise']:.3f} s, first step {t['first_step']:.3f} s, total {total:.3f} s")
+    # the native C host, with nothing but PATH and HOME set
+    host = _native_host(tmp_path)
+    unpacked = folder / "ACT native ä %"
+    with zipfile.ZipFile(folder / "ACT.fmu") as zf:
+        zf.extractall(unpacked)
+    from fmpy import read_model_description
+
+    vr = {v.name: v.valueReference
+          for v in read_model_description(str(folder / "ACT.fmu")).modelVariables}
+    want = _core_act_default_F(folder / "ACT.fmu", 5)
+    for k in range(2):
+        t0 = time.perf_counter()
+        proc = subprocess.run(["env", "-i", f"PATH={base['PATH']}", f"HOME={home}", str(host),
+                               str(unpacked), "ACT", "5", str(vr["F"])], capture_output=True,
+                              text=True, timeout=900)
+        wall = time.perf_counter() - t0
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        got = [float(x.split()[1]) for x in proc.stdout.splitlines() if not x.startswith("log")]
+        assert got == want
+        print(f"native host run {k + 1}: {wall:.3f} s for the whole process (5 steps of 1 s)")

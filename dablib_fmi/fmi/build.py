@@ -38,11 +38,14 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from .. import __version__
-from .variables import BUILD_INFO, FMUS, FmuSpec
+from ..digest import model_digest
+from ..io import write_zip
+from ..version import __version__
+from .ssp import SSP_FMUS, write_example4_ssp
+from .variables import BUILD_INFO, DISPLAY_UNITS, FMUS, UNITS, FmuSpec
 
 __all__ = ["BUNDLE", "FMU_NAMES", "FMU_SRC", "REQUIREMENTS", "build_all", "build_fmu",
-           "bundle_files", "model_digest", "model_description", "main"]
+           "bundle_digest", "bundle_files", "model_description", "main"]
 
 FMU_NAMES = tuple(FMUS)
 SHIM_SOURCE = "dablib_fmi_shim.c"
@@ -65,25 +68,14 @@ def _find_fmu_src() -> Path:
 FMU_SRC = _find_fmu_src()
 #: The parts of the dablib_fmi package an FMU carries (paths relative to the package; a
 #: trailing ``/`` takes every module below the folder).
-BUNDLE = ("__init__.py", "model/", "sim/", "fmi/__init__.py", "fmi/slave.py", "fmi/plant.py",
-          "fmi/variables.py")
+BUNDLE = ("__init__.py", "version.py", "model/", "sim/", "fmi/__init__.py", "fmi/slave.py",
+          "fmi/plant.py", "fmi/variables.py")
 #: resources/requirements.txt of every FMU: what the host's Python needs (interface.md §2.1).
 REQUIREMENTS = "numpy>=1.24\nnumba>=0.59\n"
 _PKG_DIR = Path(__file__).resolve().parents[1]
 INNER_LIB = "libpythonfmu-export.so"
 #: DefaultExperiment of every FMU [s].
 DEFAULT_EXPERIMENT = {"startTime": "0", "stopTime": "1500", "stepSize": "1"}
-_UNITS = {
-    "1": {},
-    "s": {"s": "1"},
-    "Pa": {"kg": "1", "m": "-1", "s": "-2"},
-    "degC": {"K": "1", "offset": "273.15"},
-    "t/h": {"kg": "1", "s": "-1", "factor": repr(1000.0 / 3600.0)},
-    "m": {"m": "1"},
-    "m2": {"m": "2"},
-    "m3/h": {"m": "3", "s": "-1", "factor": repr(1.0 / 3600.0)},
-}
-_DISPLAY_UNITS = {"Pa": (("kPa", "0.001"), ("MPa", "1e-06"), ("bar", "1e-05"))}
 _LOG_CATEGORIES = (
     ("logStatusWarning", "Log messages with fmi2Warning status."),
     ("logStatusDiscard", "Log messages with fmi2Discard status."),
@@ -91,7 +83,6 @@ _LOG_CATEGORIES = (
     ("logStatusFatal", "Log messages with fmi2Fatal status."),
     ("logAll", "Log all messages."),
 )
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 def _boot():
@@ -114,8 +105,11 @@ def bundle_files() -> dict[str, bytes]:
     return files
 
 
-def model_digest() -> str:
-    """Digest of :func:`bundle_files` (``dablib_fmi_boot.digest_of``): names the bundled copy."""
+def bundle_digest() -> str:
+    """Digest of :func:`bundle_files` (``dablib_fmi_boot.digest_of``): names the bundled copy.
+
+    Not :func:`dablib_fmi.digest.model_digest` (recorded beside it in the build information):
+    this one covers exactly the files the FMU carries."""
     return _boot().digest_of(bundle_files())
 
 
@@ -162,11 +156,11 @@ def model_description(spec: FmuSpec, guid: str) -> bytes:
     })
     used = {v.unit for v in spec.variables if v.unit}
     units = ET.SubElement(root, "UnitDefinitions")
-    for name, base in _UNITS.items():
+    for name, base in UNITS.items():
         if name in used:
             u = ET.SubElement(units, "Unit", {"name": name})
             ET.SubElement(u, "BaseUnit", base)
-            for dname, factor in _DISPLAY_UNITS.get(name, ()):
+            for dname, factor in DISPLAY_UNITS.get(name, ()):
                 ET.SubElement(u, "DisplayUnit", {"name": dname, "factor": factor})
     cats = ET.SubElement(root, "LogCategories")
     for name, text in _LOG_CATEGORIES:
@@ -312,17 +306,6 @@ def _guid(spec: FmuSpec, members: dict[str, bytes]) -> str:
     return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "dablib-fmi:" + h.hexdigest())) + "}"
 
 
-def _write_zip(path: Path, members: dict[str, bytes]) -> None:
-    tmp = path.with_suffix(".fmu.part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name in sorted(members):
-            zi = zipfile.ZipInfo(name, _ZIP_DATE)
-            zi.compress_type = zipfile.ZIP_DEFLATED
-            zi.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
-            zf.writestr(zi, members[name])
-    os.replace(tmp, path)
-
-
 def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
               validate: bool = True) -> Path:
     """Build one FMU into ``out_dir`` (see the module docstring); returns its path."""
@@ -339,7 +322,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
         raise RuntimeError(f"the bundled sources in {bundle} do not have the digest {digest}")
     info = stage / BUILD_INFO
     info.write_text(json.dumps({"model": spec.name, "version": __version__,
-                                "digest": digest,
+                                "digest": digest, "model_digest": model_digest(),
                                 "pythonfmu": _pythonfmu_version()}, indent=1) + "\n")
     req = stage / "requirements.txt"
     req.write_text(REQUIREMENTS)
@@ -358,7 +341,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
     members["modelDescription.xml"] = model_description(spec, _guid(spec, members))
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{spec.name}.fmu"
-    _write_zip(path, members)
+    write_zip(path, members, executable=("binaries/",))
     if validate:
         from fmpy.validation import validate_fmu
 
@@ -391,7 +374,6 @@ def build_all(out_dir: str | os.PathLike = "dist", names: tuple[str, ...] | None
         work = Path(tmp)
         shim = _compile_shim(work)
         paths = [build_fmu(FMUS[n], out, shim, work, validate=validate) for n in names]
-    from .ssp import SSP_FMUS, write_example4_ssp
 
     if set(SSP_FMUS) <= set(names):  # every FMU of the Example IV system was built
         paths.append(write_example4_ssp(out / "Example4.ssp", out))

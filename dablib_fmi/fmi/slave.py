@@ -37,14 +37,15 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from .. import __version__
-from ..model import _jit
+from ..model._jit import JIT, NUMBA_ERROR
 from ..model.faults import N_FAULTS, FaultSchedule
 from ..sim.engine import Engine, check_step
 from ..sim.scenarios import MODES, scenario
+from ..version import __version__
 from .variables import BUILD_INFO, FMUS, Var
 
-__all__ = ["FmuSlave", "INTERPRETED_SLOWDOWN", "MAX_STEPS", "REFUSED", "STATE_FORMAT"]
+__all__ = ["FmuSlave", "DGenSlave", "INTERPRETED_SLOWDOWN", "MAX_STEPS", "REFUSED",
+           "STATE_FORMAT"]
 
 #: Log category of a refused call (state unchanged); the native shim reports it as
 #: fmi2Error with the category logStatusError and keeps the instance usable.
@@ -178,24 +179,18 @@ class FmuSlave(Fmi2Slave):
             self._error = message
         self.log(f"{self.model}: {message}", Fmi2Status.error)
 
-    # ---- the model ----
+    # ---- the model (DGenSlave overrides these four) ----
+    def _solver(self) -> str:
+        """The solver name of the parameter ``solver`` (ValueError for another value)."""
+        solver = {4: "ode4", 5: "ode5"}.get(self._v["solver"])
+        if solver is None:
+            raise ValueError(f"solver must be 4 (ode4) or 5 (ode5), got {self._v['solver']!r}")
+        return solver
+
     def _make_engine(self) -> Engine:
         v = self._v
-        solver = {4: "ode4", 5: "ode5"}.get(v["solver"])
-        if solver is None:
-            raise ValueError(f"solver must be 4 (ode4) or 5 (ode5), got {v['solver']!r}")
+        solver = self._solver()
         h = v["step_size"]
-        if self.spec.block == "DGen":
-            try:
-                sc = scenario(v["fault"], v["mode"])
-            except ValueError as exc:
-                raise ValueError(f"fault = {v['fault']}, mode = {v['mode']}: {exc} (mode "
-                                 + ", ".join(f"{i} = {m}" for i, m in enumerate(MODES, 1))
-                                 + ")") from None
-            eng = Engine("Act", noise=True, schedule=sc.schedule, solver=solver, step_size=h,
-                         noise_seed=v["noise_seed"], sources="dgen")
-            self._per_second = check_step(h, 1.0, "DGen's 1 s sample time")
-            return eng
         schedule = FaultSchedule(v["fault"], v["fault_strength"], v["fault_start"], v["fault_end"],
                                  v["fault_development_time"], v["fault_direction"])
         noise = "noise_enabled" in v
@@ -211,10 +206,20 @@ class FmuSlave(Fmi2Slave):
         kw = {n: v[n] for n in self._inputs}
         self._engine.set_inputs(f=[v[n] for n in self._faults], **kw)
 
-    def _publish(self, y: np.ndarray, held: np.ndarray | None = None) -> None:
+    def _publish(self, y: np.ndarray) -> None:
         for name, i in self._outs:
-            src = held if held is not None and name != "f" else y
-            self._v[name] = float(src[i])
+            self._v[name] = float(y[i])
+
+    def _start(self) -> None:
+        """The outputs at t = 0 from the initial inputs."""
+        self._set_engine_inputs()
+        self._publish(self._engine.outputs())
+
+    def _advance(self, eng: Engine, n: int) -> None:
+        """One communication step of ``n`` solver steps with the inputs held over it."""
+        self._set_engine_inputs()
+        eng.do_step(n)
+        self._publish(eng.outputs())
 
     # ---- FMI callbacks ----
     @guarded(None)
@@ -239,14 +244,9 @@ class FmuSlave(Fmi2Slave):
             self._fail(f"invalid parameters: {exc}")
             return
         self._running = True
-        if not _jit.JIT:
+        if not JIT:
             self.log(f"{self.model}: {_interpreted_reason()}", Fmi2Status.warning)
-        if self.spec.block != "DGen":
-            self._set_engine_inputs()
-            self._publish(self._engine.outputs())
-        else:
-            self._held = self._engine.outputs()
-            self._publish(self._held, self._held)
+        self._start()
 
     @guarded(False)
     def do_step(self, current_time: float, step_size: float) -> bool:
@@ -271,20 +271,7 @@ class FmuSlave(Fmi2Slave):
             self.log(f"{self.model}: communication point {current_time!r} s does not match the "
                      f"FMU time {eng.time!r} s", Fmi2Status.error, REFUSED)
             return False
-        if self.spec.block != "DGen":
-            self._set_engine_inputs()
-            eng.do_step(n)
-            self._publish(eng.outputs())
-            return True
-        per = self._per_second
-        k, end = eng.steps, eng.steps + n
-        while k < end:
-            nxt = min(end, (k // per + 1) * per)
-            eng.do_step(nxt - k)
-            k = nxt
-            if k % per == 0:
-                self._held = eng.outputs()
-        self._publish(eng.outputs(), self._held)
+        self._advance(eng, n)
         return True
 
     # ---- variable access: never raises (pythonfmu's own raises on a bad value reference) ----
@@ -364,13 +351,10 @@ class FmuSlave(Fmi2Slave):
         self._restore_simulation(state)
 
     def _simulation_state(self) -> dict:
-        """The engine state and DGen's held sample; empty before initialisation."""
+        """The engine state; empty before initialisation."""
         if self._engine is None:
             return {}
-        state: dict[str, Any] = {"engine": [a.tolist() for a in self._engine.get_state()]}
-        if self.spec.block == "DGen":
-            state["held"] = self._held.tolist()
-        return state
+        return {"engine": [a.tolist() for a in self._engine.get_state()]}
 
     def _restore_simulation(self, state: dict) -> None:
         """Rebuild the engine from :meth:`_simulation_state` (none if the state has none)."""
@@ -384,8 +368,6 @@ class FmuSlave(Fmi2Slave):
                                 np.array(ist, dtype=np.int64),
                                 np.array(u, dtype=np.float64),
                                 np.array(f, dtype=np.float64)))
-        if self.spec.block == "DGen":
-            self._held = np.array(state["held"], dtype=np.float64)
 
     @staticmethod
     def _fmu_state_to_bytes(doc: dict) -> bytes:
@@ -485,6 +467,61 @@ def _reference_engine(block: str) -> Engine:
 
 def _interpreted_reason() -> str:
     """The warning of an FMU that runs without numba."""
-    why = _jit.NUMBA_ERROR or "DABLIB_FMI_JIT=0"
+    why = NUMBA_ERROR or "DABLIB_FMI_JIT=0"
     return (f"numba is not available ({why}): the model runs interpreted, about "
             f"{INTERPRETED_SLOWDOWN} times slower; install it with `python3 -m pip install numba`")
+
+
+class DGenSlave(FmuSlave):
+    """pythonfmu slave of DGen.fmu: no inputs; DGen's sources and one Step I scenario drive Act.
+
+    The outputs except ``f`` are DGen's 1 s zero-order hold of the measurements (blocks.md
+    §13.7): a sample is taken at every whole second and held until the next one.
+    """
+
+    def _make_engine(self) -> Engine:
+        v = self._v
+        solver = self._solver()
+        h = v["step_size"]
+        try:
+            sc = scenario(v["fault"], v["mode"])
+        except ValueError as exc:
+            raise ValueError(f"fault = {v['fault']}, mode = {v['mode']}: {exc} (mode "
+                             + ", ".join(f"{i} = {m}" for i, m in enumerate(MODES, 1))
+                             + ")") from None
+        eng = Engine("Act", noise=True, schedule=sc.schedule, solver=solver, step_size=h,
+                     noise_seed=v["noise_seed"], sources="dgen")
+        self._per_second = check_step(h, 1.0, "DGen's 1 s sample time")
+        return eng
+
+    def _publish_held(self, y: np.ndarray) -> None:
+        """``f`` from ``y`` (not held), every other output from the held sample."""
+        for name, i in self._outs:
+            self._v[name] = float((y if name == "f" else self._held)[i])
+
+    def _start(self) -> None:
+        self._held = self._engine.outputs()
+        self._publish_held(self._held)
+
+    def _advance(self, eng: Engine, n: int) -> None:
+        per = self._per_second
+        k, end = eng.steps, eng.steps + n
+        while k < end:
+            nxt = min(end, (k // per + 1) * per)
+            eng.do_step(nxt - k)
+            k = nxt
+            if k % per == 0:
+                self._held = eng.outputs()
+        self._publish_held(eng.outputs())
+
+    def _simulation_state(self) -> dict:
+        """The engine state and the held sample; empty before initialisation."""
+        state = super()._simulation_state()
+        if state:
+            state["held"] = self._held.tolist()
+        return state
+
+    def _restore_simulation(self, state: dict) -> None:
+        super()._restore_simulation(state)
+        if "engine" in state:
+            self._held = np.array(state["held"], dtype=np.float64)
