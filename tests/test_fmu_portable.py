@@ -400,9 +400,14 @@ def colleague_python(tmp_path_factory) -> Path:
 # ---- item 7: `dablib-fmi build` from a wheel ----
 @pytest.mark.slow
 def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
+    src = tmp_path / "src"  # a copy: setuptools writes build/ into the source tree
+    for part in ("dablib_fmi", "fmu_src"):
+        shutil.copytree(ROOT / part, src / part, ignore=shutil.ignore_patterns("__pycache__"))
+    for part in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / part, src / part)
     wheels = tmp_path / "wheels"
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
-                           str(wheels), str(ROOT)], capture_output=True, text=True,
+                           str(wheels), str(src)], capture_output=True, text=True,
                           timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (wheel,) = wheels.glob("dablib_fmi-*.whl")
@@ -421,14 +426,14 @@ def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
     out = tmp_path / "elsewhere"
     out.mkdir()
     proc = subprocess.run([str(tmp_path / "venv" / "bin" / "dablib-fmi"), "build", "--out",
-                           str(out / "dist"), "ACT"], capture_output=True, text=True,
+                           str(out / "dist")], capture_output=True, text=True,
                           timeout=900, cwd=out, env=_env())
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    src = tmp_path / "unpacked"
+    unpacked = tmp_path / "unpacked"
     with zipfile.ZipFile(out / "dist" / "ACT.fmu") as zf:
         info = json.loads(zf.read("resources/dablib_fmi_build.json"))
-        zf.extractall(src)
-    bundle = src / "resources" / f"_dablib_fmi_{info['digest']}"
+        zf.extractall(unpacked)
+    bundle = unpacked / "resources" / f"_dablib_fmi_{info['digest']}"
     assert (bundle / "model" / "kernel.py").is_file()
     assert _digest(bundle) == info["digest"]
     # the wheel's sources are the checkout's: the same digest as the session's FMUs
