@@ -189,8 +189,9 @@ def test_installed_other_version_does_not_mix(fmus, tmp_path):
     site = tmp_path / "site"
     shutil.copytree(ROOT / "dablib_fmi", site / "dablib_fmi",
                     ignore=shutil.ignore_patterns("__pycache__"))
-    init = site / "dablib_fmi" / "__init__.py"
-    init.write_text(init.read_text().replace('__version__ = "0.1.0"', '__version__ = "9.9.9"'))
+    ver = site / "dablib_fmi" / "version.py"
+    assert '__version__ = "0.1.0"' in ver.read_text()
+    ver.write_text(ver.read_text().replace('__version__ = "0.1.0"', '__version__ = "9.9.9"'))
     eng = site / "dablib_fmi" / "sim" / "engine.py"
     text = eng.read_text()
     first = str(DEFAULT_SEEDS[next(iter(DEFAULT_SEEDS))])
