@@ -187,11 +187,12 @@ Benchmark Library (DABLib v1.22). {e(what)}</p>
 <h2>Host requirements</h2>
 <p>A Python 3.10 or newer with <code>dablib-fmi {e(__version__)}</code> installed (the FMU
 imports the model from it and refuses to initialise if another version is installed). In a
-Python host (FMPy, libcosimpy, ecospy) nothing else is needed. A native host must find
-libpython: set <code>DABLIB_FMI_LIBPYTHON</code> to it (default: the library of the Python the
-FMU was built with) and <code>PYTHONPATH</code> to the site-packages that hold dablib-fmi.
-Linux x86-64 only for the error-reporting shim; parameter errors are reported at
-fmi2ExitInitializationMode with fmi2Error and a log message.</p>
+Python host (FMPy, libcosimpy, ecospy) nothing else is needed. A native host: the FMU loads
+the libpython of <code>$DABLIB_FMI_LIBPYTHON</code> or else of the <code>python3</code> first
+on PATH, with PYTHONHOME set to match; <code>PYTHONPATH</code> must reach dablib-fmi, numpy and
+numba unless that python3 is a venv that has them. Linux x86-64 only (no win64 binary);
+parameter errors are reported at fmi2ExitInitializationMode with fmi2Error and a log
+message.</p>
 <h2>Example</h2>
 <pre>{e(example)}</pre>
 <h2>Variables</h2>
