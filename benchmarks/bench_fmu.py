@@ -10,7 +10,14 @@ Prints (all measured in this run):
   two results are bit-identical;
 * the time to instantiate and initialise ACT.fmu in a fresh process (cold: imports dablib_fmi,
   numba and the cached kernel) and a second instance in the same process (warm);
-* the resident memory of a process with one instance, and per further instance.
+* the resident memory of a process with one instance, and per further instance;
+* the memory drift under repeated use (issue 11, item 6; target <= 1 MB each), in fresh
+  processes: ``--cycles`` load/simulate/free cycles of ACT.fmu with ``fmpy.simulate_fmu``
+  (each extracts the FMU to a new folder), with the count of ``libpythonfmu-export.so``
+  mappings, and ``--instances-cycles`` instantiate/initialise/step/free cycles on one
+  extracted FMU; both after a warm-up of 50 cycles (first imports, caches, the kept instance).
+
+    python benchmarks/bench_fmu.py --only-drift [--cycles 400] [--instance-cycles 2000]
 """
 
 from __future__ import annotations
@@ -61,6 +68,73 @@ print(json.dumps({"times": times, "rss": mem, "base": base,
 """
 
 
+_DRIFT = r"""
+import gc, json, sys, time
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
+path, mode, n, warm = sys.argv[1], sys.argv[2], int(sys.argv[3]), 50
+def rss():
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+def maps():
+    with open("/proc/self/maps") as fh:
+        return sum("libpythonfmu-export" in line for line in fh)
+if mode == "load":
+    def cycle():
+        simulate_fmu(path, stop_time=1.0, output_interval=1.0)
+else:
+    md = read_model_description(path)
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier="ACT",
+                  instanceName="bench")
+    def cycle():
+        f.instantiate()
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        f.doStep(0.0, 1.0)
+        f.freeInstance()
+for _ in range(warm):
+    cycle()
+gc.collect()
+r0, m0, t0 = rss(), maps(), time.perf_counter()
+series = []
+for k in range(n):
+    cycle()
+    if (k + 1) % max(1, n // 8) == 0:
+        gc.collect()
+        series.append(round(rss() - r0, 2))
+gc.collect()
+print(json.dumps({"rss0": r0, "rss1": rss(), "maps0": m0, "maps1": maps(), "series": series,
+                  "seconds": time.perf_counter() - t0}))
+"""
+
+
+def drift(fmu: Path, mode: str, n: int) -> dict:
+    """RSS [MiB] before/after ``n`` cycles ('load' or 'instance') in a fresh process."""
+    out = subprocess.run([sys.executable, "-c", _DRIFT, str(fmu), mode, str(n)], check=True,
+                         capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def print_drift(fmu: Path, cycles: int, instance_cycles: int) -> None:
+    """Print the memory drift figures of issue 11, item 6."""
+    print("memory drift (resident, after 50 warm-up cycles; target <= 1 MB):")
+    d = drift(fmu, "load", cycles)
+    print(f"  {cycles} fmpy.simulate_fmu load/simulate/free cycles: {d['rss0']:.1f} -> "
+          f"{d['rss1']:.1f} MiB ({d['rss1'] - d['rss0']:+.2f} MiB, "
+          f"{(d['rss1'] - d['rss0']) * 1024 / cycles:.2f} KiB/cycle, {d['seconds']:.1f} s); "
+          f"libpythonfmu-export.so mappings {d['maps0']} -> {d['maps1']}")
+    print(f"    drift after each eighth [MiB]: {d['series']}")
+    d = drift(fmu, "instance", instance_cycles)
+    print(f"  {instance_cycles} instantiate/initialise/step/free cycles:  {d['rss0']:.1f} -> "
+          f"{d['rss1']:.1f} MiB ({d['rss1'] - d['rss0']:+.2f} MiB, "
+          f"{(d['rss1'] - d['rss0']) * 1024 / instance_cycles:.2f} KiB/cycle, "
+          f"{d['seconds']:.1f} s)")
+    print(f"    drift after each eighth [MiB]: {d['series']}")
+
+
 def _fmu(path: str | None) -> Path:
     if path:
         return Path(path)
@@ -104,8 +178,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t-stop", type=float, default=85500.0, help="scenario length [s]")
     ap.add_argument("--fmu", help="ACT.fmu to use (default: build one into a temp folder)")
     ap.add_argument("--instances", type=int, default=4, help="instances for the memory probe")
+    ap.add_argument("--cycles", type=int, default=400, help="load/simulate/free cycles")
+    ap.add_argument("--instance-cycles", type=int, default=2000,
+                    help="instantiate/free cycles on one extracted FMU")
+    ap.add_argument("--only-drift", action="store_true", help="only the memory drift figures")
     args = ap.parse_args(argv)
     fmu = _fmu(args.fmu)
+    if args.only_drift:
+        print_drift(fmu, args.cycles, args.instance_cycles)
+        return 0
     from dablib_fmi import kernel as K
 
     run_core(1.0)  # load the compiled kernel once, outside the timings
@@ -133,6 +214,7 @@ def main(argv: list[str] | None = None) -> int:
           f"(+{p['rss'][0] - p['base']:.1f} MiB: dablib_fmi, numba, kernel)")
     print(f"  per further instance:              {per:7.2f} MiB")
     print(f"  peak of the process ({len(p['rss'])} instances):   {p['peak']:7.1f} MiB")
+    print_drift(fmu, args.cycles, args.instance_cycles)
     return 0
 
 

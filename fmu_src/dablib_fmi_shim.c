@@ -42,6 +42,11 @@
  *    therefore runs first and releases the PyState through the wrapper's own
  *    finalizePythonInterpreter; that shim stays loaded (RTLD_NODELETE) so that the handler
  *    runs at process exit and not when the host unloads one FMU.
+ * 8. Instances are reused: pythonfmu's loader leaks about 5 KB per fmi2Instantiate (it runs the
+ *    slave file again, and leaks the class it defines and reprs of its MRO).  fmi2FreeInstance
+ *    therefore resets the instance (a fresh Python slave, pythonfmu's fmi2Reset) and keeps up
+ *    to POOL_SIZE of them; fmi2Instantiate with the same GUID and resource location takes one
+ *    back.  They are released when the host unloads the FMU.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -524,7 +529,13 @@ typedef struct {
     char *error;       /* the instance is in error since error_t: its first error */
     double error_t;
     int dead;          /* the inner wrapper failed fatally: never call it again */
+    char *key;         /* GUID and fmuResourceLocation it was instantiated with */
 } Shim;
+
+/* Freed instances kept for the next fmi2Instantiate of the same FMU (8. below). */
+#define POOL_SIZE 4
+static Shim *pool[POOL_SIZE];
+static pthread_mutex_t pool_lock = PTHREAD_MUTEX_INITIALIZER;
 
 static void forward(const fmi2CallbackFunctions *cb, fmi2String name, fmi2Status status,
                     fmi2String category, const char *message)
@@ -586,8 +597,9 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
     if (better) message = better;
     if (!refusal && status >= fmi2Error && status != fmi2Pending && !s->call_error)
         s->call_error = strdup(message);
+    (void)name; /* pythonfmu's copy of the name is that of the first use of a kept instance */
     if (s->logging || (status >= fmi2Warning && status != fmi2Pending))
-        forward(&s->host, name, status, category, message);
+        forward(&s->host, s->name, status, category, message);
     free(better);
 }
 
@@ -652,6 +664,7 @@ EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
 static void free_shim(Shim *s)
 {
     if (s->resources_fd >= 0) close(s->resources_fd);
+    free(s->key);
     free(s->call_error);
     free(s->error);
     free(s->name);
@@ -675,10 +688,37 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
                 "this FMU supports co-simulation only");
         return NULL;
     }
+    size_t klen = strlen(guid ? guid : "") + strlen(resources ? resources : "") + 2;
+    char *key = malloc(klen);
+    if (!key) return NULL;
+    snprintf(key, klen, "%s\n%s", guid ? guid : "", resources ? resources : "");
+    Shim *s = NULL;
+    pthread_mutex_lock(&pool_lock);
+    for (int i = 0; i < POOL_SIZE && !s; ++i)
+        if (pool[i] && strcmp(pool[i]->key, key) == 0) {
+            s = pool[i];
+            pool[i] = NULL;
+        }
+    pthread_mutex_unlock(&pool_lock);
+    if (s) { /* a freed instance of this FMU, reset when it was freed: a fresh slave */
+        free(key);
+        free(s->name);
+        s->name = strdup(name);
+        s->host = tmp.host;
+        s->mine = s->host;
+        s->mine.logger = shim_logger;
+        s->mine.componentEnvironment = s;
+        s->logging = loggingOn;
+        s->phase = INSTANTIATED;
+        s->start = s->t = 0.0;
+        if (loggingOn && in.python[0]) forward(&s->host, name, fmi2OK, "logAll", in.python);
+        return s;
+    }
     char why[4400];
     char *path = uri_to_path(resources, why, sizeof why);
     if (!path) {
         forward(&tmp.host, name, fmi2Error, "logStatusError", why);
+        free(key);
         return NULL;
     }
     struct stat st;
@@ -687,11 +727,13 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
                  "'%s') does not exist", path, resources);
         forward(&tmp.host, name, fmi2Error, "logStatusError", why);
         free(path);
+        free(key);
         return NULL;
     }
-    Shim *s = calloc(1, sizeof *s);
-    if (!s) { free(path); return NULL; }
+    s = calloc(1, sizeof *s);
+    if (!s) { free(path); free(key); return NULL; }
     s->resources_fd = -1;
+    s->key = key;
     /* pythonfmu turns "%20" into a space and deletes "file://"; an embedded interpreter in
      * the C locale (a native host) has an ASCII file system encoding */
     if (strstr(path, "%20") || strstr(path, "file://") || !ascii((unsigned char *)path)) {
@@ -701,12 +743,12 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
                      strerror(errno));
             forward(&tmp.host, name, fmi2Error, "logStatusError", why);
             free(path);
-            free(s);
+            free_shim(s);
             return NULL;
         }
         free(path);
         path = malloc(64);
-        if (!path) { close(s->resources_fd); free(s); return NULL; }
+        if (!path) { free_shim(s); return NULL; }
         snprintf(path, 64, "/proc/self/fd/%d", s->resources_fd);
     }
     if (cb) s->host = *cb;
@@ -730,8 +772,43 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
 {
     Shim *s = (Shim *)c;
     if (!s) return;
-    if (!s->dead) in.FreeInstance(s->inner); /* a dead one was already released by pythonfmu */
+    if (s->dead) { /* a dead one was already released by pythonfmu */
+        free_shim(s);
+        return;
+    }
+    /* keep it for the next fmi2Instantiate of this FMU (8. above), as a fresh slave */
+    free(s->error);
+    s->error = NULL;
+    begin(s);
+    s->logging = 0;
+    s->host.logger = NULL; /* the host's logger may be gone: reset messages are dropped */
+    if (finish(s, in.Reset(s->inner)) < fmi2Error && !s->dead) {
+        pthread_mutex_lock(&pool_lock);
+        for (int i = 0; i < POOL_SIZE && s; ++i)
+            if (!pool[i]) {
+                pool[i] = s;
+                s = NULL;
+            }
+        pthread_mutex_unlock(&pool_lock);
+    }
+    if (!s) return;
+    if (!s->dead) in.FreeInstance(s->inner);
     free_shim(s);
+}
+
+/* The host unloads this FMU: release the kept instances (not at process exit, where the
+ * interpreter is already finalised and pythonfmu must not be called any more). */
+__attribute__((destructor)) static void drain_pool(void)
+{
+    int (*running)(void);
+    *(void **)(&running) = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    for (int i = 0; i < POOL_SIZE; ++i) {
+        Shim *s = pool[i];
+        pool[i] = NULL;
+        if (!s) continue;
+        if (running && running() && in.FreeInstance) in.FreeInstance(s->inner);
+        free_shim(s);
+    }
 }
 
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
