@@ -16,9 +16,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from pythonfmu.enums import Fmi2Status
+
 from dablib_fmi.example4 import PController, Tank, pipes
 from dablib_fmi.faults import N_FAULTS
-from dablib_fmi.fmu_slave import FmuSlave, _guarded
+from dablib_fmi.fmu_slave import MAX_STEPS, REFUSED, FmuSlave, _guarded
 from dablib_fmi.process import ProcTran, proc_bv, proc_f7, proc_f16, proc_f18
 from dablib_fmi.simulation import check_step
 
@@ -171,18 +173,23 @@ class PlantSlave(FmuSlave):
     @_guarded(False)
     def do_step(self, current_time: float, step_size: float) -> bool:
         """fmi2DoStep: advance by ``step_size`` [s] (a multiple of the parameter step_size)."""
-        if self._model is None or self._error:
+        if self._model is None:
             self._fail(self._error or "fmi2DoStep before a successful initialisation")
             return False
         h = self._v["step_size"]
+        # a refused step changes nothing (logged as REFUSED: fmi2Error, the instance goes on)
         try:
             n = check_step(h, step_size, "communication step size")
+            if n > MAX_STEPS:
+                raise ValueError(f"communication step size = {step_size!r} s is too long: at "
+                                 f"most {MAX_STEPS} steps of step_size = {h!r} s per "
+                                 "fmi2DoStep")
         except ValueError as exc:
-            self._fail(str(exc))
+            self.log(f"{self.model}: {exc}", Fmi2Status.error, REFUSED)
             return False
         if abs(current_time - self._model.k * h) > 1e-9 * max(1.0, abs(current_time)):
-            self._fail(f"communication point {current_time!r} s does not match the FMU time "
-                       f"{self._model.k * h!r} s")
+            self.log(f"{self.model}: communication point {current_time!r} s does not match the "
+                     f"FMU time {self._model.k * h!r} s", Fmi2Status.error, REFUSED)
             return False
         self._model.step(self._v, n, h)
         self._publish_model()

@@ -257,3 +257,33 @@ def test_instance_in_error_says_so_until_reset(host, plain, vr, reference):
     logs = [line for line in proc.stdout.splitlines() if line.startswith("log ")]
     assert sum(since in line for line in logs) == 4  # doStep and getReal, twice each
     assert rows[4][2] == reference[0].split()[1]
+
+
+def test_plant_fmu_refused_step_changes_nothing(tmp_path):
+    """The Example IV plant FMUs follow the same rule (FMPy as the host)."""
+    from fmpy.fmi2 import FMU2Slave
+
+    from dablib_fmi.fmu_build import build_all
+
+    path = build_all(tmp_path, ("Tank",))[0]
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzip = fmpy.extract(str(path))
+    levels = []
+    for refuse in (False, True):
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier="Tank",
+                        instanceName=f"tank{refuse}")
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.setReal([vr["Fv"]], [20.0])
+        if refuse:
+            with pytest.raises(fmpy.fmi1.FMICallException):
+                fmu.doStep(0.0, 0.001)
+        fmu.doStep(0.0, 1.0)
+        levels.append(fmu.getReal([vr["h"]])[0])
+        fmu.terminate()
+        fmu.freeInstance()
+        fmu.freeLibrary()
+    assert levels[0] == levels[1] and levels[0] != 0.9  # it moved from h0, the same way
