@@ -49,10 +49,8 @@ BUNDLE_PREFIX = "_dablib_fmi_"
 _COMPLETE = "COMPLETE"
 _KINDS = {"FmuSlave": ("fmi.slave", "FmuSlave"), "DGenSlave": ("fmi.slave", "DGenSlave"),
           "PlantSlave": ("fmi.plant", "PlantSlave")}
-#: slave_base's answers.  pythonfmu executes a slave module's body again at every
-#: instantiation, in the module's first globals (so with the ``__file__`` of the first unpack,
-#: which the host may have deleted since): the first answer stays.
-_BASES: dict[tuple[str, str], type] = {}
+#: slave_base's answers, by (model sources digest, slave module, kind).
+_BASES: dict[tuple[str, str, str], type] = {}
 
 
 def pin_module(module_globals: dict) -> None:
@@ -244,16 +242,36 @@ def slave_base(slave_file: str, kind: str = "FmuSlave") -> type:
     FMU cannot run here (numpy missing, damaged FMU) it is a class whose every call logs the
     reason as one fmi2Error line.
     """
-    key = (os.path.abspath(slave_file), kind)
+    resources = _resources(slave_file)
+    try:
+        with open(os.path.join(resources, BUILD_INFO), encoding="utf-8") as fh:
+            digest = str(json.load(fh).get("digest"))
+    except (OSError, ValueError):
+        digest = ""
+    key = (digest, os.path.basename(slave_file), kind)
     if key not in _BASES:
-        _BASES[key] = _slave_base(slave_file, kind)
+        _BASES[key] = _slave_base(resources, os.path.basename(slave_file), kind)
     return _BASES[key]
 
 
-def _slave_base(slave_file: str, kind: str) -> type:
+def _resources(slave_file: str) -> str:
+    """The resources folder of the FMU being instantiated.
+
+    pythonfmu imports a slave module once per process and then runs its body again at every
+    fmi2Instantiate, in the module's first globals: ``__file__`` is then that of the first
+    unpack (maybe deleted since, or another FMU build).  pythonfmu puts the resources folder
+    of the FMU being instantiated first on ``sys.path``: that folder is taken when it holds
+    this slave module.
+    """
+    name = os.path.basename(slave_file)
+    if sys.path and os.path.isfile(os.path.join(sys.path[0], name)):
+        return sys.path[0]
+    return os.path.dirname(os.path.abspath(slave_file))
+
+
+def _slave_base(resources: str, slave_name: str, kind: str) -> type:
     module, attr = _KINDS[kind]
-    resources = os.path.dirname(os.path.abspath(slave_file))
-    model = os.path.basename(slave_file)
+    model = slave_name
     if not os.path.exists(os.path.join(resources, BUILD_INFO)):
         pkg = importlib.import_module("dablib_fmi." + module)  # building: the installed one
         return getattr(pkg, attr)

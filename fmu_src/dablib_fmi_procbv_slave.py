@@ -14,3 +14,9 @@ class ProcBV(slave_base(__file__, "PlantSlave")):
     """FMI 2.0 co-simulation slave ProcBV (docs/example4.md)."""
 
     model = "ProcBV"
+
+
+# pythonfmu runs this body again at every fmi2Instantiate, with the class statement's name
+# bound apart from the module, and then takes the module's attribute: make it this run's class
+# (the model of the FMU being instantiated, dablib_fmi_boot.slave_base).
+globals()["ProcBV"] = ProcBV

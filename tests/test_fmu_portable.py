@@ -211,6 +211,62 @@ def test_installed_other_version_does_not_mix(fmus, tmp_path):
     assert _bits(other) != _bits(_act_reference(6))
 
 
+def _damaged_copy(src: Path, dst: Path) -> Path:
+    """``src`` with the build information naming other sources (as an older build would)."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "resources/dablib_fmi_build.json":
+                data = json.dumps(dict(json.loads(data), version="0.0.1",
+                                       digest="0123456789abcdef0123")).encode()
+            zout.writestr(item, data)
+    return dst
+
+
+def test_builds_of_one_fmu_in_one_process_each_run_their_own(fmus, tmp_path):
+    """pythonfmu imports a slave module once per process: a second FMU file with the same
+    model identifier must still get its own model (here: a damaged one first, refused; then
+    the good one runs, bit for bit)."""
+    bad = _damaged_copy(fmus["ACT"], tmp_path / "old ACT.fmu")
+    code = f"""
+import json, struct, sys
+from fmpy import simulate_fmu
+try:
+    simulate_fmu({str(bad)!r}, stop_time=2.0, output_interval=1.0)
+    print("BAD RAN")
+except Exception as exc:
+    print("BAD REFUSED", exc)
+res = simulate_fmu({str(fmus["ACT"])!r}, stop_time=3.0, output_interval=1.0,
+                   start_values={{"fault": 13, "fault_start": 1.5, "fault_strength": 0.3,
+                                  "fault_development_time": 4.0, "fault_direction": -1}})
+print(json.dumps([struct.unpack("<q", struct.pack("<d", float(x)))[0] for x in res["F"]]))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=tmp_path, env=_env(), timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = proc.stdout.splitlines()
+    assert any(x.startswith("BAD REFUSED") for x in lines) and "BAD RAN" not in lines, lines
+    assert "carries no model sources resources/_dablib_fmi_0123456789abcdef0123/" in proc.stdout
+    got = _floats([json.loads(lines[-1])])[0]
+    # the core's Act at the FMU's input start values, with the same fault
+    from fmpy import read_model_description
+
+    from dablib_fmi.model import kernel as K
+    from dablib_fmi.model.faults import FaultSchedule
+    from dablib_fmi.sim.engine import Engine
+
+    start = {v.name: float(v.start) for v in read_model_description(str(fmus["ACT"])).modelVariables
+             if v.name in ("CV", "P1", "P2", "T1")}
+    eng = Engine("Act", noise=True, schedule=FaultSchedule(13, 0.3, 1.5, development_time=4.0,
+                                                            direction=-1))
+    eng.set_inputs(f=[0.0] * 19, **start)
+    want = [eng.outputs()[K.OUT_NAMES.index("F")]]
+    for _ in range(3):
+        eng.do_step(400)
+        want.append(eng.outputs()[K.OUT_NAMES.index("F")])
+    assert _bits(got) == _bits(want)
+
+
 # ---- the copy in the user cache ----
 def test_concurrent_first_uses_copy_once(fmus, tmp_path):
     with zipfile.ZipFile(fmus["DGen"]) as zf:

@@ -152,8 +152,7 @@ class FmuSlave(Fmi2Slave):
             return (f"{self.model}.fmu has no readable {BUILD_INFO} ({exc}); build the FMUs "
                     "with `dablib-fmi build`")
         if _PKG != f"_dablib_fmi_{info.get('digest')}" or info.get("model") != self.model:
-            # e.g. another build of this FMU loaded before in this process: pythonfmu imports
-            # a slave module once per process, by name
+            # a damaged FMU (dablib_fmi_boot.slave_base picks each FMU's own copy)
             return (f"this {info.get('model')}.fmu was built from dablib-fmi "
                     f"{info.get('version')} (sources {info.get('digest')}), but this process "
                     f"runs {self.model} from {_PKG} (loaded first, by another build of the FMU "
