@@ -169,3 +169,9 @@ def pytest_collection_modifyitems(config, items) -> None:
     for item in items:
         if "fmu_dist" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.fmu)
+
+
+@pytest.fixture(scope="session")
+def fmus(fmu_dist) -> dict[str, Path]:
+    """Every FMU of the session build (``fmu_dist``), by name."""
+    return {p.stem: p for p in fmu_dist.glob("*.fmu")}

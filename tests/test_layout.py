@@ -42,14 +42,26 @@ MODULES = {_module_name(p): p for p in sorted(PKG.rglob("*.py")) if "__pycache__
 
 
 def _imports(path: Path) -> list[tuple[str, list[str], int]]:
-    """(imported module, names taken from it, line) for every import in the file."""
+    """(imported module, names taken from it, line) for every import in the file; relative
+    imports (every import inside the package is one, tests/test_bundle.py) as absolute names."""
     out = []
+    here = _module_name(path).split(".")
+    package = here if path.name == "__init__.py" else here[:-1]
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             out += [(a.name, [], node.lineno) for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            out.append((node.module, [a.name for a in node.names], node.lineno))
+        elif isinstance(node, ast.ImportFrom) and (node.level or node.module):
+            base = package[: len(package) - node.level + 1] if node.level else []
+            mod = ".".join(base + ([node.module] if node.module else []))
+            out.append((mod, [a.name for a in node.names], node.lineno))
     return out
+
+
+def test_relative_imports_are_resolved():
+    """The checks below see the package's (relative) imports: e.g. the kernel's of _jit."""
+    got = {(m, tuple(n)) for m, n, _ in _imports(PKG / "model" / "kernel.py")}
+    assert ("dablib_fmi.model._jit", ("njit",)) in got
+    assert any(m == "dablib_fmi.model" and "fdlibm" in n for m, n in got)
 
 
 def _targets(module: str, names: list[str]) -> list[str]:

@@ -12,14 +12,23 @@ and, on that path, releases its instance twice):
   normally; the FMU's native shim (``fmu_src/dablib_fmi_shim.c``) turns a call that logged an
   error into the return value fmi2Error;
 * bad parameters are refused at fmi2ExitInitializationMode, a communication step that is
-  not a multiple of ``step_size`` at fmi2DoStep; after an error every further step fails.
+  not a multiple of ``step_size`` (or too long) is refused at fmi2DoStep and changes nothing;
+  a failed initialisation or step puts the instance in error (kept by the shim);
+* fmi2DeSerializeFMUstate refuses bytes that are not a state of this FMU build (format tag,
+  model identifier, GUID, version, array shapes) with fmi2Error and leaves the instance as
+  it was.
+
+Inside an FMU this module is part of the FMU's own dablib_fmi copy, imported under the
+private name ``_dablib_fmi_<digest>`` (fmu_src/dablib_fmi_boot.py, interface.md §2.1).
 """
 
 from __future__ import annotations
 
-import ctypes
+import gc
 import json
 import os
+import re
+import weakref
 from typing import Any, ClassVar
 
 import numpy as np
@@ -28,28 +37,30 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from ..digest import model_digest
+from ..model._jit import JIT, NUMBA_ERROR
 from ..model.faults import N_FAULTS, FaultSchedule
 from ..sim.engine import Engine, check_step
 from ..sim.scenarios import MODES, scenario
 from ..version import __version__
 from .variables import BUILD_INFO, FMUS, Var
 
-__all__ = ["FmuSlave", "DGenSlave", "pin_module"]
+__all__ = ["FmuSlave", "DGenSlave", "INTERPRETED_SLOWDOWN", "MAX_STEPS", "REFUSED",
+           "STATE_FORMAT"]
 
-
-def pin_module(module_globals: dict) -> None:
-    """Hold one extra reference to a slave module's ``__dict__``.
-
-    pythonfmu 0.7.0's native loader (``findClass``) releases the slave module's globals once
-    per fmi2Instantiate although it only borrowed them; the dictionary is then freed one
-    release too early during interpreter shutdown, which aborts the host process at exit
-    (a use-after-free, pythonfmu issue #229).  Every slave module calls this at module level;
-    the loader executes the module body once per instantiation, so each lost reference is
-    replaced and the dictionary simply stays alive until the process ends.  The reference is
-    a C-level one (not a container), so the cycle collector counts it as external.
-    """
-    ctypes.pythonapi.Py_IncRef(ctypes.py_object(module_globals))
+#: Log category of a refused call (state unchanged); the native shim reports it as
+#: fmi2Error with the category logStatusError and keeps the instance usable.
+REFUSED = "dablibRefused"
+#: Most solver steps in one fmi2DoStep: far above any real communication step (62 days at
+#: 0.0025 s); a larger one (1e20 s) would reach the numba kernel as a type error.
+MAX_STEPS = 2**31 - 1
+#: Format tag of the serialised FMU states (fmi2SerializeFMUstate).
+STATE_FORMAT = "dablib-fmi FMU state 1"
+#: The top-level name of this copy of the package (``_dablib_fmi_<digest>`` inside an FMU).
+_PKG = __name__.split(".")[0]
+#: Wall-time factor of the interpreted model against the numba kernel, rounded down: Act,
+#: ode4, noise on, 1 s held steps of 0.0025 s: 170 ms against 0.395 ms per simulated second,
+#: 430x (2026-12-17, docs/fmu.md).
+INTERPRETED_SLOWDOWN = 400
 
 
 def _pythonfmu_var(v: Var, getter, setter):
@@ -120,6 +131,8 @@ class FmuSlave(Fmi2Slave):
                         if v.causality == "input" and not v.name.startswith("f[")]
         self._faults = [f"f[{i}]" for i in range(1, N_FAULTS + 1)]
         self._build_error = self._check_build(kwargs.get("resources"))
+        self._guid = self._read_guid(kwargs.get("resources"))
+        _INSTANCES.add(self)
 
     # ---- variables ----
     def _getter(self, name: str):
@@ -146,7 +159,13 @@ class FmuSlave(Fmi2Slave):
         return set_value
 
     def _check_build(self, resources: str | None) -> str | None:
-        """None if this FMU was built from the installed dablib_fmi sources, else the reason."""
+        """None if this FMU's build information matches this copy of the package, else why.
+
+        Inside an FMU the package is the FMU's own copy ``_dablib_fmi_<digest>`` (its digest
+        was checked when it was loaded); outside one (the build) there is nothing to check.
+        """
+        if not _PKG.startswith("_dablib_fmi_"):
+            return None
         path = os.path.join(resources or "", BUILD_INFO)
         try:
             with open(path, encoding="utf-8") as fh:
@@ -154,13 +173,26 @@ class FmuSlave(Fmi2Slave):
         except (OSError, ValueError) as exc:
             return (f"{self.model}.fmu has no readable {BUILD_INFO} ({exc}); build the FMUs "
                     "with `dablib-fmi build`")
-        digest = model_digest()
-        if info.get("digest") != digest or info.get("model") != self.model:
-            return (f"{self.model}.fmu was built from dablib-fmi {info.get('version')} "
-                    f"(sources {info.get('digest')}) but this Python has dablib-fmi "
-                    f"{__version__} (sources {digest}) installed; rebuild the FMU with "
-                    "`dablib-fmi build` or install the dablib-fmi it was built with")
+        if _PKG != f"_dablib_fmi_{info.get('digest')}" or info.get("model") != self.model:
+            # a damaged FMU (dablib_fmi_boot.slave_base picks each FMU's own copy)
+            return (f"this {info.get('model')}.fmu was built from dablib-fmi "
+                    f"{info.get('version')} (sources {info.get('digest')}), but this process "
+                    f"runs {self.model} from {_PKG} (loaded first, by another build of the FMU "
+                    "or a damaged one); use one build per process, or rebuild the FMU with "
+                    "`dablib-fmi build`")
         return None
+
+    @staticmethod
+    def _read_guid(resources: str | None) -> str:
+        """The GUID of the FMU from modelDescription.xml beside resources/ ('' if unknown)."""
+        try:
+            with open(os.path.join(resources or "", os.pardir, "modelDescription.xml"),
+                      "rb") as fh:
+                head = fh.read(4096).decode("utf-8", "replace")
+        except OSError:
+            return ""
+        m = re.search(r'\sguid="([^"]*)"', head)
+        return m.group(1) if m else ""
 
     def _fail(self, message: str) -> None:
         """Log ``message`` with fmi2Error and remember it (the FMU refuses to step on)."""
@@ -243,6 +275,8 @@ class FmuSlave(Fmi2Slave):
             self._fail(f"invalid parameters: {exc}")
             return
         self._running = True
+        if not JIT:
+            self.log(f"{self.model}: {_interpreted_reason()}", Fmi2Status.warning)
         self._start()
 
     @guarded(False)
@@ -252,18 +286,22 @@ class FmuSlave(Fmi2Slave):
         if clock is None:
             self._fail(self._error or "fmi2DoStep before a successful initialisation")
             return False
-        if self._error:
-            self._fail(self._error)
-            return False
         h, now = clock
+        # A refused step changes nothing and the next valid step proceeds: it is logged with
+        # the category REFUSED, which the native shim returns as fmi2Error without putting
+        # the instance in error (the shim keeps the FMI error state, fmu_src/dablib_fmi_shim.c).
         try:
             n = check_step(h, step_size, "communication step size")
+            if n > MAX_STEPS:
+                raise ValueError(f"communication step size = {step_size!r} s is too long: at "
+                                 f"most {MAX_STEPS} steps of step_size = {h!r} s "
+                                 f"({MAX_STEPS * h:.6g} s) per fmi2DoStep")
         except ValueError as exc:
-            self._fail(str(exc))
+            self.log(f"{self.model}: {exc}", Fmi2Status.error, REFUSED)
             return False
         if abs(current_time - now) > 1e-9 * max(1.0, abs(current_time)):
-            self._fail(f"communication point {current_time!r} s does not match the FMU time "
-                       f"{now!r} s")
+            self.log(f"{self.model}: communication point {current_time!r} s does not match the "
+                     f"FMU time {now!r} s", Fmi2Status.error, REFUSED)
             return False
         self._advance(n)
         return True
@@ -318,18 +356,27 @@ class FmuSlave(Fmi2Slave):
 
     @guarded(lambda: {})
     def _get_fmu_state(self) -> dict:
-        """fmi2GetFMUstate: variables, status and the simulation state (JSON-able)."""
+        """fmi2GetFMUstate: variables, status and the simulation state (JSON-able), under a
+        header naming the format, this FMU (model identifier, GUID) and the version."""
         state: dict[str, Any] = {"values": dict(self._v), "error": self._error,
                                  "running": self._running}
         state.update(self._simulation_state())
-        return state
+        return {"format": STATE_FORMAT, "model": self.model, "guid": self._guid,
+                "version": __version__, "state": state}
 
     @guarded(None)
-    def _set_fmu_state(self, state: dict) -> None:
-        """fmi2SetFMUstate: restore a state of :meth:`_get_fmu_state` bit for bit."""
-        if not isinstance(state, dict) or "values" not in state:
-            self._fail(f"fmi2SetFMUstate: not a state of this FMU ({state!r:.80})")
+    def _set_fmu_state(self, doc: dict) -> None:
+        """fmi2SetFMUstate: restore a state of :meth:`_get_fmu_state` bit for bit.
+
+        A state that is not one of this FMU is refused (fmi2Error, the instance unchanged).
+        """
+        why = doc.get("refused") if isinstance(doc, dict) else None
+        why = why or self._state_mismatch(doc)
+        if why:
+            self.log(f"{self.model}: fmi2SetFMUstate refused: {why}", Fmi2Status.error,
+                     REFUSED)
             return
+        state = doc["state"]
         self._v.update(state["values"])
         self._error = state["error"]
         self._running = state["running"]
@@ -355,17 +402,106 @@ class FmuSlave(Fmi2Slave):
                                 np.array(f, dtype=np.float64)))
 
     @staticmethod
-    def _fmu_state_to_bytes(state: dict) -> bytes:
-        """fmi2SerializeFMUstate: JSON (floats are written repr-exact)."""
-        return json.dumps(state).encode("utf-8")
+    def _fmu_state_to_bytes(doc: dict) -> bytes:
+        """fmi2SerializeFMUstate: JSON (floats repr-exact) of the :meth:`_get_fmu_state` doc."""
+        return json.dumps(doc).encode("utf-8")
 
-    @staticmethod
-    def _fmu_state_from_bytes(data: bytes) -> dict:
-        """fmi2DeSerializeFMUstate; bytes that are not a state give a state that is refused."""
+    @classmethod
+    def _fmu_state_from_bytes(cls, data: bytes) -> dict:
+        """fmi2DeSerializeFMUstate: the state, after checking that it is one of this FMU.
+
+        pythonfmu calls this on the slave class, not on the instance.  Refused with fmi2Error
+        (the instance is left unchanged; fmi2SetFMUstate refuses the result again): bytes that
+        are not JSON, another format tag, another model identifier, GUID or dablib-fmi
+        version, or arrays of other shapes.  The check and its message need the instance (its
+        GUID and log): with one live instance of this FMU in the process it is made here;
+        with several, which one called is unknown, and fmi2SetFMUstate makes it.
+        """
         try:
-            return json.loads(data.decode("utf-8"))
-        except Exception:  # noqa: BLE001 - must not raise into the native wrapper
-            return {"invalid": True}
+            why = None
+            try:
+                doc = json.loads(bytes(data).decode("utf-8"))
+            except (UnicodeDecodeError, ValueError):
+                doc, why = None, f"not a serialised FMU state ({len(data)} bytes of garbage)"
+            live = cls._live_instances()
+            if why is None and len(live) == 1:
+                why = live[0]._state_mismatch(doc)
+            if why is None:
+                return doc  # a state of this FMU, or left to fmi2SetFMUstate to check
+            if len(live) == 1:
+                live[0].log(f"{live[0].model}: fmi2DeSerializeFMUstate refused: {why}",
+                            Fmi2Status.error, REFUSED)
+            return {"refused": why}
+        except Exception as exc:  # noqa: BLE001 - must not raise into the native wrapper
+            return {"refused": f"{type(exc).__name__}: {exc}"}
+
+    @classmethod
+    def _live_instances(cls) -> list:
+        """The live instances of this slave class in the process."""
+        if sum(1 for i in list(_INSTANCES) if type(i) is cls) > 1:
+            gc.collect()  # freed instances may wait in a reference cycle (hold none here)
+        return [i for i in list(_INSTANCES) if type(i) is cls]
+
+    def _state_mismatch(self, doc: Any) -> str | None:
+        """Why ``doc`` (a decoded serialised state) is not a state of this FMU; None if it is."""
+        if not isinstance(doc, dict) or doc.get("format") != STATE_FORMAT:
+            tag = doc.get("format") if isinstance(doc, dict) else None
+            return f"format tag {tag!r}, expected {STATE_FORMAT!r}"
+        for key, mine in (("model", self.model), ("guid", self._guid),
+                          ("version", __version__)):
+            if doc.get(key) != mine:
+                return (f"a state of {key} {doc.get(key)!r}, this FMU has {key} {mine!r}"
+                        + (" (another FMU's state)" if key != "version" else ""))
+        state = doc.get("state")
+        if not isinstance(state, dict) or not isinstance(state.get("values"), dict):
+            return "the state has no variable values"
+        if set(state["values"]) != set(self._v):
+            return "the state's variables are not this FMU's variables"
+        return self._shape_mismatch(state)
+
+    def _shape_mismatch(self, state: dict) -> str | None:
+        """Why the simulation part of ``state`` has wrong array shapes; None if it fits."""
+        if "engine" not in state:
+            return None
+        arrays = state["engine"]
+        want = _ENGINE_SHAPES.get(self.spec.block)
+        if want is None:
+            want = _ENGINE_SHAPES[self.spec.block] = tuple(
+                np.shape(a) for a in _reference_engine(self.spec.block).get_state())
+        if not isinstance(arrays, list) or len(arrays) != len(want):
+            return f"the engine state has not {len(want)} arrays"
+        for i, (a, shape) in enumerate(zip(arrays, want)):
+            got = np.shape(np.asarray(a, dtype=np.float64))
+            if got != shape:
+                return f"engine state array {i} has the shape {got}, expected {shape}"
+        if self.spec.block == "DGen":
+            held = _ENGINE_SHAPES.get("DGen:held")
+            if held is None:
+                held = _ENGINE_SHAPES["DGen:held"] = np.shape(
+                    _reference_engine("DGen").outputs())
+            got = np.shape(np.asarray(state.get("held"), dtype=np.float64))
+            if got != held:
+                return f"DGen's held sample has the shape {got}, expected {held}"
+        return None
+
+
+_ENGINE_SHAPES: dict[str, tuple] = {}
+#: The live slave instances of this process (fmi2DeSerializeFMUstate finds its caller here).
+_INSTANCES: weakref.WeakSet = weakref.WeakSet()
+
+
+def _reference_engine(block: str) -> Engine:
+    """A default Engine of ``block`` (Act for DGen), for the shapes of its state arrays."""
+    if block == "DGen":
+        return Engine("Act", noise=True, sources="dgen")
+    return Engine(block)
+
+
+def _interpreted_reason() -> str:
+    """The warning of an FMU that runs without numba."""
+    why = NUMBA_ERROR or "DABLIB_FMI_JIT=0"
+    return (f"numba is not available ({why}): the model runs interpreted, about "
+            f"{INTERPRETED_SLOWDOWN} times slower; install it with `python3 -m pip install numba`")
 
 
 class DGenSlave(FmuSlave):

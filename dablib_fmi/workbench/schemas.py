@@ -26,7 +26,7 @@ from typing import Any
 
 from ..parsers import SEED_MAX
 
-#: ``noise_seed``: one range everywhere (interface.md §2.1), from :data:`dablib_fmi.parsers.SEED_MAX`.
+#: ``noise_seed``: one range everywhere (interface.md §2.1), from :data:`parsers.SEED_MAX`.
 _SEED = {"type": "integer", "minimum": 0, "maximum": SEED_MAX}
 
 __all__ = ["MANIFEST_SCHEMA", "SCENARIO_FILE_SCHEMA", "ANSWER_KEY_SCHEMA",
