@@ -68,8 +68,8 @@ def _find_fmu_src() -> Path:
 FMU_SRC = _find_fmu_src()
 #: The parts of the dablib_fmi package an FMU carries (paths relative to the package; a
 #: trailing ``/`` takes every module below the folder).
-BUNDLE = ("__init__.py", "version.py", "model/", "sim/", "fmi/__init__.py", "fmi/slave.py",
-          "fmi/plant.py", "fmi/variables.py")
+BUNDLE = ("__init__.py", "version.py", "parsers.py", "model/", "sim/", "fmi/__init__.py",
+          "fmi/slave.py", "fmi/plant.py", "fmi/variables.py")
 #: resources/requirements.txt of every FMU: what the host's Python needs (interface.md §2.1).
 REQUIREMENTS = "numpy>=1.24\nnumba>=0.59\n"
 _PKG_DIR = Path(__file__).resolve().parents[1]
