@@ -189,9 +189,11 @@ def _missing_package(exc: ImportError) -> str | None:
     missing = (exc.name or "").split(".")[0]
     if missing not in ("numpy",):
         return None
+    exe = os.path.join(sys.prefix, "bin", "python3")  # an embedded one: not sys.executable
+    exe = exe if os.path.exists(exe) else "python3"
     return (f"the Python package {missing} is missing: this FMU needs CPython >= 3.10 with "
-            f"numpy (and numba for speed); install it with `python3 -m pip install {missing}` "
-            f"into the Python at {sys.prefix} (Python {sys.version.split()[0]}): {exc}")
+            f"numpy (and numba for speed); install it with `{exe} -m pip install {missing}` "
+            f"(Python {sys.version.split()[0]} at {sys.prefix}): {exc}")
 
 
 def _unavailable(model: str, message: str) -> type:

@@ -162,10 +162,10 @@ def test_libpython_from_the_system_python3_on_path(host, plain, vr, reference):
     assert _values(proc.stdout) == reference
     # item 4: without the packages, one line naming the package and the pip command
     proc = _run(host, plain, vr["F"], env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT)})
-    assert proc.returncode == 14, proc.stdout
-    logs = [line for line in proc.stdout.splitlines() if "status=4" in line]
+    assert proc.returncode == 13, proc.stdout  # fmi2Error: the FMU's loader reports it
+    logs = [line for line in proc.stdout.splitlines() if "status=3" in line]
     assert len(logs) == 1, proc.stdout
-    assert "lacks the package numpy" in logs[0]
+    assert "the Python package numpy is missing" in logs[0]
     assert "`/usr/bin/python3 -m pip install numpy`" in logs[0]
     assert "Traceback" not in proc.stdout + proc.stderr
 
