@@ -133,12 +133,12 @@ if JIT:
 
         return sig, codegen
 
-    @numba.njit(cache=True, inline="always")
+    @numba.njit(cache=True)
     def f2i(x: float) -> int:
         """The IEEE-754 bits of the double ``x`` as a signed 64-bit integer."""
         return _bitcast_f2i(x)
 
-    @numba.njit(cache=True, inline="always")
+    @numba.njit(cache=True)
     def i2f(i: int) -> float:
         """The double whose IEEE-754 bits are the signed 64-bit integer ``i``."""
         return _bitcast_i2f(i)

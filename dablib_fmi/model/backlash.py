@@ -33,7 +33,7 @@ def backlash_init() -> np.ndarray:
     return st
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def _hitcross(st, o: int, d: float, rising: bool) -> float:
     """One Hit-Crossing detector (offset 0) at a major step; returns its output 0/1."""
     sigma = st[o]
@@ -71,7 +71,7 @@ def _hitcross(st, o: int, d: float, rising: bool) -> float:
     return y
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def backlash_major(st, o: int, s: float) -> None:
     """Major-step update of the direction flip-flop from the input ``s`` (§4.11 steps 1-3)."""
     d = s - st[o + _SPREV]
@@ -83,7 +83,7 @@ def backlash_major(st, o: int, s: float) -> None:
         st[o + _Q] = 0.0
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def backlash_output(st, o: int, s: float, w: float) -> float:
     """Backlash output for input ``s`` [m], width ``w`` [m], held q and hist (§4.11 step 4)."""
     if st[o + _Q] >= 0.5:

@@ -13,7 +13,7 @@ from dablib_fmi.model._jit import f2i, njit
 __all__ = ["clip", "sgn", "table", "lookup", "gate", "memo_hit", "memo_store"]
 
 
-@njit(inline="always")
+@njit
 def clip(u: float, lo: float, hi: float) -> float:
     """Saturate block: ``hi`` if u >= hi, ``u`` if u > lo, else ``lo`` (NaN -> lo)."""
     if u >= hi:
@@ -23,7 +23,7 @@ def clip(u: float, lo: float, hi: float) -> float:
     return lo
 
 
-@njit(inline="always")
+@njit
 def sgn(u: float) -> float:
     """Sign block: -1, 0 or +1 (sgn(0) = 0)."""
     if u > 0.0:
@@ -49,7 +49,7 @@ def table(xs, ys) -> np.ndarray:
     return np.ascontiguousarray(np.stack([x, y, m]))
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def lookup(u: float, tab) -> float:
     """1-D Look-Up Table block with linear interpolation and extrapolation.
 
@@ -69,7 +69,7 @@ def lookup(u: float, tab) -> float:
     return tab[1, i] + tab[2, i] * (u - tab[0, i])
 
 
-@njit(inline="always")
+@njit
 def gate(s: float, u: float, lo: float, hi: float) -> float:
     """Derivative of a limited integrator at (clamped) state ``s`` (core-actuator.md §4.14)."""
     if lo < s < hi:
@@ -81,7 +81,7 @@ def gate(s: float, u: float, lo: float, hi: float) -> float:
     return 0.0
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def memo_hit(memo: np.ndarray, base: int, keys: tuple) -> bool:
     """True if ``memo[base:base+len(keys)]`` holds ``keys``, compared bit for bit.
 
@@ -94,7 +94,7 @@ def memo_hit(memo: np.ndarray, base: int, keys: tuple) -> bool:
     return True
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def memo_store(memo: np.ndarray, base: int, keys: tuple) -> None:
     """Store ``keys`` at ``memo[base:]`` (see :func:`memo_hit`); results follow the keys."""
     for i in range(len(keys)):

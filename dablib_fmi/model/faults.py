@@ -144,7 +144,7 @@ class FaultSchedule:
         return fgen(t, t_from, t_to, mfs, fds, fsd)
 
 
-@njit(inline="always")
+@njit
 def fgen(t: float, t_from: float, t_to: float, mfs: float, fds: float, fsd: float) -> float:
     """FGen time law y = FSD*clamp(FDS*(t - From), 0, MFS)*[t < To] (blocks.md §11)."""
     r = fds * (t - t_from) + 0.0 if t >= t_from else 0.0
@@ -152,7 +152,7 @@ def fgen(t: float, t_from: float, t_to: float, mfs: float, fds: float, fsd: floa
     return clip(r, 0.0, mfs) * on * fsd
 
 
-@njit(inline="always")
+@njit
 def evaporation_f7(T: float, f7: float) -> float:
     """Medium evaporation f7: Tf [degC] from T [degC] (blocks.md §5.1)."""
     phi = clip(f7, 0.0, 1.0)
@@ -160,13 +160,13 @@ def evaporation_f7(T: float, f7: float) -> float:
                 0.0, 300.0)
 
 
-@njit(inline="always")
+@njit
 def supply_drop_f16(Pz: float, f16: float) -> float:
     """Positioner supply pressure drop f16: Pzf [Pa] (blocks.md §5.2)."""
     return Pz * (1.0 - 1.0 * clip(f16, 0.0, 1.0))
 
 
-@njit(inline="always")
+@njit
 def pressure_change_f17(P1: float, P2: float, f17: float) -> tuple[float, float]:
     """Unexpected pressure change f17 and the 0..4 MPa limit: (P1f, P2f) [Pa] (blocks.md §5.4)."""
     phi = clip(f17, -1.0, 1.0)
@@ -176,7 +176,7 @@ def pressure_change_f17(P1: float, P2: float, f17: float) -> tuple[float, float]
             clip(P2 * (1.0 - g * a), 0.0, 4000000.0))
 
 
-@njit(inline="always")
+@njit
 def bypass_opening_f18(f18: float) -> float:
     """Bypass valve f18: relative closing Xb = 1 - clamp(f18, 0, 1) (blocks.md §5.3)."""
     return 1.0 - 1.0 * clip(f18, 0.0, 1.0)

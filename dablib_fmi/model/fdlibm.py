@@ -38,44 +38,44 @@ def _d(hi: int, lo: int) -> float:
 # ---------------------------------------------------------------- word access
 
 
-@njit(inline="always")
+@njit
 def _hi(x: float) -> int:
     """fdlibm ``__HI(x)``: the signed high 32-bit word of ``x``."""
     return f2i(x) >> 32
 
 
-@njit(inline="always")
+@njit
 def _lo(x: float) -> int:
     """fdlibm ``__LO(x)``: the unsigned low 32-bit word of ``x``."""
     return f2i(x) & 0xFFFFFFFF
 
 
-@njit(inline="always")
+@njit
 def _from_words(hi: int, lo: int) -> float:
     """The double with high word ``hi`` (taken mod 2**32) and low word ``lo``."""
     shi = ((hi & 0xFFFFFFFF) ^ 0x80000000) - 0x80000000  # signed 32-bit
     return i2f((shi << 32) | (lo & 0xFFFFFFFF))
 
 
-@njit(inline="always")
+@njit
 def _set_hi(x: float, hi: int) -> float:
     """``x`` with its high word replaced by ``hi``."""
     return _from_words(hi, _lo(x))
 
 
-@njit(inline="always")
+@njit
 def _set_lo(x: float, lo: int) -> float:
     """``x`` with its low word replaced by ``lo``."""
     return _from_words(_hi(x), lo)
 
 
-@njit(inline="always")
+@njit
 def _trunc(x: float) -> float:
     """C ``(double)((int)x)`` for |x| < 2**31 (one rounding instruction when compiled)."""
     return float(np.trunc(x))
 
 
-@njit(inline="always")
+@njit
 def _scalbn(x: float, n: int) -> float:
     """``x * 2**n`` for -1022 <= n <= 1023 and normal ``x*2**n`` (exact, as s_scalbn.c)."""
     return x * i2f((n + 1023) << 52)
@@ -260,7 +260,7 @@ _THIRD = 0.33333333333333333  # the literal in e_log.c
 # -------------------------------------------------------------------- kernels
 
 
-@njit(inline="always")
+@njit
 def _kernel_sin(x: float, y: float, iy: int) -> float:
     """fdlibm ``__kernel_sin``: sin(x+y) on [-pi/4, pi/4]; ``iy=0`` means y is 0."""
     ix = _hi(x) & 0x7FFFFFFF
@@ -274,7 +274,7 @@ def _kernel_sin(x: float, y: float, iy: int) -> float:
     return x - ((z * (_HALF * y - v * r) - y) - v * _S1)
 
 
-@njit(inline="always")
+@njit
 def _kernel_cos(x: float, y: float) -> float:
     """fdlibm ``__kernel_cos``: cos(x+y) on [-pi/4, pi/4]."""
     ix = _hi(x) & 0x7FFFFFFF

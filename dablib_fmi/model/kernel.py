@@ -194,7 +194,7 @@ _A5 = np.array([
 _B5 = np.array([35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0])
 
 
-@njit(inline="always")
+@njit
 def _mains(t: float, en: bool) -> float:
     """The ADist 50 Hz sine at t, or 0 without disturbances (blocks.md §2)."""
     if en:
@@ -202,13 +202,13 @@ def _mains(t: float, en: bool) -> float:
     return 0.0
 
 
-@njit(inline="always")
+@njit
 def _noise_value(v1: float, w: float) -> float:
     """Band-limited white-noise value n = z*sqrt(Cov)/sqrt(Ts) of an accepted pair."""
     return polar_normal(v1, w) * NOISE_GAIN
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def _sources(t, cfg, ist, u_held, src_t, src_u, out5):
     """Block inputs CV [1], P1 [Pa], P2 [Pa], T1 [degC], Pz [Pa] at time t into out5."""
     mode = cfg[C_SOURCE]
@@ -247,7 +247,7 @@ MEMO_MDOT = CACHE_SIZE + 2  # key Pzf, CVI, Ps_mem, f9, f10, f12 -> mdot
 MEMO_SIZE = MEMO_MDOT + 7
 
 
-@njit(inline="always")
+@njit
 def _new_memo():
     memo = np.empty(MEMO_SIZE)
     for j in range(MEMO_SIZE):
@@ -255,7 +255,7 @@ def _new_memo():
     return memo
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def _faults(t, cfg, par, f_ext, fv):
     """Set the scheduled FGen fault at time t into ``fv`` (which holds ``f_ext``); its value."""
     idx = cfg[C_FAULT]
@@ -405,7 +405,7 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
             y[O_F] = Fv + Fv3
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def _noise(ds, c, en):
     """The held white-noise value of channel ``c`` at this step, 0 without disturbances."""
     return _noise_value(ds[NOISE_V1 + c], ds[NOISE_W + c]) if en else 0.0
@@ -435,7 +435,7 @@ def _measure(cfg, ds, fv, sine, y):
         y[O_PSM] = tranducer(y[O_PSM], 1.0, 0.0, en, sine, _noise(ds, CH_PS, en))
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def _commit(ds):
     """Apply the Memory updates of the finished major step (§6.1 ADVANCE)."""
     ds[PS_MEM] = ds[PS_NEXT]

@@ -55,7 +55,7 @@ def seed_state(seed: int) -> int:
     return state
 
 
-@njit(inline="always")
+@njit
 def draw_uniform(state: int) -> tuple[float, int]:
     """One uniform in (0, 1) and the new state (blocks.md §3.3 step 2)."""
     # p mod (2^31 - 1) by folding the high bits (exact: 0 < p < 2^46, a Mersenne modulus)
@@ -66,7 +66,7 @@ def draw_uniform(state: int) -> tuple[float, int]:
     return state * _UNIT, state
 
 
-@njit(inline="always")
+@njit
 def accept_pair(state: int) -> tuple[float, float, int]:
     """Advance to the next accepted polar pair: (v1, w = v1^2 + v2^2, state) (§3.3 step 3).
 
@@ -82,7 +82,7 @@ def accept_pair(state: int) -> tuple[float, float, int]:
             return v1, w, state
 
 
-@njit(inline="always")
+@njit
 def polar_normal(v1: float, w: float) -> float:
     """The standard normal z = v1*sqrt(-2*ln(w)/w) of an accepted pair (fdlibm's log)."""
     return v1 * math.sqrt((-2.0 * fdlibm.log(w)) / w)
@@ -95,7 +95,7 @@ def draw_normal(state: int) -> tuple[float, int]:
     return polar_normal(v1, w), state
 
 
-@njit(inline="always")
+@njit
 def mains_sine(t: float) -> float:
     """The 50 Hz disturbance 0.0025*sin((2*pi*50)*t) at time t [s] (blocks.md §2)."""
     return SINE_AMPLITUDE * fdlibm.sin(SINE_OMEGA * t)

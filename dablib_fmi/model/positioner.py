@@ -37,7 +37,7 @@ _IDENTITY = table([-2.0, 2.0], [-2.0, 2.0])
 _EP = table([-1.00, -0.94, -0.54, 0.46, 0.86, 1.00], [-0.55, -0.55, -0.02, 0.02, 1.00, 1.00])
 
 
-@njit(inline="always")
+@njit
 def rod_sensor(X: float, f13: float) -> tuple[float, float]:
     """Rod displacement sensor with f13: (X' [1], feedback position Xfb [m]) (§4.3)."""
     Xs = clip(X, _SENSOR_LO, _SENSOR_HI)
@@ -47,34 +47,34 @@ def rod_sensor(X: float, f13: float) -> tuple[float, float]:
     return Xm, Xfb
 
 
-@njit(inline="always")
+@njit
 def feedback_angle(yp: float) -> float:
     """Potentiometer angle phi [deg] = asin((1/0.0381)*(yp - 0.01905))*180/3.1415926 (§4.4)."""
     a = INV_STROKE * (yp - 0.01905)
     return fdlibm.asin(a) * 180.0 / _PI_DABLIB
 
 
-@njit(inline="always")
+@njit
 def angle_to_pv(phi: float) -> float:
     """PV [1] from the angle phi [deg]: the 1/60 gain, +0.5, the identity table, clips (§4.4)."""
     u = clip(phi * (1.0 / 60.0) + 0.5, -2.0, 2.0)
     return clip(lookup(u, _IDENTITY) * 1.0, -128.0, 127.0)
 
 
-@njit(inline="always")
+@njit
 def feedback_backlash_f15(f15: float) -> float:
     """Positioner feedback fault f15: width [m] of the feedback backlash, STROKE*clamp(f15, 0, 1)
     (§4.4); 0 without the fault."""
     return STROKE * 1.0 * clip(f15, 0.0, 1.0)
 
 
-@njit(inline="always")
+@njit
 def controller(SP: float, PV: float) -> float:
     """P-controller output c in [-1, 1] before the 35 ms ZOH (Kp = 100) (§4.5)."""
     return clip(1.0 * clip(100.0 * (SP - PV), -128.0, 127.0), -1.0, 1.0)
 
 
-@njit(inline="always")
+@njit
 def ep_transducer(CVI: float, f12: float) -> float:
     """E/P transducer: pneumatic control signal CVP in [-0.55, 1] with f12 (§4.6)."""
     Lep = lookup(clip(CVI, -1.0, 1.0), _EP)

@@ -46,7 +46,7 @@ P_HI = 700000.0
 M_HI = 0.1
 
 
-@njit(inline="always")
+@njit
 def travel_bound(f1: float, f2: float, f3: float) -> float:
     """Upper travel bound Hb [m] after f2, f1, f3 (§4.2)."""
     Ha = clip(STROKE * (1.0 - 0.2 * clip(f2, -1.0, 1.0)), 0.0, STROKE)
@@ -55,7 +55,7 @@ def travel_bound(f1: float, f2: float, f3: float) -> float:
     return Hb if Hb > 0.0 else 0.0
 
 
-@njit(inline="always")
+@njit
 def dead_band(f4: float, f8: float, X_mem: float) -> float:
     """Total backlash width Dbf [m] on the rod with f4, f8; X_mem [m] the held position (§4.2)."""
     Db = clip(STROKE * (0.01 + clip(f4, -1.0, 1.0)), 0.0, STROKE)
@@ -63,13 +63,13 @@ def dead_band(f4: float, f8: float, X_mem: float) -> float:
     return clip(Db * (1.0 + 0.5 * clip(f8, 0.0, 1.0) * (1.0 - Xr)), 0.0, STROKE)
 
 
-@njit(inline="always")
+@njit
 def diaphragm_area(f10: float) -> float:
     """Effective diaphragm area Aef [m^2] with f10 (§4.7)."""
     return 0.0290 * (1.0 - 1.0 * clip(f10, 0.0, 1.0))
 
 
-@njit(inline="always")
+@njit
 def chamber_mass_rate(Pz: float, CVP: float, Ps_mem: float, f9: float, f10: float) -> float:
     """Chamber air-mass rate dm/dt [kg/s] with the leaks f9, f10 (§4.10)."""
     Psrc = 0.0
@@ -83,7 +83,7 @@ def chamber_mass_rate(Pz: float, CVP: float, Ps_mem: float, f9: float, f10: floa
     return mdot_in - mdot_lk
 
 
-@njit(inline="always")
+@njit
 def chamber_pressure_rate(
     p: float, m: float, mdot: float, Aef: float, X: float, v_out: float
 ) -> float:
@@ -92,7 +92,7 @@ def chamber_pressure_rate(
     return p * (mdot / m * V - Aef * v_out) * 1.0 / V
 
 
-@njit(inline="always")
+@njit
 def net_force(
     Ps: float, Aef: float, Fvc: float, X_mem: float, v: float, f11: float, lb: float, hb: float
 ) -> float:
@@ -103,13 +103,13 @@ def net_force(
     return Fd * (1.0 - cn * lb) * (1.0 - (1.0 - cn) * hb)
 
 
-@njit(inline="always")
+@njit
 def supply_measurement(Pz: float) -> float:
     """Pz' = clip(Pz*(1/1e6), 0, 1) (§4.13)."""
     return clip(Pz * (1.0 / 1000000.0), 0.0, 1.0)
 
 
-@njit(inline="always")
+@njit
 def chamber_measurement(Ps: float, f14: float) -> float:
     """Ps' with the f14 pressure-sensor fault (§4.13)."""
     return clip(

@@ -12,7 +12,7 @@ from dablib_fmi.model.blockmath import clip
 __all__ = ["tranducer", "flow_measurement_f19"]
 
 
-@njit(inline="always")
+@njit
 def tranducer(x: float, inv_span: float, fs: float, en: bool, sine: float, noise: float) -> float:
     """Measurement in [0, 1] of ``x`` (physical units).
 
@@ -27,7 +27,7 @@ def tranducer(x: float, inv_span: float, fs: float, en: bool, sine: float, noise
     return clip(v, 0.0, 1.0)
 
 
-@njit(inline="always")
+@njit
 def flow_measurement_f19(F: float, f19: float, en: bool, sine: float, noise: float) -> float:
     """Flow rate sensor fault f19: the measured flow F' [1] of F [t/h] (span 40 t/h) through a
     Tranducer whose sensor fault is f19: F' = F'(1 - f19) (blocks.md §4.2, §9.3)."""

@@ -43,13 +43,13 @@ _BV_KM = table(_BV_X, [0.45, 0.5, 0.555, 0.61, 0.67, 0.725, 0.785, 0.85, 0.90, 0
 _BV_KVR = table(_BV_X, [1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.0])
 
 
-@njit(inline="always")
+@njit
 def vapour_pressure(T1: float) -> float:
     """Water vapour pressure pv [Pa] at T1 [degC]: exp(ln10*(-2141/(T1+273.15) + 10.7167))."""
     return fdlibm.exp(LN10 * (-2141.0 / (T1 + 273.15) + 10.7167))
 
 
-@njit(inline="always")
+@njit
 def density_coefficients(T1: float) -> tuple[float, float]:
     """rho(T) [kg/m^3] and compressibility C(T) [1/Pa] at T1 [degC] (§4.8 'specific gravity')."""
     Tc = clip(T1, 0.0, 110.0)
@@ -63,7 +63,7 @@ def density_coefficients(T1: float) -> tuple[float, float]:
     return rhoT, lookup(Tc, _COMPRESSIBILITY)
 
 
-@njit(inline="always")
+@njit
 def water_density(T1: float, P: float) -> float:
     """Water density rho [kg/m^3] = rho(T)/(1 - C(T)*P) at T1 [degC], pressure P [Pa] (§4.8)."""
     rhoT, C = density_coefficients(T1)
@@ -77,7 +77,7 @@ _C_T1, _C_PV, _C_XE, _C_KEQ, _C_RHOT, _C_COMP = 0, 1, 2, 3, 4, 5
 _C_KX, _C_KV, _C_KM = 6, 10, 11
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def cached_vapour_pressure(T1: float, cache) -> float:
     """:func:`vapour_pressure` memoised on the exact value of T1 (same bits, fewer exp calls)."""
     if T1 != cache[_C_T1]:
@@ -87,7 +87,7 @@ def cached_vapour_pressure(T1: float, cache) -> float:
     return cache[_C_PV]
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def valve_opening(X: float, f2: float, f3: float, f6: float, cache) -> tuple[float, float]:
     """Flow coefficient Kv [m^3/h] and recovery coefficient Km [1] at rod position X [m] (§4.8).
 
@@ -125,7 +125,7 @@ def valve_opening(X: float, f2: float, f3: float, f6: float, cache) -> tuple[flo
     return Kv, Km
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def valve_inlet(P1: float, T1: float, cache) -> tuple[float, float]:
     """Effective inlet pressure P1e = max(P1, pv) [Pa] and vapour pressure pv [Pa] (§4.8)."""
     pv = cached_vapour_pressure(T1, cache)
@@ -133,7 +133,7 @@ def valve_inlet(P1: float, T1: float, cache) -> tuple[float, float]:
     return P1e, pv
 
 
-@njit(inline="always")
+@njit
 def plug_force(P1e: float, P2: float, Km: float) -> float:
     """Plug force Fvc [N] = (P1e - pvc)*pi*D*D/4e6 with pvc = P1e - (P1e-P2)/Km (§4.8)."""
     dp = P1e - P2
@@ -141,7 +141,7 @@ def plug_force(P1e: float, P2: float, Km: float) -> float:
     return (P1e - pvc) * _PI * 50.0 * 50.0 / 4000000.0
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def valve_flow_rate(
     P1e: float, P2: float, pv: float, Kv: float, Km: float, f5: float, cache
 ) -> float:
@@ -158,7 +158,7 @@ def valve_flow_rate(
     return Fv0 * (1.0 - 0.05 * clip(f5, 0.0, 1.0))
 
 
-@njit(inline="always")
+@njit
 def valve_flow(
     X: float, P1: float, P2: float, T1: float, f2: float, f3: float, f5: float, f6: float, cache
 ) -> tuple[float, float]:
@@ -184,7 +184,7 @@ def control_valve(
     return valve_flow(X, P1, P2, T1, f2, f3, f5, f6, np.full(CACHE_SIZE, np.nan))
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def bypass_flow(Xb: float, P1: float, P2: float, T1: float, cache) -> float:
     """ByVal: bypass flow Fv3 [m^3/h] for relative closing Xb (1 = closed) (blocks.md §6).
 
