@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import struct
 
-__all__ = ["JIT", "njit", "f2i", "i2f"]
+__all__ = ["JIT", "njit", "f2i", "i2f", "is_cached"]
 
 JIT = os.environ.get("DABLIB_FMI_JIT", "1") != "0"
 if JIT:
@@ -98,14 +98,39 @@ if JIT:
     if _PackageCacheLocator not in _locators:
         _locators.insert(0, _PackageCacheLocator)
 
-    def njit(*args, **kwargs):
-        """``numba.njit`` with ``cache=True`` and strict IEEE semantics."""
+    def _one_specialisation(disp):
+        """Make compiled callers of ``disp`` use the non-literal argument types.
+
+        numba types a constant argument of a call from compiled code as a literal
+        (``Literal[int](29)``) and compiles the callee once per distinct constant: eight
+        copies of ``kernel._noise``, two of each backlash and memo helper.  LLVM inlines the
+        small helpers into their callers and folds the constants there anyway, so one
+        specialisation per type is compiled instead.
+        """
+        orig = disp.get_call_template
+
+        def get_call_template(args, kws):
+            return orig(tuple(types.unliteral(a) for a in args),
+                        {k: types.unliteral(v) for k, v in kws.items()})
+
+        disp.get_call_template = get_call_template
+        return disp
+
+    def njit(*args, specialise: bool = False, **kwargs):
+        """``numba.njit`` with ``cache=True`` and strict IEEE semantics.
+
+        ``specialise=True`` keeps numba's compilation per literal argument value for calls
+        from compiled code (for large callees whose constant flags prune branches, e.g.
+        ``kernel._evaluate``'s ``major``); otherwise one compilation per argument type.
+        """
         kwargs.setdefault("cache", True)
         kwargs["fastmath"] = False
         kwargs.setdefault("error_model", "numpy")
+        wrap = (lambda d: d) if specialise else _one_specialisation
         if args and callable(args[0]) and len(args) == 1:
-            return numba.njit(**kwargs)(args[0])
-        return numba.njit(*args, **kwargs)
+            return wrap(numba.njit(**kwargs)(args[0]))
+        dec = numba.njit(*args, **kwargs)
+        return lambda f: wrap(dec(f))
 
     @intrinsic
     def _bitcast_f2i(typingctx, x):
@@ -143,9 +168,29 @@ if JIT:
         """The double whose IEEE-754 bits are the signed 64-bit integer ``i``."""
         return _bitcast_i2f(i)
 
+    def is_cached(*dispatchers) -> bool:
+        """True if numba's cache of the current key holds an index for every dispatcher.
+
+        A cheap test of a cold cache (one ``stat`` per dispatcher, nothing is loaded): a
+        missing index file (``<module>.<function>-<line>.py<ver>.nbi`` in the directory of
+        the current key) means the first call compiles.
+        """
+        for d in dispatchers:
+            try:
+                path = d._cache._cache_file._index_path
+            except AttributeError:  # another numba layout: assume it compiles
+                return False
+            if not os.path.exists(path):
+                return False
+        return True
+
 else:
 
-    def njit(*args, **kwargs):
+    def is_cached(*dispatchers) -> bool:
+        """Always True: without numba nothing is compiled."""
+        return True
+
+    def njit(*args, specialise: bool = False, **kwargs):
         """Identity decorator (numba absent or disabled)."""
         if args and callable(args[0]) and len(args) == 1:
             return args[0]

@@ -293,7 +293,7 @@ def _kernel_cos(x: float, y: float) -> float:
     return a - (hz - (z * r - x * y))
 
 
-@njit
+@njit(specialise=True)
 def kernel_rem_pio2(
     x: tuple[float, float, float], e0: int, nx: int, prec: int
 ) -> tuple[int, float, float]:
