@@ -145,6 +145,8 @@ MODELS: dict[str, type[PlantModel]] = {
 class PlantSlave(FmuSlave):
     """pythonfmu slave of one plant FMU (:data:`dablib_fmi.fmi.variables.PLANT_FMUS`)."""
 
+    uses_kernel = False
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._model: PlantModel | None = None

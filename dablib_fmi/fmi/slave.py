@@ -31,6 +31,7 @@ from pythonfmu.enums import Fmi2Status
 from dablib_fmi.digest import model_digest
 from dablib_fmi.fmi.variables import BUILD_INFO, FMUS, Var
 from dablib_fmi.model.faults import N_FAULTS, FaultSchedule
+from dablib_fmi.model.kernel import COLD_START_S, kernel_cached
 from dablib_fmi.sim.engine import Engine, check_step
 from dablib_fmi.sim.scenarios import MODES, scenario
 from dablib_fmi.version import __version__
@@ -86,6 +87,8 @@ class FmuSlave(Fmi2Slave):
     """
 
     model: ClassVar[str] = ""
+    #: whether the model runs :mod:`dablib_fmi.model.kernel` (the plant FMUs do not)
+    uses_kernel: ClassVar[bool] = True
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -105,6 +108,10 @@ class FmuSlave(Fmi2Slave):
                         if v.causality == "input" and not v.name.startswith("f[")]
         self._faults = [f"f[{i}]" for i in range(1, N_FAULTS + 1)]
         self._build_error = self._check_build(kwargs.get("resources"))
+        if self.uses_kernel and not kernel_cached():
+            # the first fmi2ExitInitializationMode/fmi2DoStep compiles: say so, hosts may wait
+            self.log(f"{self.model}: compiling the model kernel, first use on this machine, "
+                     f"~{COLD_START_S} s")
 
     # ---- variables ----
     def _getter(self, name: str):

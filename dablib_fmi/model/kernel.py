@@ -52,7 +52,7 @@ import math
 import numpy as np
 
 from dablib_fmi.model import fdlibm
-from dablib_fmi.model._jit import njit
+from dablib_fmi.model._jit import is_cached, njit
 from dablib_fmi.model.backlash import BACKLASH_STATE, backlash_major, backlash_output
 from dablib_fmi.model.blockmath import clip, gate, memo_hit, memo_store
 from dablib_fmi.model.faults import (
@@ -266,7 +266,7 @@ def _faults(t, cfg, par, f_ext, fv):
     return y
 
 
-@njit(_nrt=False)
+@njit(_nrt=False, specialise=True)
 def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y):
     """One evaluation of the block at stage time t (core-actuator.md §6.1).
 
@@ -579,3 +579,16 @@ def _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work):
     for j in range(N_OUT):
         out[row, j] = y[j]
     return row + 1
+
+
+#: CPU seconds of the first use on an empty cache (compiling advance and peek; measured with
+#: ``dablib-fmi dgen --t-stop 10``, docs/model-notes.md "Speed"); the wall time is longer on a
+#: busy machine.
+COLD_START_S = 25
+
+
+def kernel_cached() -> bool:
+    """True if :func:`advance` and :func:`peek` load from the numba cache (or run
+    interpreted); False if their first call on this machine compiles them (about
+    :data:`COLD_START_S` s)."""
+    return is_cached(advance, peek)

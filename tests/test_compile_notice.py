@@ -1,0 +1,68 @@
+"""The FMUs' notice of a cold numba cache (issue 14): "compiling the model kernel, ...".
+
+The detection is one ``stat`` per kernel entry point (numba's index file of the current cache
+key); these tests construct the slaves in a fresh process and compile nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+FMU_SRC = Path(__file__).resolve().parent.parent / "fmu_src"
+NOTICE = "compiling the model kernel, first use on this machine"
+
+_CHILD = """
+import json, sys
+sys.path.insert(0, {src!r})
+from dablib_fmi.model import kernel
+from dablib_fmi_act_slave import ACT
+from dablib_fmi_tank_slave import Tank
+act = ACT(instance_name="a", resources=None)
+tank = Tank(instance_name="t", resources=None)
+print(json.dumps(dict(cached=kernel.kernel_cached(),
+                      act=[m.msg for m in act.log_queue], tank=[m.msg for m in tank.log_queue])))
+"""
+
+
+def _construct(**env: str) -> dict:
+    pytest.importorskip("pythonfmu")
+    out = subprocess.run([sys.executable, "-c", _CHILD.format(src=str(FMU_SRC))],
+                         env=dict(os.environ, **env), capture_output=True, text=True,
+                         check=True, timeout=120)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_empty_cache_logs_the_compile_notice(tmp_path):
+    """An empty NUMBA_CACHE_DIR: ACT (kernel) says it compiles, Tank (no kernel) does not."""
+    pytest.importorskip("numba")
+    got = _construct(NUMBA_CACHE_DIR=str(tmp_path), DABLIB_FMI_JIT="1")
+    assert got["cached"] is False
+    notes = [m for m in got["act"] if NOTICE in m]
+    assert len(notes) == 1 and re.fullmatch(rf"ACT: {NOTICE}, ~\d+ s", notes[0]), notes
+    assert not any(NOTICE in m for m in got["tank"])
+    assert list(tmp_path.rglob("*.nbi")) == []  # nothing was compiled
+
+
+def test_filled_cache_and_interpreted_path_log_nothing(tmp_path):
+    """After one compiled call the index files exist (no notice); interpreted, no notice."""
+    pytest.importorskip("numba")
+    env = dict(NUMBA_CACHE_DIR=str(tmp_path), DABLIB_FMI_JIT="1")
+    code = ("from dablib_fmi import dgen; from dablib_fmi.model import kernel;"
+            "assert not kernel.kernel_cached(); dgen(1, 'abrupt-large', t_stop=1.0);"
+            "assert kernel.kernel_cached()")
+    subprocess.run([sys.executable, "-c", code], env=dict(os.environ, **env), check=True,
+                   timeout=900)
+    assert {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")} >= {"kernel.advance",
+                                                                        "kernel.peek"}
+    got = _construct(**env)
+    assert got["cached"] is True and not any(NOTICE in m for m in got["act"])
+    got = _construct(NUMBA_CACHE_DIR=str(tmp_path / "empty"), DABLIB_FMI_JIT="0")
+    assert got["cached"] is True and not any(NOTICE in m for m in got["act"])
+
