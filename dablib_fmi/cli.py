@@ -3,8 +3,12 @@
 ``dgen`` runs one DGen scenario (:func:`dablib_fmi.sim.blocks.dgen`, or DGen.fmu), ``plot``
 draws a run, ``build`` builds the FMUs; ``benchmark``, ``hidden`` and ``score`` are the
 workbench's (:mod:`dablib_fmi.workbench.commands`, docs/workbench.md).  Errors in the arguments
-exit with code 2 and a message naming the parameter; nothing is written then.  The
-sub-commands import what they need when they run, so that ``--help`` stays fast.
+exit with code 2 and a message naming the parameter; nothing is written then.  The values are
+checked by :mod:`dablib_fmi.parsers` (the same parsers as the Python API and the FMUs), the
+output file or directory before anything is simulated; an operating-system error while writing
+(read-only or full file system) also exits with code 2 and one line naming the path and the
+reason (docs/validation.md).  The sub-commands import what they need when they run, so that
+``--help`` stays fast.
 """
 
 from __future__ import annotations
@@ -13,38 +17,43 @@ import argparse
 import sys
 from pathlib import Path
 
-from dablib_fmi.parsers import integer, number
+from dablib_fmi.parsers import number, parse_t_stop, seed
 
 __all__ = ["main"]
 
 
 def _dgen(args: argparse.Namespace) -> int:
-    from dablib_fmi.io import write_table
+    from dablib_fmi.feedback import compile_notice, run_bar
+    from dablib_fmi.io import check_output_file, write_table
     from dablib_fmi.sim.blocks import dgen
     from dablib_fmi.sim.scenarios import scenario
 
-    out = Path(args.out)
-    if out.suffix.lower() not in (".csv", ".parquet"):
-        raise ValueError(f"--out must end in .csv or .parquet, got {args.out!r}")
-    if not out.parent.exists():
-        raise ValueError(f"--out: directory {str(out.parent)!r} does not exist")
     sc = scenario(args.fault, args.mode)  # refuses invalid pairs before any work
-    t_stop = sc.horizon if args.t_stop is None else args.t_stop
+    t_stop = sc.horizon if args.t_stop is None else parse_t_stop(args.t_stop)
+    out = check_output_file(args.out, "--out")  # writable, before the simulation
     if args.engine == "fmu":
-        from dablib_fmi.fmi.host import run_dgen_fmu
-
         fmu = args.fmu
         if fmu is None and Path("dist/DGen.fmu").exists():
             fmu = "dist/DGen.fmu"  # what `dablib-fmi build` made here
         elif fmu is not None and not Path(fmu).exists():
             raise ValueError(f"--fmu: file {fmu!r} does not exist")
-        data = run_dgen_fmu(sc.fault, sc.mode, t_stop, solver=args.solver,
-                            step_size=args.step_size, noise_seed=args.noise_seed, fmu_path=fmu)
-        units = None
-    else:
-        res = dgen(sc.fault, sc.mode, t_stop, solver=args.solver, step_size=args.step_size,
-                   noise_seed=args.noise_seed)
-        data, units = res.data, res.units
+    compile_notice()  # on a terminal, when the kernel is not cached yet
+    bar = run_bar(t_stop, sc.name)  # on a terminal: simulated seconds
+    try:
+        if args.engine == "fmu":
+            from dablib_fmi.fmi.host import run_dgen_fmu
+
+            data = run_dgen_fmu(sc.fault, sc.mode, t_stop, solver=args.solver,
+                                step_size=args.step_size, noise_seed=args.noise_seed,
+                                fmu_path=fmu, progress=bar)
+            units = None
+        else:
+            res = dgen(sc.fault, sc.mode, t_stop, solver=args.solver,
+                       step_size=args.step_size, noise_seed=args.noise_seed, progress=bar)
+            data, units = res.data, res.units
+    finally:
+        if bar is not None:
+            bar.close()
     write_table(out, data, units)
     print(f"{sc.name}: {len(data)} rows, t = 0..{t_stop:g} s -> {out}")
     return 0
@@ -76,13 +85,15 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--mode", required=True,
                    help="abrupt-small, abrupt-medium, abrupt-large or incipient")
     d.add_argument("--t-stop", type=number("--t-stop"), default=None,
-                   help="stop time [s] (default: the scenario's Step I horizon)")
+                   help="stop time [s], whole seconds up to 1e6 (default: the scenario's "
+                        "Step I horizon)")
     d.add_argument("--solver", choices=("ode4", "ode5"), default="ode4")
     d.add_argument("--engine", choices=("core", "fmu"), default="core")
-    d.add_argument("--noise-seed", type=integer("--noise-seed", 0), default=0,
-                   help="0 = DABLib's channel seeds; other values derive all channel seeds")
+    d.add_argument("--noise-seed", type=seed("--noise-seed"), default=0,
+                   help="0 = DABLib's channel seeds; 1..2147483647 (2^31-1) derive all "
+                        "channel seeds")
     d.add_argument("--step-size", type=number("--step-size"), default=0.0025,
-                   help="solver step [s], must divide 1 s (default 0.0025)")
+                   help="solver step [s], 1e-5..1, must divide 1 s (default 0.0025)")
     d.add_argument("--fmu", default=None,
                    help="DGen.fmu for --engine fmu (default: dist/DGen.fmu if present, else "
                         "one built from the installed sources into ~/.cache/dablib-fmi/fmu)")
@@ -106,12 +117,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dablib-fmi`` console script; returns the exit code."""
+    from dablib_fmi import lifecycle
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    lifecycle.install_sigterm()
     try:
         return args.func(args)
+    except lifecycle.Terminated:
+        print(f"dablib-fmi {args.command}: terminated (SIGTERM); no partial output was kept",
+              file=sys.stderr)
+        return lifecycle.EXIT_TERMINATED
     except ValueError as exc:
         print(f"dablib-fmi {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # read-only or full file system, ...: one line, path and reason
+        where = f"{str(exc.filename)!r}: " if exc.filename is not None else ""
+        print(f"dablib-fmi {args.command}: error: {where}{exc.strerror or exc}",
+              file=sys.stderr)
         return 2
     except RuntimeError as exc:  # e.g. an FMU that failed (its log is in the message)
         print(f"dablib-fmi {args.command}: failed: {exc}", file=sys.stderr)

@@ -1,7 +1,8 @@
 """The FMUs' notice of a cold numba cache (issue 14): "compiling the model kernel, ...".
 
-The detection is one ``stat`` per kernel entry point (numba's index file of the current cache
-key); these tests construct the slaves in a fresh process and compile nothing.
+Cold means no numba index file of the kernel in the folder of the current cache key
+(:func:`dablib_fmi.model.kernel_cache_cold`); these tests construct the slaves in a fresh
+process, and only the second compiles (once, into a temporary cache).
 """
 
 from __future__ import annotations
@@ -21,12 +22,12 @@ NOTICE = "compiling the model kernel, first use on this machine"
 _CHILD = """
 import json, sys
 sys.path.insert(0, {src!r})
-from dablib_fmi.model import kernel
+from dablib_fmi.model import kernel_cache_cold
 from dablib_fmi_act_slave import ACT
 from dablib_fmi_tank_slave import Tank
 act = ACT(instance_name="a", resources=None)
 tank = Tank(instance_name="t", resources=None)
-print(json.dumps(dict(cached=kernel.kernel_cached(),
+print(json.dumps(dict(cached=not kernel_cache_cold(),
                       act=[m.msg for m in act.log_queue], tank=[m.msg for m in tank.log_queue])))
 """
 
@@ -54,9 +55,8 @@ def test_filled_cache_and_interpreted_path_log_nothing(tmp_path):
     """After one compiled call the index files exist (no notice); interpreted, no notice."""
     pytest.importorskip("numba")
     env = dict(NUMBA_CACHE_DIR=str(tmp_path), DABLIB_FMI_JIT="1")
-    code = ("from dablib_fmi import dgen; from dablib_fmi.model import kernel;"
-            "assert not kernel.kernel_cached(); dgen(1, 'abrupt-large', t_stop=1.0);"
-            "assert kernel.kernel_cached()")
+    code = ("from dablib_fmi import dgen; from dablib_fmi.model import kernel_cache_cold as c;"
+            "assert c(); dgen(1, 'abrupt-large', t_stop=1.0); assert not c()")
     subprocess.run([sys.executable, "-c", code], env=dict(os.environ, **env), check=True,
                    timeout=900)
     assert {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")} >= {"kernel.advance",

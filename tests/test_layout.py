@@ -19,8 +19,8 @@ PKG = Path(__file__).resolve().parent.parent / "dablib_fmi"
 
 #: Layer of each top-level module or subpackage; a module may import its own layer and lower.
 LAYERS = {
-    "version": 0, "digest": 0, "io": 0, "parsers": 0,
-    "model": 1,
+    "version": 0, "digest": 0, "io": 0, "parsers": 0, "lifecycle": 0,
+    "model": 1, "feedback": 1,
     "sim": 2,
     "fmi": 3,
     "workbench": 4,
@@ -93,15 +93,19 @@ def test_no_upward_imports():
 
 
 def test_model_runs_with_numpy_and_numba_alone():
-    """dablib_fmi.model imports only itself, the standard library, numpy and numba."""
+    """dablib_fmi.model imports only itself, the shared value parsers (dablib_fmi.parsers, the
+    one validation layer: standard library and numpy only), the standard library, numpy and
+    numba."""
     bad = []
     for m, path in MODULES.items():
-        if not m.startswith("dablib_fmi.model"):
+        if not m.startswith("dablib_fmi.model") and m != "dablib_fmi.parsers":
             continue
         for mod, _, line in _imports(path):
             top = mod.split(".")[0]
             ok = (mod.startswith("dablib_fmi.model") or top in MODEL_THIRD_PARTY
                   or top in sys.stdlib_module_names)
+            if m != "dablib_fmi.parsers":
+                ok = ok or mod == "dablib_fmi.parsers"
             if not ok:
                 bad.append(f"{path.relative_to(PKG.parent)}:{line}: imports {mod}")
     assert not bad, "\n".join(bad)

@@ -30,8 +30,8 @@ from pythonfmu.enums import Fmi2Status
 
 from dablib_fmi.digest import model_digest
 from dablib_fmi.fmi.variables import BUILD_INFO, FMUS, Var
+from dablib_fmi.model import COLD_START_S, kernel_cache_cold
 from dablib_fmi.model.faults import N_FAULTS, FaultSchedule
-from dablib_fmi.model.kernel import COLD_START_S, kernel_cached
 from dablib_fmi.sim.engine import Engine, check_step
 from dablib_fmi.sim.scenarios import MODES, scenario
 from dablib_fmi.version import __version__
@@ -58,6 +58,21 @@ def _pythonfmu_var(v: Var, getter, setter):
     return cls(v.name, causality=getattr(Fmi2Causality, v.causality),
                variability=getattr(Fmi2Variability, v.fmi_variability),
                description=v.description, getter=getter, setter=setter)
+
+
+def _in_range(v: Var, value) -> bool:
+    """Whether ``value`` lies in the variable's declared [min, max] (NaN never does)."""
+    if v.type == "Boolean":
+        return True
+    if value != value:  # NaN
+        return False
+    return (v.min is None or value >= v.min) and (v.max is None or value <= v.max)
+
+
+def _range_text(v: Var) -> str:
+    lo = "-inf" if v.min is None else f"{v.min!r}"
+    hi = "inf" if v.max is None else f"{v.max!r}"
+    return f"{lo}..{hi}"
 
 
 def guarded(default):
@@ -108,7 +123,7 @@ class FmuSlave(Fmi2Slave):
                         if v.causality == "input" and not v.name.startswith("f[")]
         self._faults = [f"f[{i}]" for i in range(1, N_FAULTS + 1)]
         self._build_error = self._check_build(kwargs.get("resources"))
-        if self.uses_kernel and not kernel_cached():
+        if self.uses_kernel and kernel_cache_cold():
             # the first fmi2ExitInitializationMode/fmi2DoStep compiles: say so, hosts may wait
             self.log(f"{self.model}: compiling the model kernel, first use on this machine, "
                      f"~{COLD_START_S} s")
@@ -126,7 +141,14 @@ class FmuSlave(Fmi2Slave):
                 self._fail(f"parameter {v.name} is fixed: it cannot be changed after "
                            "initialisation (use fmi2Reset)")
                 return
-            self._v[v.name] = conv(value)
+            value = conv(value)
+            if fixed and not _in_range(v, value):
+                # the modelDescription's min/max (dablib_fmi.fmi.variables, from
+                # dablib_fmi.parsers) are the slave's set check: refuse, keep the old value
+                self._fail(f"parameter {v.name} = {value!r} is outside its range "
+                           f"{_range_text(v)} ({v.description})")
+                return
+            self._v[v.name] = value
 
         return set_value
 

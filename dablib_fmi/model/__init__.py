@@ -5,3 +5,7 @@ Components (core-actuator.md, blocks.md): :mod:`.positioner`, :mod:`.servomotor`
 noise sources :mod:`.noise`, the fdlibm port :mod:`.fdlibm` and the kernel with the fixed-step
 solvers :mod:`.kernel`; :mod:`._jit` compiles them.  Imports nothing else of dablib_fmi.
 """
+
+from dablib_fmi.model._jit import COLD_START_S, kernel_cache_cold
+
+__all__ = ["COLD_START_S", "kernel_cache_cold"]

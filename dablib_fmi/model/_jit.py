@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import struct
 
-__all__ = ["JIT", "njit", "f2i", "i2f", "is_cached"]
+__all__ = ["JIT", "njit", "f2i", "i2f", "cache_folder", "kernel_cache_cold", "COLD_START_S"]
 
 JIT = os.environ.get("DABLIB_FMI_JIT", "1") != "0"
 if JIT:
@@ -55,6 +55,36 @@ def _cache_key() -> str:
     return h.hexdigest()[:20]
 
 
+def cache_folder() -> str | None:
+    """The folder numba caches the kernels in: ``$NUMBA_CACHE_DIR/<cache key>`` (default
+    ``~/.cache/dablib-fmi/numba/<cache key>``); None when nothing is compiled (no numba)."""
+    if not JIT:
+        return None
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.path.expanduser("~"), ".cache", "dablib-fmi", "numba"
+    )
+    return os.path.join(base, _DIGEST)
+
+
+#: CPU seconds of the kernel's first use on an empty cache (``dablib-fmi dgen --t-stop 10``
+#: compiles advance and peek; docs/model-notes.md "Speed"); the wall time is longer on a busy
+#: machine.  Quoted by the compile notices of the CLI and the FMUs.
+COLD_START_S = 25
+
+
+def kernel_cache_cold() -> bool:
+    """True if the next simulation compiles the kernel: the cache folder holds no numba index
+    file (``kernel.*.pyXY.nbi``) for this Python.  A directory listing, nothing compiled."""
+    import glob
+    import sys
+
+    folder = cache_folder()
+    if folder is None:
+        return False
+    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    return not glob.glob(os.path.join(glob.escape(folder), f"kernel.*.{tag}.nbi"))
+
+
 if JIT:
     from numba.core import caching as _caching
 
@@ -72,10 +102,7 @@ if JIT:
         def __init__(self, py_func, py_file):
             self._py_file = py_file
             self._lineno = py_func.__code__.co_firstlineno
-            base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-                os.path.expanduser("~"), ".cache", "dablib-fmi", "numba"
-            )
-            self._cache_path = os.path.join(base, _DIGEST)
+            self._cache_path = cache_folder()
 
         def get_cache_path(self):
             return self._cache_path
@@ -168,27 +195,7 @@ if JIT:
         """The double whose IEEE-754 bits are the signed 64-bit integer ``i``."""
         return _bitcast_i2f(i)
 
-    def is_cached(*dispatchers) -> bool:
-        """True if numba's cache of the current key holds an index for every dispatcher.
-
-        A cheap test of a cold cache (one ``stat`` per dispatcher, nothing is loaded): a
-        missing index file (``<module>.<function>-<line>.py<ver>.nbi`` in the directory of
-        the current key) means the first call compiles.
-        """
-        for d in dispatchers:
-            try:
-                path = d._cache._cache_file._index_path
-            except AttributeError:  # another numba layout: assume it compiles
-                return False
-            if not os.path.exists(path):
-                return False
-        return True
-
 else:
-
-    def is_cached(*dispatchers) -> bool:
-        """Always True: without numba nothing is compiled."""
-        return True
 
     def njit(*args, specialise: bool = False, **kwargs):
         """Identity decorator (numba absent or disabled)."""

@@ -6,10 +6,12 @@ the coordinating process (:func:`dablib_fmi.workbench.manifest.generate`) writes
 
 from __future__ import annotations
 
-import re
+import logging
+import os
 import threading
 
 from dablib_fmi.digest import model_digest
+from dablib_fmi.parsers import parse_scheduler
 from dablib_fmi.sim.blocks import dgen
 from dablib_fmi.version import __version__
 from dablib_fmi.workbench.plans import GenConfig, RunSpec
@@ -20,8 +22,13 @@ __all__ = ["run_pool", "run_dask", "check_scheduler_address"]
 _QUEUE = None  # progress queue of a pool worker (set by _init_pool_worker)
 
 
-def _init_pool_worker(queue) -> None:
+def _init_pool_worker(queue, parent_pid: int) -> None:
+    """Pool initializer: the progress queue; the worker dies with its parent and removes its
+    temporary folders on SIGTERM (:func:`dablib_fmi.lifecycle.init_worker`)."""
     global _QUEUE
+    from dablib_fmi.lifecycle import init_worker
+
+    init_worker(parent_pid)
     _QUEUE = queue
 
 
@@ -68,7 +75,7 @@ def run_pool(todo: list[RunSpec], cfg: GenConfig, n: int, commit, prog) -> None:
         drainer = threading.Thread(target=drain, daemon=True)
         drainer.start()
     ex = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_pool_worker,
-                             initargs=(queue,))
+                             initargs=(queue, os.getpid()))
     try:
         futs = {ex.submit(_pool_task, spec, cfg): spec for spec in todo}
         pending = set(futs)
@@ -88,25 +95,52 @@ def run_pool(todo: list[RunSpec], cfg: GenConfig, n: int, commit, prog) -> None:
             drainer.join(timeout=1.0)
 
 
-def check_scheduler_address(address: str) -> None:
-    if not re.match(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+$", address or ""):
-        raise ValueError(f"--scheduler must be a Dask scheduler address such as "
-                         f"tcp://HOST:8786, got {address!r}")
+def check_scheduler_address(address: str, timeout: float = 5.0) -> None:
+    """Parse ``--scheduler`` (:func:`dablib_fmi.parsers.parse_scheduler`) and check that
+    something listens there, before any file of the data set is written."""
+    import socket
+
+    _, host, port = parse_scheduler(address)
     try:
         import distributed  # noqa: F401
     except ImportError:
         raise ValueError("--scheduler needs Dask distributed (pip install 'dask[distributed]')"
                          ) from None
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise ValueError(f"--scheduler: cannot connect to the Dask scheduler at {address}: "
+                         f"{exc.strerror or exc}") from None
+
+
+def _lost(address: str, exc: BaseException) -> ConnectionError:
+    """The error of a scheduler lost mid-run (an OSError: the CLI exits with code 2)."""
+    why = " ".join(str(exc).split()) or "futures cancelled"  # one line
+    return ConnectionError(
+        f"lost the Dask scheduler at {address} during the run ({type(exc).__name__}: "
+        f"{why}); the runs finished so far are committed in the data "
+        "set's manifest.json: start the scheduler again (or drop --scheduler) and run the "
+        "same command to resume")
 
 
 def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog) -> None:
     import uuid
+    from concurrent.futures import CancelledError
 
     from distributed import Client, as_completed
+    from distributed.comm.core import CommClosedError
 
+    # a lost scheduler is reported once, by _lost; the client's reconnect tracebacks are not
+    quiet = [logging.getLogger(n) for n in ("distributed.client", "distributed.comm",
+                                              "distributed.core")]
+    levels = [lg.level for lg in quiet]
+    for lg in quiet:
+        lg.setLevel(logging.CRITICAL)
     try:
         client = Client(address, timeout="15s", set_as_default=False)
     except (OSError, TimeoutError) as exc:
+        for lg, level in zip(quiet, levels):
+            lg.setLevel(level)
         raise ValueError(f"cannot connect to the Dask scheduler at {address}: {exc}") from None
     try:
         info = client.run(worker_info)
@@ -133,12 +167,19 @@ def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog) ->
             futs[fut.key] = (fut, spec)
         try:
             for fut in as_completed([f for f, _ in futs.values()], loop=client.loop):
-                commit(futs[fut.key][1], fut.result())
-        except BaseException:
-            client.cancel([f for f, _ in futs.values()])
+                try:
+                    res = fut.result()
+                except (CancelledError, CommClosedError, TimeoutError) as exc:
+                    raise _lost(address, exc) from None
+                commit(futs[fut.key][1], res)
+        except BaseException as exc:
+            if not isinstance(exc, ConnectionError):  # with the scheduler gone, nothing to do
+                client.cancel([f for f, _ in futs.values()])
             raise
         if topic:
             client.unsubscribe_topic(topic)
     finally:
         client.close()
+        for lg, level in zip(quiet, levels):
+            lg.setLevel(level)
 

@@ -38,23 +38,32 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dablib_fmi.digest import model_digest
-from dablib_fmi.io import json_safe, read_json_document, write_json
+from dablib_fmi.io import check_output_file, json_safe, read_json_document, write_json
+from dablib_fmi.lifecycle import check_unlocked
 from dablib_fmi.model.faults import FaultSchedule
+from dablib_fmi.parsers import (
+    SEED_MAX,
+    check_step,
+    parse_direction,
+    parse_fault,
+    parse_seed,
+    parse_strength,
+    parse_t_stop,
+    parse_time,
+)
 from dablib_fmi.sim.blocks import segment_boundary
-from dablib_fmi.sim.engine import SOLVERS, check_step
-from dablib_fmi.sim.scenarios import NEGATIVE, parse_fault
+from dablib_fmi.sim.engine import SOLVERS
+from dablib_fmi.sim.scenarios import NEGATIVE
 from dablib_fmi.version import __version__
-from dablib_fmi.workbench.manifest import generate, preflight
+from dablib_fmi.workbench.manifest import generate, locked_out_dir, preflight
 from dablib_fmi.workbench.plans import GenConfig, RunSpec, run_id_for
+from dablib_fmi.workbench.schemas import ANSWER_KEY_SCHEMA, SCENARIO_FILE_SCHEMA, check
 
 __all__ = ["CustomScenario", "load_scenarios", "parse_scenarios",
            "custom_plan", "generate_hidden", "load_answer_key", "KEY_FORMAT"]
 
 KEY_FORMAT = "dablib-fmi/hidden-answer-key"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
-_SCENARIO_KEYS = {"name", "t_stop", "t_on", "t_hor", "noise_seed", "as_wired", "faults"}
-_DEFAULT_KEYS = _SCENARIO_KEYS - {"name", "faults"}
-_FAULT_KEYS = {"fault", "strength", "start", "development_time", "end", "direction"}
 
 
 @dataclass(frozen=True)
@@ -82,82 +91,49 @@ class CustomScenario:
 
 
 def _num(where: str, key: str, v, *, allow_inf: bool = False, minimum: float = 0.0) -> float:
+    """A time or number [s] of a scenario file (:func:`dablib_fmi.parsers.parse_time`);
+    ``"inf"``/``"never"`` mean infinity where allowed."""
     if isinstance(v, str) and allow_inf and v.strip().lower() in ("inf", "never"):
         return math.inf
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
+    if isinstance(v, str):  # a file states numbers as numbers; text is a type error here
         raise ValueError(f"{where}: {key} must be a number, got {v!r}")
-    x = float(v)
-    if math.isnan(x) or (math.isinf(x) and not allow_inf) or x < minimum:
-        lim = f">= {minimum:g}" + (" (or inf)" if allow_inf else "")
-        raise ValueError(f"{where}: {key} must be a finite number {lim}, got {v!r}")
-    return x
-
-
-def _on_grid(t: float, h: float) -> bool:
-    return abs(round(t / h) * h - t) <= 1e-9 * max(t, 1.0)
+    return parse_time(v, f"{where}: {key}", minimum=minimum, allow_inf=allow_inf)
 
 
 def _parse_fault(where: str, d) -> FaultSchedule:
-    if not isinstance(d, dict):
-        raise ValueError(f"{where}: a fault must be a table/object with keys "
-                         f"{', '.join(sorted(_FAULT_KEYS))}, got {d!r}")
-    _check_keys(where, d, _FAULT_KEYS)
-    for key in ("fault", "strength", "start"):
-        if key not in d:
-            raise ValueError(f"{where}: missing key {key!r}")
-    try:
-        f = parse_fault(d["fault"] if not isinstance(d["fault"], float) else str(d["fault"]))
-    except ValueError as exc:
-        raise ValueError(f"{where}: {exc}") from None
+    f = parse_fault(d["fault"], f"{where}: fault")  # structure: SCENARIO_FILE_SCHEMA
     if f == 0:
         raise ValueError(f"{where}: fault must be 1..19 (leave the fault out for none)")
-    strength = _num(where, "strength", d["strength"])
-    if strength > 1.0:
-        raise ValueError(f"{where}: strength must be in [0, 1], got {d['strength']!r}")
+    strength = parse_strength(d["strength"], f"{where}: strength")
     start = _num(where, "start", d["start"])
     fdt = _num(where, "development_time", d.get("development_time", 0.0))
     end = d.get("end")
     end = math.inf if end is None else _num(where, "end", end, allow_inf=True)
     if end <= start:
         raise ValueError(f"{where}: end ({end:g} s) must be after start ({start:g} s)")
-    direction = d.get("direction", -1 if f in NEGATIVE else 1)
-    if direction not in (1, -1) or isinstance(direction, bool):
-        raise ValueError(f"{where}: direction must be +1 or -1, got {direction!r}")
-    return FaultSchedule(f, strength, start, end, fdt, int(direction))
-
-
-def _check_keys(where: str, d: dict, allowed: set[str], what: str = "") -> None:
-    """ValueError naming the keys of ``d`` that are not ``allowed``."""
-    bad = sorted(set(d) - allowed)
-    if bad:
-        raise ValueError(f"{where}: unknown key(s){what} {', '.join(bad)}; allowed: "
-                         f"{', '.join(sorted(allowed))}")
+    direction = parse_direction(d.get("direction", -1 if f in NEGATIVE else 1),
+                                f"{where}: direction")
+    return FaultSchedule(f, strength, start, end, fdt, direction)
 
 
 def parse_scenarios(obj, source: str = "scenario file", *,
                     step_size: float = 0.0025) -> list[CustomScenario]:
-    """Validate a parsed scenario document (dict) and return its scenarios."""
-    if not isinstance(obj, dict):
-        raise ValueError(f"{source}: the top level must be a table/object")
-    unknown = sorted(set(obj) - {"defaults", "scenario", "scenarios"})
-    if unknown:
-        raise ValueError(f"{source}: unknown top-level key(s) {', '.join(unknown)}; allowed: "
-                         "defaults, scenario")
+    """Validate a parsed scenario document (dict) and return its scenarios.
+
+    The structure and types are checked against
+    :data:`dablib_fmi.workbench.schemas.SCENARIO_FILE_SCHEMA`; the ranges, the solver grid and
+    the order of the faults here.
+    """
+    check(obj, SCENARIO_FILE_SCHEMA, source)
     defaults = obj.get("defaults", {})
-    if not isinstance(defaults, dict):
-        raise ValueError(f"{source}: [defaults] must be a table/object")
-    _check_keys(source, defaults, _DEFAULT_KEYS, " in defaults:")
     items = obj.get("scenario", obj.get("scenarios"))
-    if not isinstance(items, list) or not items:
+    if not items:
         raise ValueError(f"{source}: no scenarios; add [[scenario]] tables (JSON: a "
                          "\"scenario\" list)")
     out: list[CustomScenario] = []
     names: set[str] = set()
     for i, raw in enumerate(items):
         where = f"{source}: scenario {i + 1}"
-        if not isinstance(raw, dict):
-            raise ValueError(f"{where}: must be a table/object")
-        _check_keys(where, raw, _SCENARIO_KEYS)
         d = {**defaults, **raw}
         name = d.get("name")
         if not isinstance(name, str) or not _NAME.match(name):
@@ -169,25 +145,24 @@ def parse_scenarios(obj, source: str = "scenario file", *,
         names.add(name)
         if "t_stop" not in d:
             raise ValueError(f"{where}: missing t_stop (last sample [s])")
-        t_stop = _num(where, "t_stop", d["t_stop"])
-        if t_stop <= 0 or not _on_grid(t_stop, step_size):
-            raise ValueError(f"{where}: t_stop must be > 0 and a multiple of the step size "
-                             f"{step_size:g} s, got {d['t_stop']!r}")
+        if isinstance(d["t_stop"], str):
+            raise ValueError(f"{where}: t_stop must be a number, got {d['t_stop']!r}")
+        t_stop = parse_t_stop(d["t_stop"], f"{where}: t_stop", positive=True)
+        check_step(step_size, t_stop, f"{where}: t_stop")
         t_on = _num(where, "t_on", d.get("t_on", 300.0 if t_stop > 300.0 else 0.0))
         t_hor = _num(where, "t_hor", d.get("t_hor", t_stop))
         if not t_hor > t_on:
             raise ValueError(f"{where}: t_hor ({t_hor:g} s) must be greater than t_on "
                              f"({t_on:g} s)")
         seed = d.get("noise_seed")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)
-                                 or seed < 0):
-            raise ValueError(f"{where}: noise_seed must be an integer >= 0, got {seed!r}")
+        if seed is not None:
+            if isinstance(seed, str):
+                raise ValueError(f"{where}: noise_seed must be an integer, got {seed!r}")
+            seed = parse_seed(seed, f"{where}: noise_seed")
         as_wired = d.get("as_wired", False)
         if not isinstance(as_wired, bool):
             raise ValueError(f"{where}: as_wired must be true or false, got {as_wired!r}")
         faults_raw = d.get("faults", [])
-        if not isinstance(faults_raw, list):
-            raise ValueError(f"{where}: faults must be a list of fault tables")
         faults = [_parse_fault(f"{where}, fault {j + 1}", fd) for j, fd in enumerate(faults_raw)]
         faults.sort(key=lambda s: s.start)
         for a, b in zip(faults, faults[1:]):
@@ -271,14 +246,15 @@ def _key_path(out: Path, key: str | os.PathLike | None) -> Path:
                          "key apart from the data you hand out")
     if path.suffix.lower() != ".json":
         raise ValueError(f"--key must be a .json file, got {str(path)!r}")
-    if not path.parent.exists():
-        raise ValueError(f"--key: directory {str(path.parent)!r} does not exist")
+    check_output_file(path, "--key", (".json",))  # its directory takes a new file
     return path
 
 
 def load_answer_key(path: str | os.PathLike) -> dict:
-    """Read an answer key written by :func:`generate_hidden`."""
-    return read_json_document(path, KEY_FORMAT, "answer key")
+    """Read an answer key written by :func:`generate_hidden`, checked against
+    :data:`dablib_fmi.workbench.schemas.ANSWER_KEY_SCHEMA` (ValueError naming the entry)."""
+    key = read_json_document(path, KEY_FORMAT, "answer key")
+    return check(key, ANSWER_KEY_SCHEMA, f"answer key {str(Path(path))!r}")
 
 
 def key_schedules(entry: dict) -> list[FaultSchedule]:
@@ -304,10 +280,19 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
         raise ValueError(f"--solver must be one of ode4, ode5, got {solver!r}")
     check_step(step_size, 1.0, "DGen's 1 s sample time")
     out = Path(out)
+    check_unlocked(out)  # another writer at work: say so first
     scs = load_scenarios(scenario_file, step_size=step_size)
     key_path = _key_path(out, key)
     cfg = GenConfig(kind="hidden", step="hidden", engine="core", solver=solver,
                     step_size=step_size, formats=tuple(formats), subdir="data")
+    with locked_out_dir(out):  # one writer at a time: the key and the data go together
+        return _generate_hidden_locked(scs, out, key_path, cfg, solver=solver,
+                                       step_size=step_size, jobs=jobs, scheduler=scheduler,
+                                       progress=progress, command=command)
+
+
+def _generate_hidden_locked(scs, out: Path, key_path: Path, cfg, *, solver, step_size, jobs,
+                            scheduler, progress, command):
     old = load_answer_key(key_path) if key_path.exists() else None
     old_seeds = {e["name"]: e["noise_seed"] for e in old["scenarios"]} if old else {}
     entries, plan = [], []
@@ -315,8 +300,8 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
         seed = sc.noise_seed
         if seed is None:
             seed = old_seeds.get(sc.name)
-            if seed is None:
-                seed = secrets.randbits(62)
+            if seed is None:  # 1 ... 2^31-1: the noise_seed range (interface.md §2.1)
+                seed = 1 + secrets.randbelow(SEED_MAX)
         rec = {**sc.record(), "noise_seed": seed}
         secret = hashlib.sha256(json.dumps(json_safe(rec), sort_keys=True).encode()).hexdigest()
         fmt0 = cfg.formats[0]
