@@ -250,12 +250,9 @@ MEMO_MDOT = CACHE_SIZE + 2  # key Pzf, CVI, Ps_mem, f9, f10, f12 -> mdot
 MEMO_SIZE = MEMO_MDOT + 7
 
 
-@njit
-def _new_memo():
-    memo = np.empty(MEMO_SIZE)
-    for j in range(MEMO_SIZE):
-        memo[j] = np.nan
-    return memo
+def _new_memo() -> np.ndarray:
+    """An empty memo array (every key NaN, so no key matches)."""
+    return np.full(MEMO_SIZE, np.nan)
 
 
 @njit(_nrt=False)
@@ -449,25 +446,21 @@ def _commit(ds):
     ds[BL_FEEDBACK + 1] = ds[BLF_S_NEXT]
 
 
-@njit
 def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out, row):
     """Run ``n_steps`` solver steps from step ``ist[I_STEP]``.
 
     The major evaluation of every step k with ``k % rec_every == 0`` (if ``rec_every > 0``) is
     recorded in ``out[row]`` (columns :data:`OUT_NAMES`), ``row`` counting up.  Returns the
-    next free row.
+    next free row.  Python: it allocates the work arrays of the compiled :func:`_steps` (a
+    compiled wrapper would compile the whole kernel once more, ~2 s of a cold start).
     """
     h = par[P_H]
-    hb5 = np.empty(6)
-    ha5 = np.empty((6, 5))
-    for j in range(6):
-        hb5[j] = h * _B5[j]
-        for i in range(5):
-            ha5[j, i] = h * _A5[j, i]
+    hb5 = h * _B5  # element by element, the same products as in the step loop
+    ha5 = h * _A5
     work = (np.empty(6), np.empty((6, 6)), np.empty(N_FAULTS), np.empty(5), np.empty(N_OUT),
             np.empty(N_OUT), _new_memo(), hb5, ha5)
-    return _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out,
-                  row, work)
+    return int(_steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, int(n_steps),
+                      int(rec_every), out, int(row), work))
 
 
 @njit(_nrt=False)
@@ -558,12 +551,13 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
     return row
 
 
-@njit
 def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
-    """Record the major evaluation of step ``ist[I_STEP]`` without changing the state."""
+    """Record the major evaluation of step ``ist[I_STEP]`` without changing the state.
+
+    Python, as :func:`advance`: the compiled part is :func:`_peek`."""
     work = (xc.copy(), ds.copy(), ist.copy(), f_ext.copy(), np.empty(5), np.empty(N_OUT),
             np.empty((1, 6)), _new_memo())
-    return _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work)
+    return int(_peek(cfg, par, u_held, f_ext, src_t, src_u, out, int(row), work))
 
 
 @njit(_nrt=False)
