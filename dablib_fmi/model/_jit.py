@@ -69,7 +69,7 @@ def cache_folder() -> str | None:
 #: CPU seconds of the kernel's first use on an empty cache (``dablib-fmi dgen --t-stop 10``
 #: compiles advance and peek; docs/model-notes.md "Speed"); the wall time is longer on a busy
 #: machine.  Quoted by the compile notices of the CLI and the FMUs.
-COLD_START_S = 25
+COLD_START_S = 30
 
 
 def kernel_cache_cold() -> bool:
