@@ -1,7 +1,7 @@
 """Feedback on long work, on a terminal only (issue 12, class 7).
 
 * :func:`compile_notice`: one line when the compiled model kernel is not in numba's cache yet
-  ("compiling the model kernel, first run only, ~40 s").  Cold means: no numba index file
+  ("compiling the model kernel, first run only, ~30 s").  Cold means: no numba index file
   (``kernel.*.pyXY.nbi``) in the cache folder of the current numba cache key
   (:func:`dablib_fmi.model.kernel_cache_cold`), a directory listing, no compilation.
 * :func:`run_bar`: a tqdm bar of simulated seconds for ``dablib-fmi dgen``.
@@ -15,11 +15,11 @@ import sys
 from collections.abc import Callable
 from typing import TextIO
 
-from .model import kernel_cache_cold
+from .model import COLD_START_S, kernel_cache_cold
 
 __all__ = ["kernel_cache_cold", "compile_notice", "run_bar", "NOTICE"]
 
-NOTICE = "dablib-fmi: compiling the model kernel, first run only, ~40 s"
+NOTICE = f"dablib-fmi: compiling the model kernel, first run only, ~{COLD_START_S} s"
 
 
 def _is_tty(stream) -> bool:

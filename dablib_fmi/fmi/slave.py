@@ -37,6 +37,7 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
+from ..model import COLD_START_S, kernel_cache_cold
 from ..model._jit import JIT, NUMBA_ERROR
 from ..model.faults import N_FAULTS, FaultSchedule
 from ..sim.engine import Engine, check_step
@@ -112,6 +113,8 @@ class FmuSlave(Fmi2Slave):
     """
 
     model: ClassVar[str] = ""
+    #: whether the model runs :mod:`dablib_fmi.model.kernel` (the plant FMUs do not)
+    uses_kernel: ClassVar[bool] = True
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -133,6 +136,10 @@ class FmuSlave(Fmi2Slave):
         self._build_error = self._check_build(kwargs.get("resources"))
         self._guid = self._read_guid(kwargs.get("resources"))
         _INSTANCES.add(self)
+        if self.uses_kernel and kernel_cache_cold():
+            # the first fmi2ExitInitializationMode/fmi2DoStep compiles: say so, hosts may wait
+            self.log(f"{self.model}: compiling the model kernel, first use on this machine, "
+                     f"~{COLD_START_S} s")
 
     # ---- variables ----
     def _getter(self, name: str):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import struct
 
-__all__ = ["JIT", "njit", "f2i", "i2f", "cache_folder", "kernel_cache_cold"]
+__all__ = ["JIT", "njit", "f2i", "i2f", "cache_folder", "kernel_cache_cold", "COLD_START_S"]
 
 JIT = os.environ.get("DABLIB_FMI_JIT", "1") != "0"
 #: Why numba could not be imported (None if it was, or if DABLIB_FMI_JIT=0 switched it off).
@@ -75,6 +75,12 @@ def cache_folder() -> str | None:
     return os.path.join(base, sub)
 
 
+#: CPU seconds of the kernel's first use on an empty cache (``dablib-fmi dgen --t-stop 10``
+#: compiles advance and peek; docs/model-notes.md "Speed"); the wall time is longer on a busy
+#: machine.  Quoted by the compile notices of the CLI and the FMUs.
+COLD_START_S = 30
+
+
 def kernel_cache_cold() -> bool:
     """True if the next simulation compiles the kernel: the cache folder holds no numba index
     file (``kernel.*.pyXY.nbi``) for this Python.  A directory listing, nothing compiled."""
@@ -128,14 +134,39 @@ if JIT:
     if _PackageCacheLocator not in _locators:
         _locators.insert(0, _PackageCacheLocator)
 
-    def njit(*args, **kwargs):
-        """``numba.njit`` with ``cache=True`` and strict IEEE semantics."""
+    def _one_specialisation(disp):
+        """Make compiled callers of ``disp`` use the non-literal argument types.
+
+        numba types a constant argument of a call from compiled code as a literal
+        (``Literal[int](29)``) and compiles the callee once per distinct constant: eight
+        copies of ``kernel._noise``, two of each backlash and memo helper.  LLVM inlines the
+        small helpers into their callers and folds the constants there anyway, so one
+        specialisation per type is compiled instead.
+        """
+        orig = disp.get_call_template
+
+        def get_call_template(args, kws):
+            return orig(tuple(types.unliteral(a) for a in args),
+                        {k: types.unliteral(v) for k, v in kws.items()})
+
+        disp.get_call_template = get_call_template
+        return disp
+
+    def njit(*args, specialise: bool = False, **kwargs):
+        """``numba.njit`` with ``cache=True`` and strict IEEE semantics.
+
+        ``specialise=True`` keeps numba's compilation per literal argument value for calls
+        from compiled code (for large callees whose constant flags prune branches, e.g.
+        ``kernel._evaluate``'s ``major``); otherwise one compilation per argument type.
+        """
         kwargs.setdefault("cache", True)
         kwargs["fastmath"] = False
         kwargs.setdefault("error_model", "numpy")
+        wrap = (lambda d: d) if specialise else _one_specialisation
         if args and callable(args[0]) and len(args) == 1:
-            return numba.njit(**kwargs)(args[0])
-        return numba.njit(*args, **kwargs)
+            return wrap(numba.njit(**kwargs)(args[0]))
+        dec = numba.njit(*args, **kwargs)
+        return lambda f: wrap(dec(f))
 
     @intrinsic
     def _bitcast_f2i(typingctx, x):
@@ -163,19 +194,19 @@ if JIT:
 
         return sig, codegen
 
-    @numba.njit(cache=True, inline="always")
+    @numba.njit(cache=True)
     def f2i(x: float) -> int:
         """The IEEE-754 bits of the double ``x`` as a signed 64-bit integer."""
         return _bitcast_f2i(x)
 
-    @numba.njit(cache=True, inline="always")
+    @numba.njit(cache=True)
     def i2f(i: int) -> float:
         """The double whose IEEE-754 bits are the signed 64-bit integer ``i``."""
         return _bitcast_i2f(i)
 
 else:
 
-    def njit(*args, **kwargs):
+    def njit(*args, specialise: bool = False, **kwargs):
         """Identity decorator (numba absent or disabled)."""
         if args and callable(args[0]) and len(args) == 1:
             return args[0]

@@ -194,7 +194,7 @@ _A5 = np.array([
 _B5 = np.array([35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0])
 
 
-@njit(inline="always")
+@njit
 def _mains(t: float, en: bool, grid: bool) -> float:
     """The ADist 50 Hz sine at t, or 0 without disturbances (blocks.md §2).
 
@@ -205,13 +205,13 @@ def _mains(t: float, en: bool, grid: bool) -> float:
     return 0.0
 
 
-@njit(inline="always")
+@njit
 def _noise_value(v1: float, w: float) -> float:
     """Band-limited white-noise value n = z*sqrt(Cov)/sqrt(Ts) of an accepted pair."""
     return polar_normal(v1, w) * NOISE_GAIN
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def _sources(t, cfg, ist, u_held, src_t, src_u, out5):
     """Block inputs CV [1], P1 [Pa], P2 [Pa], T1 [degC], Pz [Pa] at time t into out5."""
     mode = cfg[C_SOURCE]
@@ -250,15 +250,12 @@ MEMO_MDOT = CACHE_SIZE + 2  # key Pzf, CVI, Ps_mem, f9, f10, f12 -> mdot
 MEMO_SIZE = MEMO_MDOT + 7
 
 
-@njit(inline="always")
-def _new_memo():
-    memo = np.empty(MEMO_SIZE)
-    for j in range(MEMO_SIZE):
-        memo[j] = np.nan
-    return memo
+def _new_memo() -> np.ndarray:
+    """An empty memo array (every key NaN, so no key matches)."""
+    return np.full(MEMO_SIZE, np.nan)
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def _faults(t, cfg, par, f_ext, fv):
     """Set the scheduled FGen fault at time t into ``fv`` (which holds ``f_ext``); its value."""
     idx = cfg[C_FAULT]
@@ -269,7 +266,7 @@ def _faults(t, cfg, par, f_ext, fv):
     return y
 
 
-@njit(_nrt=False)
+@njit(_nrt=False, specialise=True)
 def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y):
     """One evaluation of the block at stage time t (core-actuator.md §6.1).
 
@@ -408,7 +405,7 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
             y[O_F] = Fv + Fv3
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def _noise(ds, c, en):
     """The held white-noise value of channel ``c`` at this step, 0 without disturbances."""
     return _noise_value(ds[NOISE_V1 + c], ds[NOISE_W + c]) if en else 0.0
@@ -438,7 +435,7 @@ def _measure(cfg, ds, fv, sine, y):
         y[O_PSM] = tranducer(y[O_PSM], 1.0, 0.0, en, sine, _noise(ds, CH_PS, en))
 
 
-@njit(inline="always")
+@njit(_nrt=False)
 def _commit(ds):
     """Apply the Memory updates of the finished major step (§6.1 ADVANCE)."""
     ds[PS_MEM] = ds[PS_NEXT]
@@ -449,25 +446,21 @@ def _commit(ds):
     ds[BL_FEEDBACK + 1] = ds[BLF_S_NEXT]
 
 
-@njit
 def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out, row):
     """Run ``n_steps`` solver steps from step ``ist[I_STEP]``.
 
     The major evaluation of every step k with ``k % rec_every == 0`` (if ``rec_every > 0``) is
     recorded in ``out[row]`` (columns :data:`OUT_NAMES`), ``row`` counting up.  Returns the
-    next free row.
+    next free row.  Python: it allocates the work arrays of the compiled :func:`_steps` (a
+    compiled wrapper would compile the whole kernel once more, ~2 s of a cold start).
     """
     h = par[P_H]
-    hb5 = np.empty(6)
-    ha5 = np.empty((6, 5))
-    for j in range(6):
-        hb5[j] = h * _B5[j]
-        for i in range(5):
-            ha5[j, i] = h * _A5[j, i]
+    hb5 = h * _B5  # element by element, the same products as in the step loop
+    ha5 = h * _A5
     work = (np.empty(6), np.empty((6, 6)), np.empty(N_FAULTS), np.empty(5), np.empty(N_OUT),
             np.empty(N_OUT), _new_memo(), hb5, ha5)
-    return _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out,
-                  row, work)
+    return int(_steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, int(n_steps),
+                      int(rec_every), out, int(row), work))
 
 
 @njit(_nrt=False)
@@ -558,12 +551,13 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
     return row
 
 
-@njit
 def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
-    """Record the major evaluation of step ``ist[I_STEP]`` without changing the state."""
+    """Record the major evaluation of step ``ist[I_STEP]`` without changing the state.
+
+    Python, as :func:`advance`: the compiled part is :func:`_peek`."""
     work = (xc.copy(), ds.copy(), ist.copy(), f_ext.copy(), np.empty(5), np.empty(N_OUT),
             np.empty((1, 6)), _new_memo())
-    return _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work)
+    return int(_peek(cfg, par, u_held, f_ext, src_t, src_u, out, int(row), work))
 
 
 @njit(_nrt=False)
@@ -584,3 +578,4 @@ def _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work):
     for j in range(N_OUT):
         out[row, j] = y[j]
     return row + 1
+
