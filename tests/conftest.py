@@ -138,9 +138,9 @@ def fmu_dist(tmp_path_factory, fmu_cache_dir) -> Path:
                     f"{proc.stderr}", pytrace=False)
     if not (out / "Example4.ssp").is_file():
         pytest.fail(f"build_fmu.py wrote no Example4.ssp:\n{proc.stdout}", pytrace=False)
-    from dablib_fmi.fmi.variables import source_digest
+    from dablib_fmi.digest import model_digest
 
-    cached = fmu_cache_dir / source_digest()
+    cached = fmu_cache_dir / model_digest()
     cached.mkdir()
     for p in out.glob("*.fmu"):
         shutil.copy(p, cached / p.name)
