@@ -29,13 +29,16 @@ NOT_RUNNABLE = {
         "(.ci/run, checked identical in test_readme_test_command_is_ci)",
     ("docs/fmu.md", "python build_fmu.py --out dist"):
         "the build itself: conftest.py fmu_dist runs build_fmu.py --out DIR once per session",
+    ("docs/example4.md", "dablib-fmi ssp --fault f7 --mode abrupt-medium"):
+        "needs the built FMUs in dist/; the same command (with --start and --fmus) is run in "
+        "test_ssp_faults.py::f7_ssp and its result by both masters",
     ("docs/workbench.md", "dask scheduler --port 8786"):
         "needs scheduler and worker hosts and runs until stopped; a loopback scheduler with two "
         "workers is tested in test_workbench.py::test_consistency_dask_cluster_*",
     ("docs/workbench.md", "python examples/reference_detector.py --out work/"):
         "its by-hand part has a placeholder step (writing decision files); the script is run in "
         "test_workbench.py::test_reference_detector_example_end_to_end",
-    ("docs/workbench.md", "from dablib_fmi import datasets, hidden, scoring"):
+    ("docs/workbench.md", "from dablib_fmi.workbench import manifest, plans, runs, scoring"):
         "an API overview with placeholders ([...FaultSchedule...], run.parquet); the calls are "
         "tested in test_workbench.py",
 }
