@@ -1,4 +1,6 @@
-"""Command line: ``dablib-fmi dgen | plot | build | benchmark | hidden | score`` (interface.md §1).
+"""Command line: ``dablib-fmi dgen | plot | build | ssp | benchmark | hidden | score``.
+
+Interface: interface.md §1.
 
 ``dgen`` runs one DGen scenario (:func:`dablib_fmi.sim.blocks.dgen`, or DGen.fmu), ``plot``
 draws a run, ``build`` builds the FMUs; ``benchmark``, ``hidden`` and ``score`` are the
@@ -59,10 +61,34 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from dablib_fmi.fmi.build import build_all
+    if args.fmi == "3":
+        from dablib_fmi.fmi.build3 import build_all3
 
-    for path in build_all(args.out):
+        paths = build_all3(args.out or "dist/fmi3")
+    else:
+        from dablib_fmi.fmi.build import build_all
+
+        paths = build_all(args.out or "dist")
+    for path in paths:
         print(f"built {path}")
+    return 0
+
+
+def _ssp(args: argparse.Namespace) -> int:
+    from dablib_fmi.fmi.ssp_faults import fgen_parameters, write_fault_ssp
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".ssp":
+        raise ValueError(f"--out must end in .ssp, got {args.out!r}")
+    if not out.parent.exists():
+        raise ValueError(f"--out: directory {str(out.parent)!r} does not exist")
+    fgen_parameters(args.fault, args.mode, args.start)  # refuses a bad scenario first
+    fmus = Path(args.fmus)
+    if not fmus.is_dir():
+        raise ValueError(f"--fmus: directory {args.fmus!r} does not exist (run "
+                         "`dablib-fmi build` first)")
+    path = write_fault_ssp(out, fmus, args.fault, args.mode, args.start)
+    print(f"wrote {path}")
     return 0
 
 
@@ -95,8 +121,22 @@ def build_parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=_plot)
 
     b = sub.add_parser("build", help="build the FMUs (ACT, ExtAct, ProcAct, DGen)")
-    b.add_argument("--out", default="dist", help="output directory (default dist/)")
+    b.add_argument("--out", default=None,
+                   help="output directory (default dist/, with --fmi 3 dist/fmi3/)")
+    b.add_argument("--fmi", choices=("2", "3"), default="2",
+                   help="FMI version: 2 (default: all FMUs, Example4.ssp, fault sets) or 3 "
+                        "(ACT, ExtAct, ProcAct, DGen as FMI 3.0)")
     b.set_defaults(func=_build)
+
+    s = sub.add_parser("ssp", help="write Example4.ssp with a scheduled fault (FGen binding)")
+    s.add_argument("--fault", required=True, help="1..19, f1..f19 or none")
+    s.add_argument("--mode", required=True,
+                   help="abrupt-small, abrupt-medium, abrupt-large or incipient")
+    s.add_argument("--start", type=number("--start"), default=None,
+                   help="fault start From [s] (default DGen's 900 s)")
+    s.add_argument("--fmus", default="dist", help="folder with the built FMUs (default dist/)")
+    s.add_argument("--out", required=True, help="the .ssp file to write")
+    s.set_defaults(func=_ssp)
 
     from dablib_fmi.workbench.commands import add_subcommands
 

@@ -36,6 +36,7 @@ from xml.etree import ElementTree as ET
 
 from dablib_fmi.digest import model_digest
 from dablib_fmi.fmi.ssp import SSP_FMUS, write_example4_ssp
+from dablib_fmi.fmi.ssp_faults import FAULT_FMUS, write_fault_sets
 from dablib_fmi.fmi.variables import BUILD_INFO, DISPLAY_UNITS, FMUS, UNITS, FmuSpec
 from dablib_fmi.io import write_zip
 from dablib_fmi.version import __version__
@@ -294,7 +295,8 @@ def build_all(out_dir: str | os.PathLike = "dist", names: tuple[str, ...] | None
     """Build the FMUs ``names`` (default all) into ``out_dir``.
 
     Returns the paths of the .fmu files, followed by ``Example4.ssp`` (:mod:`dablib_fmi.fmi.ssp`)
-    when all the FMUs of the Example IV system were among ``names``.  Raises
+    when all the FMUs of the Example IV system were among ``names``, and the fault parameter
+    sets ``faults/Example4-*.ssv`` (:mod:`dablib_fmi.fmi.ssp_faults`) when FGen was too.  Raises
     ``RuntimeError`` if a step fails or ``fmpy validate`` reports a problem, ``ValueError``
     for an unknown FMU name.
     """
@@ -313,6 +315,8 @@ def build_all(out_dir: str | os.PathLike = "dist", names: tuple[str, ...] | None
 
     if set(SSP_FMUS) <= set(names):  # every FMU of the Example IV system was built
         paths.append(write_example4_ssp(out / "Example4.ssp", out))
+        if set(FAULT_FMUS) <= set(names):  # and its fault source: the fault parameter sets
+            paths += write_fault_sets(out / "faults")
     return paths
 
 

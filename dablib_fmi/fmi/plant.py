@@ -17,10 +17,10 @@ from __future__ import annotations
 from typing import Any
 
 from dablib_fmi.fmi.slave import FmuSlave
-from dablib_fmi.model.faults import N_FAULTS
+from dablib_fmi.model.faults import N_FAULTS, FaultSchedule
 from dablib_fmi.sim.engine import check_step
 from dablib_fmi.sim.example4 import PController, Tank, pipes
-from dablib_fmi.sim.process import ProcTran, proc_bv, proc_f7, proc_f16, proc_f18
+from dablib_fmi.sim.process import ProcTran, fsel, proc_bv, proc_f7, proc_f16, proc_f18
 
 __all__ = ["PlantModel", "MODELS", "PlantSlave"]
 
@@ -136,9 +136,24 @@ class _Controller(PlantModel):
         self.k, self.ctl.y = int(s[0]), float(s[1])
 
 
+class _FGen(PlantModel):
+    """FGen + FSel: f[fault] = FGen(t) at the communication point t = k*h, other elements 0."""
+
+    def __init__(self, v):
+        super().__init__(v)
+        self.schedule = FaultSchedule(v["fault"], v["fault_strength"], v["fault_start"],
+                                      v["fault_end"], v["fault_development_time"],
+                                      v["fault_direction"])
+        self.h = v["step_size"]
+
+    def outputs(self, v):
+        f = fsel(self.schedule.value(self.k * self.h), self.schedule.fault)
+        return dict(zip(_F, (float(x) for x in f)))
+
+
 MODELS: dict[str, type[PlantModel]] = {
     "ProcBV": _ProcBV, "ProcTran": _ProcTran, "ProcFaults": _ProcFaults, "Tank": _Tank,
-    "Pipes": _Pipes, "Controller": _Controller,
+    "Pipes": _Pipes, "Controller": _Controller, "FGen": _FGen,
 }
 
 

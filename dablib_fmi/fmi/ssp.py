@@ -37,8 +37,8 @@ from dablib_fmi.io import write_zip
 from dablib_fmi.sim.example4 import TRANSDUCERS
 from dablib_fmi.version import __version__
 
-__all__ = ["SspError", "COMPONENTS", "CONNECTIONS", "SSP_FMUS", "SIGNALS", "COMM_STEP",
-           "write_example4_ssp", "check_ssp", "run_fmpy", "run_libcosim"]
+__all__ = ["SspError", "COMPONENTS", "CONNECTIONS", "FAULT_CONNECTIONS", "SSP_FMUS",
+           "SIGNALS", "COMM_STEP", "write_example4_ssp", "check_ssp", "run_fmpy", "run_libcosim"]
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -80,6 +80,15 @@ CONNECTIONS: tuple[tuple[str, str, str, str], ...] = (
     ("Tank", "F", "F_tran", "x"), ("Tank", "F", "Pipes", "F"),
     ("PV_tran", "y", "Controller", "PV"),
 )
+#: The fault source of a fault scenario (write_example4_ssp(..., fault=...)): FGen.f[i] to
+#: every block that uses f_i, as DABLib's FSel vector feeds every process block: ProcAct f1-f6,
+#: f8-f15 (it discards the others, blocks.md §15.1), Proc_f7/f16/f18 (ProcFaults) and the F'
+#: transducer's sensor fault f19.  Nothing in Example IV uses f17 (no Proc_f17 block).
+FAULT_CONNECTIONS: tuple[tuple[str, str, str, str], ...] = (
+    *(("FGen", f"f[{i}]", "ProcAct", f"f[{i}]") for i in (*range(1, 7), *range(8, 16))),
+    *(("FGen", f"f[{i}]", "Faults", f"f[{i}]") for i in (7, 16, 18)),
+    ("FGen", "f[19]", "F_tran", "f[19]"),
+)
 #: The FMUs the system needs.
 SSP_FMUS: tuple[str, ...] = tuple(dict.fromkeys(m for m, _ in COMPONENTS.values()))
 #: Recorded signals: result field -> (component, variable); fields as in example4.COLUMNS.
@@ -101,20 +110,22 @@ def _fmu_variables(fmu: Path | str, label: str) -> dict:
     return {v.name: v for v in md.modelVariables}
 
 
-def _connector_kinds() -> dict[tuple[str, str], str]:
+def _connector_kinds(components: dict = COMPONENTS,
+                     connections: tuple = CONNECTIONS) -> dict[tuple[str, str], str]:
     kinds: dict[tuple[str, str], str] = {}
-    for a, va, b, vb in CONNECTIONS:
+    for a, va, b, vb in connections:
         kinds[(a, va)] = "output"
         kinds[(b, vb)] = "input"
     for c, v in SIGNALS.values():  # recorded outputs are connectors even when unwired
         kinds[(c, v)] = "output"
-    for name in COMPONENTS:
+    for name in components:
         if name.endswith("_tran"):
             kinds[(name, "y")] = "output"  # the FDI bus: every measurement
     return kinds
 
 
-def _ssd(fmu_vars: dict[str, dict]) -> bytes:
+def _ssd(fmu_vars: dict[str, dict], components: dict = COMPONENTS,
+         connections: tuple = CONNECTIONS, description: str = "") -> bytes:
     for p, u in NS.items():
         ET.register_namespace(p, u)
     q = {p: (lambda t, u=u: f"{{{u}}}{t}") for p, u in NS.items()}
@@ -123,11 +134,12 @@ def _ssd(fmu_vars: dict[str, dict]) -> bytes:
         "version": "1.0", "name": "Example4", "generationTool": f"dablib-fmi {__version__}"})
     system = ET.SubElement(root, ssd("System"), {
         "name": "Example4", "description": "DABLib Example IV: tank level control loop with "
-        "ProcAct, ProcBV, ProcTran and Proc_f7/f16/f18 (examples.md section 4)"})
+        "ProcAct, ProcBV, ProcTran and Proc_f7/f16/f18 (examples.md section 4)"
+        + description})
     elements = ET.SubElement(system, ssd("Elements"))
-    kinds = _connector_kinds()
+    kinds = _connector_kinds(components, connections)
     used_units: set[str] = set()
-    for name, (model, params) in COMPONENTS.items():
+    for name, (model, params) in components.items():
         comp = ET.SubElement(elements, ssd("Component"), {
             "name": name, "type": "application/x-fmu-sharedlibrary",
             "source": f"resources/{model}.fmu"})
@@ -152,9 +164,9 @@ def _ssd(fmu_vars: dict[str, dict]) -> bytes:
                     ET.SubElement(p, ssv("Integer"), {"value": str(value)})
                 else:
                     ET.SubElement(p, ssv("Real"), {"value": repr(float(value))})
-    connections = ET.SubElement(system, ssd("Connections"))
-    for a, va, b, vb in CONNECTIONS:
-        ET.SubElement(connections, ssd("Connection"), {
+    conn_el = ET.SubElement(system, ssd("Connections"))
+    for a, va, b, vb in connections:
+        ET.SubElement(conn_el, ssd("Connection"), {
             "startElement": a, "startConnector": va, "endElement": b, "endConnector": vb})
     units = ET.SubElement(root, ssd("Units"))
     for uname in sorted(used_units):
@@ -165,21 +177,32 @@ def _ssd(fmu_vars: dict[str, dict]) -> bytes:
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, "utf-8") + b"\n"
 
 
-def write_example4_ssp(path: str | os.PathLike, fmu_dir: str | os.PathLike) -> Path:
+def write_example4_ssp(path: str | os.PathLike, fmu_dir: str | os.PathLike,
+                       fault: dict[str, float | int] | None = None) -> Path:
     """Write ``Example4.ssp`` at ``path`` from the FMUs in ``fmu_dir``; returns the path.
 
+    ``fault`` (the FGen parameters of :func:`dablib_fmi.fmi.ssp_faults.fgen_parameters`) adds
+    the fault source: component ``FGen`` (FGen.fmu) with these values as its inline parameter
+    binding and :data:`FAULT_CONNECTIONS` from its ``f[i]`` to the blocks that use f_i.
     Raises :class:`SspError` if an FMU is missing or lacks a wired variable.
     """
     fmu_dir, path = Path(fmu_dir), Path(path)
+    components, connections, description = COMPONENTS, CONNECTIONS, ""
+    if fault is not None:
+        components = {**COMPONENTS, "FGen": ("FGen", dict(fault))}
+        connections = CONNECTIONS + FAULT_CONNECTIONS
+        description = (f"; fault source FGen: f{fault['fault']}" if fault["fault"]
+                       else "; fault source FGen: NO FAULT")
+    models = tuple(dict.fromkeys(m for m, _ in components.values()))
     fmu_vars = {}
-    for model in SSP_FMUS:
+    for model in models:
         fmu = fmu_dir / f"{model}.fmu"
         if not fmu.is_file():
             raise SspError(f"Example4.ssp needs {fmu}, which does not exist (build it with "
                            "`dablib-fmi build`)")
         fmu_vars[model] = _fmu_variables(fmu, model)
-    members = {"SystemStructure.ssd": _ssd(fmu_vars)}
-    for model in SSP_FMUS:
+    members = {"SystemStructure.ssd": _ssd(fmu_vars, components, connections, description)}
+    for model in models:
         members[f"resources/{model}.fmu"] = (fmu_dir / f"{model}.fmu").read_bytes()
     write_zip(path, members)
     check_ssp(path)

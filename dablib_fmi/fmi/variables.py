@@ -17,7 +17,7 @@ from dablib_fmi.sim.engine import DEFAULT_SEEDS
 from dablib_fmi.sim.scenarios import MODES
 
 __all__ = ["Var", "FmuSpec", "FMUS", "PLANT_FMUS", "BUILD_INFO", "UNITS", "DISPLAY_UNITS",
-           "signed32"]
+           "FMI3_TYPES", "TIME_DESCRIPTION", "signed32"]
 
 #: Build information file in every FMU's resources/ (written by dablib_fmi.fmi.build).
 BUILD_INFO = "dablib_fmi_build.json"
@@ -34,6 +34,10 @@ UNITS = {
     "m2": {"m": "2"},
     "m3/h": {"m": "3", "s": "-1", "factor": repr(1.0 / 3600.0)},
 }
+#: FMI 2.0 type of a Var -> the FMI 3.0 element of the FMI 3.0 FMUs (interface.md §2.2).
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+#: Description of the FMI 3.0 independent variable ``time`` (value reference: after the table).
+TIME_DESCRIPTION = "simulation time"
 #: Display units offered for a unit: (name, factor).
 DISPLAY_UNITS = {"Pa": (("kPa", "0.001"), ("MPa", "1e-06"), ("bar", "1e-05"))}
 
@@ -308,6 +312,14 @@ PLANT_FMUS: dict[str, FmuSpec] = {
          _r("P2", "output", None, "valve outlet pressure", "Pa", nominal=1e6),
          _r("P0", "parameter", 3.5e6, "pump pressure", "Pa", 0.0, None, 1e6),
          _STEP),
+    ),
+    "FGen": FmuSpec(
+        "FGen", "plant:FGen", "dablib_fmi_fgen_slave",
+        "DABLib FGen + FSel: one scheduled fault (From, To, MFS, FDT, FSD) as the fault vector "
+        "f[1..19] of the process blocks (blocks.md sections 11, 12)",
+        (*[_r(f"f[{i}]", "output", None, f"fault vector element f{i}: the scheduled fault if "
+              f"fault = {i}, else 0", "1", -1.0, 1.0) for i in range(1, N_FAULTS + 1)],
+         *_fault_params(), _STEP),
     ),
     "Controller": FmuSpec(
         "Controller", "plant:Controller", "dablib_fmi_controller_slave",

@@ -42,9 +42,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from dablib_fmi.model import kernel as K
-from dablib_fmi.model.faults import N_FAULTS
+from dablib_fmi.model.faults import N_FAULTS, FaultSchedule
 from dablib_fmi.sim.engine import Engine, Result, check_step
-from dablib_fmi.sim.process import ProcTran, proc_bv, proc_f7, proc_f16, proc_f18
+from dablib_fmi.sim.process import ProcTran, fsel, proc_bv, proc_f7, proc_f16, proc_f18
 
 __all__ = ["STEP", "TRANSDUCERS", "COLUMNS", "Tank", "pipes", "PController", "transducers",
            "run_example4", "checks"]
@@ -148,12 +148,16 @@ def transducers(noise: bool = True) -> dict[str, ProcTran]:
 
 
 def run_example4(t_stop: float = 150.0, *, noise: bool = True, f=None,
-                 output_interval: float = STEP, sp: float = 0.5, h0: float = 0.9) -> Result:
+                 output_interval: float = STEP, sp: float = 0.5, h0: float = 0.9,
+                 schedule: FaultSchedule | None = None) -> Result:
     """Run the Example IV loop from 0 to ``t_stop`` [s] with the fixed step 0.0025 s.
 
     ``noise`` enables the ProcTran disturbances; ``f`` is the 19-element fault vector (held,
-    default all zero = NO FAULT).  Rows every ``output_interval`` [s] (a multiple of 0.0025 s),
-    fields :data:`COLUMNS`; ``control_error`` = 100·(SP − PV') [%] as the model's Display.
+    default all zero = NO FAULT); ``schedule`` adds a scheduled fault (FGen + FSel, blocks.md
+    §11-12) to it, evaluated at every step t_k and held over the step, as the FGen FMU of the
+    SSP system does at its communication points.  Rows every ``output_interval`` [s] (a
+    multiple of 0.0025 s), fields :data:`COLUMNS`; ``control_error`` = 100·(SP − PV') [%] as
+    the model's Display.
     """
     every = check_step(STEP, output_interval)
     n_total = round(float(t_stop) / STEP)
@@ -162,6 +166,7 @@ def run_example4(t_stop: float = 150.0, *, noise: bool = True, f=None,
     fv = np.zeros(N_FAULTS) if f is None else np.asarray(f, dtype=np.float64)
     if fv.shape != (N_FAULTS,):
         raise ValueError(f"f must have 19 elements f1..f19, got shape {fv.shape}")
+    f0 = fv
     act = Engine("ProcAct", sources="held")
     tank, ctl, tr = Tank(h0=h0), PController(sp=sp), transducers(noise)
     T1 = proc_f7(43.0, fv)
@@ -172,6 +177,9 @@ def run_example4(t_stop: float = 150.0, *, noise: bool = True, f=None,
     row = 0
     for k in range(n_total + 1):
         t = k * STEP
+        if schedule is not None:
+            fv = f0 + fsel(schedule.value(t), schedule.fault)
+            T1, Pz, Xb = proc_f7(43.0, fv), proc_f16(600000.0, fv), proc_f18(fv)
         P1, P2 = pipes(F_mem, tank.h)
         cv = ctl.output()
         cv_noisy = tr["CV"].measure(t, cv, fv)
@@ -202,6 +210,7 @@ def run_example4(t_stop: float = 150.0, *, noise: bool = True, f=None,
         ctl.step(pv, STEP)
         F_mem = F
     meta = {"example": "IV", "step_size": STEP, "noise": bool(noise), "t_stop": float(t_stop),
+            "schedule": None if schedule is None else schedule.record(),
             "transducers": dict(TRANSDUCERS), "algebraic_loop": "Memory: P1, P2 use F(t-h)"}
     return Result(out[:row], dict(COLUMNS), meta)
 
