@@ -30,6 +30,7 @@ MODEL_SOURCES = (
     "sim",
     "fmi/variables.py",
     "fmi/slave.py",
+    "fmi/slave3.py",
     "fmi/plant.py",
     "fmi/host.py",
     "workbench/plans.py",

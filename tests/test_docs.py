@@ -32,6 +32,11 @@ NOT_RUNNABLE = {
     ("docs/example4.md", "dablib-fmi ssp --fault f7 --mode abrupt-medium"):
         "needs the built FMUs in dist/; the same command (with --start and --fmus) is run in "
         "test_ssp_faults.py::f7_ssp and its result by both masters",
+    ("docs/fmu.md", "dablib-fmi build --fmi 3"):
+        "the FMI 3.0 build itself: tests/test_fmi3.py fixture fmi3_dist runs build_fmu.py "
+        "--fmi 3 --out DIR",
+    ("docs/fmu.md", "fmpy simulate dist/fmi3/"):
+        "needs dist/fmi3/: run by tests/test_fmi3.py::test_docs_fmi3_commands_run",
     ("docs/workbench.md", "dask scheduler --port 8786"):
         "needs scheduler and worker hosts and runs until stopped; a loopback scheduler with two "
         "workers is tested in test_workbench.py::test_consistency_dask_cluster_*",

@@ -455,6 +455,8 @@ def _doc_blocks(kind: str) -> list[str]:
 #: every documentation block is run or listed
 DOC_SH_NOT_RUN = {
     "build_fmu.py": "the build itself: the session fixture fmu_dist runs build_fmu.py --out DIR",
+    "build --fmi 3": "the FMI 3.0 build: tests/test_fmi3.py fixture fmi3_dist",
+    "dist/fmi3/": "the FMI 3.0 commands: tests/test_fmi3.py::test_docs_fmi3_commands_run",
 }
 
 
