@@ -318,3 +318,24 @@ def test_consistency_ecospy_runs_fmi3_act_as_fmi2(fmi3_dist, fmu_dist):
         rows[label] = line
     assert rows["fmi3"] == rows["fmi2"]
     assert json.loads(rows["fmi3"][5:])[0][0] > 300.0  # F at CV = 0.5: the model ran
+
+
+def test_cli_build_flag_chooses_the_fmi_version(monkeypatch, tmp_path, capsys):
+    """`dablib-fmi build --fmi 3` builds the FMI 3.0 set into dist/fmi3/, plain `build` FMI 2.0
+    into dist/ (issue 13: the build hooks; the builds themselves run in the fixtures)."""
+    import dablib_fmi.fmi.build as b2
+    import dablib_fmi.fmi.build3 as b3
+    from dablib_fmi.cli import main
+
+    calls = []
+    monkeypatch.setattr(b3, "build_all3", lambda out, names=None: calls.append((3, out)) or [])
+    monkeypatch.setattr(b2, "build_all", lambda out, names=None: calls.append((2, out)) or [])
+    assert main(["build", "--fmi", "3"]) == 0
+    assert main(["build", "--fmi", "3", "--out", str(tmp_path)]) == 0
+    assert main(["build"]) == 0
+    assert b3.main(["--fmi", "3"]) == 0 and b3.main([]) == 0  # build_fmu.py
+    assert calls == [(3, "dist/fmi3"), (3, str(tmp_path)), (2, "dist"), (3, "dist/fmi3"),
+                     (2, "dist")]
+    with pytest.raises(SystemExit):
+        main(["build", "--fmi", "4"])
+    assert "invalid choice: '4'" in capsys.readouterr().err
