@@ -199,21 +199,54 @@ def test_dgen_fmi3_equals_dgen_reference_and_cli(fmi3_dist, tmp_path):
 
 
 # ---- errors refused by name, state save and restore ----
-@pytest.mark.parametrize("fmu,args,message", [
-    ("ACT", ["--start-values", "fault_strength", "1.5"], "fault_strength must be in [0, 1]"),
-    ("ACT", ["--start-values", "step_size", "0.3", "--output-interval", "0.5"],
+_INIT = "fmi3ExitInitializationMode"
+
+
+@pytest.mark.parametrize("fmu,args,call,message", [
+    ("ACT", ["--start-values", "fault_strength", "1.5"], _INIT,
+     "fault_strength must be in [0, 1]"),
+    ("ACT", ["--start-values", "step_size", "0.3", "--output-interval", "0.5"], "fmi3DoStep",
      "not an integer multiple of step_size"),
-    ("ProcAct", ["--start-values", "fault", "19"], "fault f19 is not modelled by ProcAct"),
-    ("DGen", ["--start-values", "fault", "7", "mode", "4"], "allowed modes for f7"),
-    ("ACT", ["--start-values", "solver", "3"], "solver must be 4 (ode4) or 5 (ode5)"),
+    ("ProcAct", ["--start-values", "fault", "19"], _INIT, "fault f19 is not modelled by ProcAct"),
+    ("DGen", ["--start-values", "fault", "7", "mode", "4"], _INIT, "allowed modes for f7"),
+    ("ACT", ["--start-values", "solver", "3"], _INIT, "solver must be 4 (ode4) or 5 (ode5)"),
 ])
-def test_fmi3_errors_are_refused_by_name(fmi3_dist, fmu, args, message):
+def test_fmi3_errors_are_refused_by_name(fmi3_dist, fmu, args, call, message):
+    """fmi3Error (status 3) from the call that failed, as the FMI 2.0 FMUs (shim3), and the
+    reason in the host's log."""
     proc = subprocess.run([str(BIN / "fmpy"), "simulate", str(fmi3_dist / f"{fmu}.fmu"),
                            "--stop-time", "2", *args], capture_output=True, text=True)
     assert proc.returncode == 1
     out = proc.stdout + proc.stderr
-    assert "fmi3DoStep failed with status 3 (error)" in out
+    assert f"{call} failed with status 3 (error)" in out
     assert message in out
+
+
+def test_fmi3_setter_errors_return_fmi3error(fmi3_dist, tmp_path):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi3 import FMU3Slave
+
+    fmu = fmi3_dist / "ProcAct.fmu"
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzip = extract(str(fmu), str(tmp_path / "u"))
+    logged = []
+    s = FMU3Slave(guid=md.guid, unzipDirectory=unzip,
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="p")
+    s.instantiate(logMessage=lambda env, status, cat, msg: logged.append(msg))
+    try:
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        with pytest.raises(FMICallException, match="fmi3SetInt32 failed with status 3"):
+            s.setInt32([vr["solver"]], [5])
+        with pytest.raises(FMICallException, match="fmi3SetFloat64 failed with status 3"):
+            s.setFloat64([vr["Fv"]], [1.0])
+        text = b" ".join(logged).decode()
+        assert "parameter solver is fixed" in text and "Fv is an output" in text
+    finally:
+        s.freeInstance()
+        shutil.rmtree(unzip, ignore_errors=True)
 
 
 def test_fmi3_state_save_restore_replays_bit_for_bit(fmi3_dist, tmp_path):

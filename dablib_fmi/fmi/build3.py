@@ -11,6 +11,10 @@ pythonfmu3's Python files, the slave module and its native wrapper) and then rew
   requires one); CoSimulation with canGetAndSetFMUState and
   canSerializeFMUState; DefaultExperiment 0..1500 s, 1 s; ModelStructure with every output
   (no direct feed-through) and every output as InitialUnknown;
+* binaries/x86_64-linux/<id>.so is the native shim ``fmu_src/dablib_fmi_shim3.c`` (compiled
+  here with ``$CC`` or ``cc``) in front of pythonfmu3's wrapper (shipped beside it as
+  libpythonfmu-export.so): it returns fmi3Error from fmi3ExitInitializationMode and the
+  setters when the slave logged an error, and exports fmi3GetVersion;
 * the instantiationToken is derived from the FMU's sources (identical sources, identical
   token); pythonfmu3 would write a new uuid1 at every build;
 * resources/dablib_fmi_build.json records the dablib_fmi version and model digest, as in the
@@ -27,6 +31,8 @@ import hashlib
 import html
 import json
 import os
+import shutil
+import subprocess
 import sys
 import tempfile
 import uuid
@@ -55,6 +61,10 @@ __all__ = ["FMI3_NAMES", "FMU3_SRC", "model_description3", "build_fmu3",
 FMI3_NAMES = ("ACT", "ExtAct", "ProcAct", "DGen")
 #: The FMI 3.0 slave modules (a source checkout: fmu_src/fmi3/).
 FMU3_SRC = FMU_SRC / "fmi3"
+#: The FMI 3.0 shim (fmu_src/) and the name of pythonfmu3's wrapper beside it in the FMU.
+SHIM3_SOURCE = "dablib_fmi_shim3.c"
+INNER_LIB = "libpythonfmu-export.so"
+PLATFORM = "x86_64-linux"
 _LOG_CATEGORIES = (
     ("logStatusWarning", "Log messages with fmi3Warning status."),
     ("logStatusDiscard", "Log messages with fmi3Discard status."),
@@ -152,8 +162,8 @@ def _doc_html(spec: FmuSpec) -> str:
 <h1>{e(spec.name)} (FMI 3.0 co-simulation): {e(spec.description)}</h1>
 <p>dablib-fmi {e(__version__)}, built with pythonfmu3 {e(_pythonfmu3_version())}. The same
 variables, units and numbers as the FMI 2.0 {e(spec.name)}.fmu. Host: a Python 3.10 or newer
-with dablib-fmi {e(__version__)} installed; errors are logged with fmi3Error and returned
-by the next fmi3DoStep (docs/fmu.md, "FMI 3.0").</p>
+with dablib-fmi {e(__version__)} installed; a refused parameter gives fmi3Error at
+fmi3ExitInitializationMode with the reason in the log (docs/fmu.md, "FMI 3.0").</p>
 <pre>fmpy simulate {e(spec.name)}.fmu --stop-time 10 --output-interval 1</pre>
 <table><tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th>
 <th>description</th></tr>
@@ -182,7 +192,29 @@ def _token(spec: FmuSpec, members: dict[str, bytes]) -> str:
     return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "dablib-fmi-fmi3:" + h.hexdigest())) + "}"
 
 
-def build_fmu3(spec: FmuSpec, out_dir: Path, work: Path, *, validate: bool = True) -> Path:
+def _compile_shim3(work: Path) -> Path:
+    """Compile fmu_src/dablib_fmi_shim3.c against pythonfmu3's wrapper into ``work``."""
+    import pythonfmu3
+
+    src = FMU_SRC / SHIM3_SOURCE
+    wrapper_dir = Path(pythonfmu3.__file__).parent / "resources" / "binaries" / PLATFORM
+    out = work / "shim3.so"
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        raise RuntimeError(f"dablib-fmi build --fmi 3 needs a C compiler for {src.name}: '{cc}' "
+                           "not found (install gcc, or set CC)")
+    cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra", "-o",
+           str(out), str(src), f"-L{wrapper_dir}", "-Wl,--no-as-needed", f"-l:{INNER_LIB}",
+           "-Wl,--as-needed", "-Wl,-rpath,$ORIGIN",
+           "-ldl", "-lpthread"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"compiling {src.name} failed:\n{proc.stderr}")
+    return out
+
+
+def build_fmu3(spec: FmuSpec, out_dir: Path, work: Path, *, validate: bool = True,
+               shim: Path | None = None) -> Path:
     """Build one FMI 3.0 FMU into ``out_dir`` (see the module docstring); returns its path."""
     from pythonfmu3 import FmuBuilder
 
@@ -201,9 +233,12 @@ def build_fmu3(spec: FmuSpec, out_dir: Path, work: Path, *, validate: bool = Tru
     with zipfile.ZipFile(raw) as zf:
         members = {n: zf.read(n) for n in zf.namelist() if not n.endswith("/")}
     _check_pythonfmu3_xml(spec, members.pop("modelDescription.xml"))
-    so = f"binaries/x86_64-linux/{spec.name}.so"
+    so = f"binaries/{PLATFORM}/{spec.name}.so"
     if so not in members:
         raise RuntimeError(f"pythonfmu3 produced no {so}")
+    if shim is not None:  # the shim in front, pythonfmu3's wrapper beside it
+        members[f"binaries/{PLATFORM}/{INNER_LIB}"] = members.pop(so)
+        members[so] = shim.read_bytes()
     members["documentation/index.html"] = _doc_html(spec).encode("utf-8")
     members["modelDescription.xml"] = model_description3(spec, _token(spec, members))
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -236,7 +271,9 @@ def build_all3(out_dir: str | os.PathLike = "dist/fmi3", names: tuple[str, ...] 
                            "(a source checkout of dablib-fmi)")
     out = Path(out_dir)
     with tempfile.TemporaryDirectory(prefix="dablib_fmi_build3_") as tmp:
-        return [build_fmu3(FMUS[n], out, Path(tmp), validate=validate) for n in names]
+        shim = _compile_shim3(Path(tmp))
+        return [build_fmu3(FMUS[n], out, Path(tmp), validate=validate, shim=shim)
+                for n in names]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,7 +16,8 @@ messages) and add only what the FMI 3.0 API names differently:
   fmi3OK unless Python raised, and a raise gives fmi3Fatal and frees the instance twice).
 
 Errors are logged with status fmi3Error and remembered; every later fmi3DoStep returns
-fmi3Error.  The slave modules in ``fmu_src/fmi3/`` are one-line subclasses.
+fmi3Error, and the FMU's native shim (``fmu_src/dablib_fmi_shim3.c``) returns fmi3Error for
+the other calls that logged one.  The slave modules in ``fmu_src/fmi3/`` are one-line subclasses.
 """
 
 from __future__ import annotations
