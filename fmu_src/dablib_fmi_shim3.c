@@ -1,10 +1,12 @@
 /*
  * dablib-fmi FMI 3.0 co-simulation shim in front of the pythonfmu3 0.3.4 native wrapper.
  *
- * Built by dablib_fmi/fmi/build3.py as binaries/x86_64-linux/<modelIdentifier>.so, linked
- * against the stock wrapper shipped beside it as libpythonfmu-export.so (DT_NEEDED, rpath
- * $ORIGIN).  The shim defines only the functions it corrects; a host's dlsym on the shim finds
- * every other fmi3 function in the wrapper (a library's dependencies are searched after it).
+ * Built by dablib_fmi/fmi/build3.py as binaries/x86_64-linux/<modelIdentifier>.so, in front
+ * of the stock wrapper shipped beside it as libpythonfmu-export.so, which the shim loads by its
+ * full path when it is loaded itself (not as a DT_NEEDED dependency: the dynamic loader would
+ * match that by its soname against the FMI 2.0 wrapper of the same soname if the host process
+ * had loaded one first).  Every fmi3 function the shim does not correct is a jump through a
+ * slot filled from the wrapper at load time (TRAMPOLINE below, x86-64).
  *
  * 1. Status: pythonfmu3 passes a status on only from fmi3DoStep; every other call returns
  *    fmi3OK unless Python raised (fmi3Fatal).  The Python slave logs its errors with status
@@ -198,3 +200,155 @@ EXPORT fmi3Status fmi3ExitInitializationMode(fmi3Instance inst) {
 SETTER(fmi3SetFloat64, fmi3Float64)
 SETTER(fmi3SetInt32, fmi3Int32)
 SETTER(fmi3SetBoolean, fmi3Boolean)
+
+/* the fmi3 functions forwarded unchanged: an exported symbol that jumps through its slot */
+#define TRAMPOLINE(name)                                                                   \
+    __attribute__((used)) void *slot_##name = NULL;                                       \
+    __asm__(".globl " #name "\n.type " #name ", @function\n" #name ":\n"                 \
+            "    jmp *slot_" #name "(%rip)\n.size " #name ", .-" #name "\n");
+TRAMPOLINE(fmi3ActivateModelPartition)
+TRAMPOLINE(fmi3CompletedIntegratorStep)
+TRAMPOLINE(fmi3DeserializeFMUState)
+TRAMPOLINE(fmi3DoStep)
+TRAMPOLINE(fmi3EnterConfigurationMode)
+TRAMPOLINE(fmi3EnterContinuousTimeMode)
+TRAMPOLINE(fmi3EnterEventMode)
+TRAMPOLINE(fmi3EnterStepMode)
+TRAMPOLINE(fmi3EvaluateDiscreteStates)
+TRAMPOLINE(fmi3ExitConfigurationMode)
+TRAMPOLINE(fmi3FreeFMUState)
+TRAMPOLINE(fmi3GetAdjointDerivative)
+TRAMPOLINE(fmi3GetBinary)
+TRAMPOLINE(fmi3GetBoolean)
+TRAMPOLINE(fmi3GetClock)
+TRAMPOLINE(fmi3GetContinuousStateDerivatives)
+TRAMPOLINE(fmi3GetContinuousStates)
+TRAMPOLINE(fmi3GetDirectionalDerivative)
+TRAMPOLINE(fmi3GetEventIndicators)
+TRAMPOLINE(fmi3GetFMUState)
+TRAMPOLINE(fmi3GetFloat32)
+TRAMPOLINE(fmi3GetFloat64)
+TRAMPOLINE(fmi3GetInt16)
+TRAMPOLINE(fmi3GetInt32)
+TRAMPOLINE(fmi3GetInt64)
+TRAMPOLINE(fmi3GetInt8)
+TRAMPOLINE(fmi3GetIntervalDecimal)
+TRAMPOLINE(fmi3GetIntervalFraction)
+TRAMPOLINE(fmi3GetNominalsOfContinuousStates)
+TRAMPOLINE(fmi3GetNumberOfContinuousStates)
+TRAMPOLINE(fmi3GetNumberOfEventIndicators)
+TRAMPOLINE(fmi3GetNumberOfVariableDependencies)
+TRAMPOLINE(fmi3GetOutputDerivatives)
+TRAMPOLINE(fmi3GetShiftDecimal)
+TRAMPOLINE(fmi3GetShiftFraction)
+TRAMPOLINE(fmi3GetString)
+TRAMPOLINE(fmi3GetUInt16)
+TRAMPOLINE(fmi3GetUInt32)
+TRAMPOLINE(fmi3GetUInt64)
+TRAMPOLINE(fmi3GetUInt8)
+TRAMPOLINE(fmi3GetVariableDependencies)
+TRAMPOLINE(fmi3InstantiateModelExchange)
+TRAMPOLINE(fmi3InstantiateScheduledExecution)
+TRAMPOLINE(fmi3Reset)
+TRAMPOLINE(fmi3SerializeFMUState)
+TRAMPOLINE(fmi3SerializedFMUStateSize)
+TRAMPOLINE(fmi3SetBinary)
+TRAMPOLINE(fmi3SetClock)
+TRAMPOLINE(fmi3SetContinuousStates)
+TRAMPOLINE(fmi3SetDebugLogging)
+TRAMPOLINE(fmi3SetFMUState)
+TRAMPOLINE(fmi3SetFloat32)
+TRAMPOLINE(fmi3SetInt16)
+TRAMPOLINE(fmi3SetInt64)
+TRAMPOLINE(fmi3SetInt8)
+TRAMPOLINE(fmi3SetIntervalDecimal)
+TRAMPOLINE(fmi3SetIntervalFraction)
+TRAMPOLINE(fmi3SetShiftDecimal)
+TRAMPOLINE(fmi3SetShiftFraction)
+TRAMPOLINE(fmi3SetString)
+TRAMPOLINE(fmi3SetTime)
+TRAMPOLINE(fmi3SetUInt16)
+TRAMPOLINE(fmi3SetUInt32)
+TRAMPOLINE(fmi3SetUInt64)
+TRAMPOLINE(fmi3SetUInt8)
+TRAMPOLINE(fmi3Terminate)
+TRAMPOLINE(fmi3UpdateDiscreteStates)
+
+static const struct {
+    const char *name;
+    void **slot;
+} forwarded[] = {
+    {"fmi3ActivateModelPartition", &slot_fmi3ActivateModelPartition},
+    {"fmi3CompletedIntegratorStep", &slot_fmi3CompletedIntegratorStep},
+    {"fmi3DeserializeFMUState", &slot_fmi3DeserializeFMUState},
+    {"fmi3DoStep", &slot_fmi3DoStep},
+    {"fmi3EnterConfigurationMode", &slot_fmi3EnterConfigurationMode},
+    {"fmi3EnterContinuousTimeMode", &slot_fmi3EnterContinuousTimeMode},
+    {"fmi3EnterEventMode", &slot_fmi3EnterEventMode},
+    {"fmi3EnterStepMode", &slot_fmi3EnterStepMode},
+    {"fmi3EvaluateDiscreteStates", &slot_fmi3EvaluateDiscreteStates},
+    {"fmi3ExitConfigurationMode", &slot_fmi3ExitConfigurationMode},
+    {"fmi3FreeFMUState", &slot_fmi3FreeFMUState},
+    {"fmi3GetAdjointDerivative", &slot_fmi3GetAdjointDerivative},
+    {"fmi3GetBinary", &slot_fmi3GetBinary},
+    {"fmi3GetBoolean", &slot_fmi3GetBoolean},
+    {"fmi3GetClock", &slot_fmi3GetClock},
+    {"fmi3GetContinuousStateDerivatives", &slot_fmi3GetContinuousStateDerivatives},
+    {"fmi3GetContinuousStates", &slot_fmi3GetContinuousStates},
+    {"fmi3GetDirectionalDerivative", &slot_fmi3GetDirectionalDerivative},
+    {"fmi3GetEventIndicators", &slot_fmi3GetEventIndicators},
+    {"fmi3GetFMUState", &slot_fmi3GetFMUState},
+    {"fmi3GetFloat32", &slot_fmi3GetFloat32},
+    {"fmi3GetFloat64", &slot_fmi3GetFloat64},
+    {"fmi3GetInt16", &slot_fmi3GetInt16},
+    {"fmi3GetInt32", &slot_fmi3GetInt32},
+    {"fmi3GetInt64", &slot_fmi3GetInt64},
+    {"fmi3GetInt8", &slot_fmi3GetInt8},
+    {"fmi3GetIntervalDecimal", &slot_fmi3GetIntervalDecimal},
+    {"fmi3GetIntervalFraction", &slot_fmi3GetIntervalFraction},
+    {"fmi3GetNominalsOfContinuousStates", &slot_fmi3GetNominalsOfContinuousStates},
+    {"fmi3GetNumberOfContinuousStates", &slot_fmi3GetNumberOfContinuousStates},
+    {"fmi3GetNumberOfEventIndicators", &slot_fmi3GetNumberOfEventIndicators},
+    {"fmi3GetNumberOfVariableDependencies", &slot_fmi3GetNumberOfVariableDependencies},
+    {"fmi3GetOutputDerivatives", &slot_fmi3GetOutputDerivatives},
+    {"fmi3GetShiftDecimal", &slot_fmi3GetShiftDecimal},
+    {"fmi3GetShiftFraction", &slot_fmi3GetShiftFraction},
+    {"fmi3GetString", &slot_fmi3GetString},
+    {"fmi3GetUInt16", &slot_fmi3GetUInt16},
+    {"fmi3GetUInt32", &slot_fmi3GetUInt32},
+    {"fmi3GetUInt64", &slot_fmi3GetUInt64},
+    {"fmi3GetUInt8", &slot_fmi3GetUInt8},
+    {"fmi3GetVariableDependencies", &slot_fmi3GetVariableDependencies},
+    {"fmi3InstantiateModelExchange", &slot_fmi3InstantiateModelExchange},
+    {"fmi3InstantiateScheduledExecution", &slot_fmi3InstantiateScheduledExecution},
+    {"fmi3Reset", &slot_fmi3Reset},
+    {"fmi3SerializeFMUState", &slot_fmi3SerializeFMUState},
+    {"fmi3SerializedFMUStateSize", &slot_fmi3SerializedFMUStateSize},
+    {"fmi3SetBinary", &slot_fmi3SetBinary},
+    {"fmi3SetClock", &slot_fmi3SetClock},
+    {"fmi3SetContinuousStates", &slot_fmi3SetContinuousStates},
+    {"fmi3SetDebugLogging", &slot_fmi3SetDebugLogging},
+    {"fmi3SetFMUState", &slot_fmi3SetFMUState},
+    {"fmi3SetFloat32", &slot_fmi3SetFloat32},
+    {"fmi3SetInt16", &slot_fmi3SetInt16},
+    {"fmi3SetInt64", &slot_fmi3SetInt64},
+    {"fmi3SetInt8", &slot_fmi3SetInt8},
+    {"fmi3SetIntervalDecimal", &slot_fmi3SetIntervalDecimal},
+    {"fmi3SetIntervalFraction", &slot_fmi3SetIntervalFraction},
+    {"fmi3SetShiftDecimal", &slot_fmi3SetShiftDecimal},
+    {"fmi3SetShiftFraction", &slot_fmi3SetShiftFraction},
+    {"fmi3SetString", &slot_fmi3SetString},
+    {"fmi3SetTime", &slot_fmi3SetTime},
+    {"fmi3SetUInt16", &slot_fmi3SetUInt16},
+    {"fmi3SetUInt32", &slot_fmi3SetUInt32},
+    {"fmi3SetUInt64", &slot_fmi3SetUInt64},
+    {"fmi3SetUInt8", &slot_fmi3SetUInt8},
+    {"fmi3Terminate", &slot_fmi3Terminate},
+    {"fmi3UpdateDiscreteStates", &slot_fmi3UpdateDiscreteStates}
+};
+
+__attribute__((constructor)) static void load_wrapper(void) {
+    if (sym("fmi3DoStep") == NULL) return; /* loads the wrapper beside the shim */
+    for (size_t i = 0; i < sizeof forwarded / sizeof forwarded[0]; i++)
+        *forwarded[i].slot = dlsym(inner, forwarded[i].name);
+}

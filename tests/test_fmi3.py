@@ -372,3 +372,22 @@ def test_cli_build_flag_chooses_the_fmi_version(monkeypatch, tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["build", "--fmi", "4"])
     assert "invalid choice: '4'" in capsys.readouterr().err
+
+
+_MIXED = """
+import sys
+import numpy as np
+from fmpy import simulate_fmu
+a = simulate_fmu(sys.argv[1], stop_time=2, output_interval=0.5)  # FMI 2.0 first
+b = simulate_fmu(sys.argv[2], stop_time=2, output_interval=0.5)  # then FMI 3.0
+assert all(np.array_equal(a[n], b[n]) for n in a.dtype.names)
+print("SAME")
+"""
+
+
+def test_fmi3_after_fmi2_in_one_process(fmi3_dist, fmu_dist):
+    """Both wrappers are called libpythonfmu-export.so: the FMI 3.0 shim loads its own by path."""
+    proc = subprocess.run([sys.executable, "-c", _MIXED, str(fmu_dist / "ACT.fmu"),
+                           str(fmi3_dist / "ACT.fmu")], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0 and "SAME" in proc.stdout, proc.stdout + proc.stderr

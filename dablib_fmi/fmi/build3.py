@@ -13,8 +13,9 @@ pythonfmu3's Python files, the slave module and its native wrapper) and then rew
   (no direct feed-through) and every output as InitialUnknown;
 * binaries/x86_64-linux/<id>.so is the native shim ``fmu_src/dablib_fmi_shim3.c`` (compiled
   here with ``$CC`` or ``cc``) in front of pythonfmu3's wrapper (shipped beside it as
-  libpythonfmu-export.so): it returns fmi3Error from fmi3ExitInitializationMode and the
-  setters when the slave logged an error, and exports fmi3GetVersion;
+  libpythonfmu-export.so, loaded by its path; the other fmi3 functions jump to it): it
+  returns fmi3Error from fmi3ExitInitializationMode and the setters when the slave logged an
+  error, exports fmi3GetVersion and releases pythonfmu3's PyState first at exit;
 * the instantiationToken is derived from the FMU's sources (identical sources, identical
   token); pythonfmu3 would write a new uuid1 at every build;
 * resources/dablib_fmi_build.json records the dablib_fmi version and model digest, as in the
@@ -193,20 +194,15 @@ def _token(spec: FmuSpec, members: dict[str, bytes]) -> str:
 
 
 def _compile_shim3(work: Path) -> Path:
-    """Compile fmu_src/dablib_fmi_shim3.c against pythonfmu3's wrapper into ``work``."""
-    import pythonfmu3
-
+    """Compile fmu_src/dablib_fmi_shim3.c into ``work``."""
     src = FMU_SRC / SHIM3_SOURCE
-    wrapper_dir = Path(pythonfmu3.__file__).parent / "resources" / "binaries" / PLATFORM
     out = work / "shim3.so"
     cc = os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise RuntimeError(f"dablib-fmi build --fmi 3 needs a C compiler for {src.name}: '{cc}' "
                            "not found (install gcc, or set CC)")
     cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra", "-o",
-           str(out), str(src), f"-L{wrapper_dir}", "-Wl,--no-as-needed", f"-l:{INNER_LIB}",
-           "-Wl,--as-needed", "-Wl,-rpath,$ORIGIN",
-           "-ldl", "-lpthread"]
+           str(out), str(src), "-ldl", "-lpthread"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"compiling {src.name} failed:\n{proc.stderr}")
