@@ -247,12 +247,12 @@ def test_refused_steps_change_nothing_and_terminate_ends_stepping(host, plain, v
 def test_instance_in_error_says_so_until_reset(host, plain, vr, reference):
     env = {"PATH": f"{Path(sys.executable).parent}:/usr/bin", "PYTHONPATH": PYTHONPATH}
     proc = _run(host, plain, vr["F"], env=env, steps="1,1,R,1",
-                extra=(str(vr["fault"]), "25"))
+                extra=(str(vr["fault_direction"]), "0"))  # inside min/max, refused at init
     assert proc.returncode == 0, proc.stdout + proc.stderr
     rows = _script(proc)
     assert [(a, st) for a, st, _ in rows] == [("init", 3), ("1", 3), ("1", 3), ("R", 0),
                                               ("1", 0)]
-    first = "ACT: invalid parameters: fault must be an integer 0..19 (0 = none), got 25"
+    first = "ACT: invalid parameters: fault_direction must be +1 or -1, got 0"
     since = f"in error since t = 0 s: {first}; call fmi2Reset"
     logs = [line for line in proc.stdout.splitlines() if line.startswith("log ")]
     assert sum(since in line for line in logs) == 4  # doStep and getReal, twice each
