@@ -203,13 +203,14 @@ _INIT = "fmi3ExitInitializationMode"
 
 
 @pytest.mark.parametrize("fmu,args,call,message", [
-    ("ACT", ["--start-values", "fault_strength", "1.5"], _INIT,
-     "fault_strength must be in [0, 1]"),
+    ("ACT", ["--start-values", "fault_strength", "1.5"], "fmi3SetFloat64",
+     "fault_strength = 1.5 is outside its range 0.0..1.0"),  # the declared min/max, at set
     ("ACT", ["--start-values", "step_size", "0.3", "--output-interval", "0.5"], "fmi3DoStep",
      "not an integer multiple of step_size"),
     ("ProcAct", ["--start-values", "fault", "19"], _INIT, "fault f19 is not modelled by ProcAct"),
     ("DGen", ["--start-values", "fault", "7", "mode", "4"], _INIT, "allowed modes for f7"),
-    ("ACT", ["--start-values", "solver", "3"], _INIT, "solver must be 4 (ode4) or 5 (ode5)"),
+    ("ACT", ["--start-values", "solver", "3"], "fmi3SetInt32",
+     "solver = 3 is outside its range 4..5"),
 ])
 def test_fmi3_errors_are_refused_by_name(fmi3_dist, fmu, args, call, message):
     """fmi3Error (status 3) from the call that failed, as the FMI 2.0 FMUs (shim3), and the
