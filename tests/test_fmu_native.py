@@ -287,3 +287,61 @@ def test_plant_fmu_refused_step_changes_nothing(tmp_path):
         fmu.freeInstance()
         fmu.freeLibrary()
     assert levels[0] == levels[1] and levels[0] != 0.9  # it moved from h0, the same way
+
+
+_SESSION_THEN_FMPY = r"""
+import gc, sys
+import fmpy
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+from dablib_fmi.fmi.host import FmuSession
+
+act, tank = sys.argv[1:3]
+with FmuSession(act) as s:
+    s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    s.fmu.doStep(0.0, 1.0)
+del s
+gc.collect()  # the session's callbacks (its ctypes logger) are gone
+md = read_model_description(tank)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+unzip = fmpy.extract(tank)
+for k in range(2):
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier="Tank",
+                    instanceName=f"tank{k}")
+    fmu.instantiate()  # fmpy's default callbacks: its native logger proxy
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.setReal([vr["Fv"]], [20.0])
+    try:
+        fmu.doStep(0.0, 0.001)  # refused: the FMU logs an error through the host's logger
+    except FMICallException:
+        pass
+    else:
+        sys.exit("the 0.001 s step was not refused")
+    fmu.doStep(0.0, 1.0)
+    fmu.terminate()
+    fmu.freeInstance()
+    fmu.freeLibrary()
+print("survived")
+"""
+
+
+def test_fmpy_default_logger_survives_an_ended_fmu_session(act, tmp_path):
+    """A host crash (segfault in fmi2DoStep): fmpy's native logger proxy keeps one pointer per
+    process to the Python logger it wraps; FmuSession once registered its own there, so after
+    the session any FMU run with fmpy's default callbacks logged through a freed ctypes
+    closure.  Fresh process: an ended session, then Tank.fmu twice with freeLibrary between."""
+    from dablib_fmi.fmi.build import build_all
+
+    tank = build_all(tmp_path, ("Tank",))[0]
+    proc = subprocess.run([sys.executable, "-c", _SESSION_THEN_FMPY, str(act), str(tank)],
+                          capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "PYTHONPATH": PYTHONPATH})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "survived" in proc.stdout
+    # fmpy's default logger (printLogMessage) printed the refusal, once per instance
+    assert proc.stdout.count("is not an integer multiple of step_size") == 2, proc.stdout

@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
@@ -88,18 +87,18 @@ class FmuSession:
             raise
 
         def logger(env, name, status, category, message) -> None:
-            self.log.append(f"[{status}] {message.decode('utf-8', 'replace')}")
+            # the shim passes finished text with every '%' doubled for printf-style loggers
+            text = message.decode("utf-8", "replace").replace("%%", "%")
+            self.log.append(f"[{status}] {text}")
 
+        # No fmpy.logging.addLoggerProxy here: its native proxy keeps ONE process-wide
+        # pointer to the Python logger it wraps, which this session's logger would replace;
+        # once the session is gone every later fmpy FMU with fmpy's default callbacks (whose
+        # logger is that proxy) would log through a freed ctypes closure (a segfault).
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(logger)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(cb))
-        except Exception:  # noqa: BLE001 - the proxy only formats printf-style messages
-            pass
         self._cb = cb
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
                              modelIdentifier=md.coSimulation.modelIdentifier,
