@@ -158,7 +158,7 @@ def fmu_dist(tmp_path_factory, fmu_cache_dir) -> Path:
     from dablib_fmi.digest import model_digest
 
     cached = fmu_cache_dir / model_digest()
-    cached.mkdir()
+    cached.mkdir(parents=True, exist_ok=True)  # a first-use build may have made it
     for p in out.glob("*.fmu"):
         shutil.copy(p, cached / p.name)
     return out
