@@ -190,15 +190,16 @@ class FmuSlave(Fmi2Slave):
         return None
 
     @staticmethod
-    def _read_guid(resources: str | None) -> str:
-        """The GUID of the FMU from modelDescription.xml beside resources/ ('' if unknown)."""
+    def _read_guid(resources: str | None, attribute: str = "guid") -> str:
+        """The GUID of the FMU (FMI 3.0: ``attribute="instantiationToken"``) from
+        modelDescription.xml beside resources/ ('' if unknown)."""
         try:
             with open(os.path.join(resources or "", os.pardir, "modelDescription.xml"),
                       "rb") as fh:
                 head = fh.read(4096).decode("utf-8", "replace")
         except OSError:
             return ""
-        m = re.search(r'\sguid="([^"]*)"', head)
+        m = re.search(rf'\s{attribute}="([^"]*)"', head)
         return m.group(1) if m else ""
 
     def _fail(self, message: str) -> None:

@@ -75,6 +75,8 @@ class Fmu3Slave(Fmi3Slave):
                         if v.causality == "input" and not v.name.startswith("f[")]
         self._faults = [f"f[{i}]" for i in range(1, N_FAULTS + 1)]
         self._build_error = self._check_build(kwargs.get("resources"))
+        # the state header names the FMU (fmi2DeSerializeFMUstate's check, FmuSlave)
+        self._guid = FmuSlave._read_guid(kwargs.get("resources"), "instantiationToken")
 
     def _time(self) -> float:
         """The independent variable: the simulation time [s] (0 before initialisation)."""
@@ -107,6 +109,8 @@ class Fmu3Slave(Fmi3Slave):
     _set_fmu_state = FmuSlave._set_fmu_state
     _simulation_state = FmuSlave._simulation_state
     _restore_simulation = FmuSlave._restore_simulation
+    _state_mismatch = FmuSlave._state_mismatch
+    _shape_mismatch = FmuSlave._shape_mismatch
     _fmu_state_to_bytes = staticmethod(FmuSlave._fmu_state_to_bytes)
     _fmu_state_from_bytes = staticmethod(FmuSlave._fmu_state_from_bytes)
 
