@@ -45,7 +45,7 @@ from .ssp import SSP_FMUS, write_example4_ssp
 from .ssp_faults import FAULT_FMUS, write_fault_sets
 from .variables import BUILD_INFO, DISPLAY_UNITS, FMUS, UNITS, FmuSpec
 
-__all__ = ["BUNDLE", "FMU_NAMES", "FMU_SRC", "REQUIREMENTS", "build_all", "build_fmu",
+__all__ = ["BUNDLE", "FMU_NAMES", "FMU_SRC", "REQUIREMENTS", "build_all", "build_fmu", "write_fmu",
            "bundle_digest", "bundle_files", "model_description", "main"]
 
 FMU_NAMES = tuple(FMUS)
@@ -340,8 +340,13 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
     members[so] = shim.read_bytes()
     members["documentation/index.html"] = _doc_html(spec).encode("utf-8")
     members["modelDescription.xml"] = model_description(spec, _guid(spec, members))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / f"{spec.name}.fmu"
+    return write_fmu(out_dir / f"{spec.name}.fmu", members, validate=validate)
+
+
+def write_fmu(path: Path, members: dict[str, bytes], *, validate: bool = True) -> Path:
+    """Write the FMU archive (binaries executable); with ``validate``, remove it again and raise
+    RuntimeError if ``fmpy validate`` reports any problem.  Shared by the FMI 2.0 and 3.0 builds."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     write_zip(path, members, executable=("binaries/",))
     if validate:
         from fmpy.validation import validate_fmu

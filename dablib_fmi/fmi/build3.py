@@ -42,9 +42,8 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from ..digest import model_digest
-from ..io import write_zip
 from ..version import __version__
-from .build import DEFAULT_EXPERIMENT, FMU_SRC
+from .build import DEFAULT_EXPERIMENT, FMU_SRC, write_fmu
 from .variables import (
     BUILD_INFO,
     DISPLAY_UNITS,
@@ -241,18 +240,7 @@ def build_fmu3(spec: FmuSpec, out_dir: Path, work: Path, *, validate: bool = Tru
         members[so] = shim.read_bytes()
     members["documentation/index.html"] = _doc_html(spec).encode("utf-8")
     members["modelDescription.xml"] = model_description3(spec, _token(spec, members))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / f"{spec.name}.fmu"
-    write_zip(path, members, executable=("binaries/",))
-    if validate:
-        from fmpy.validation import validate_fmu
-
-        problems = validate_fmu(str(path))
-        if problems:
-            path.unlink()
-            raise RuntimeError(f"fmpy validate found problems in {path.name}:\n"
-                               + "\n".join(problems))
-    return path
+    return write_fmu(out_dir / f"{spec.name}.fmu", members, validate=validate)
 
 
 def build_all3(out_dir: str | os.PathLike = "dist/fmi3", names: tuple[str, ...] | None = None,
