@@ -168,31 +168,24 @@ if JIT:
         dec = numba.njit(*args, **kwargs)
         return lambda f: wrap(dec(f))
 
-    @intrinsic
-    def _bitcast_f2i(typingctx, x):
-        if not isinstance(x, types.Float):
-            return None
-        sig = types.int64(types.float64)
+    def _bitcast(source, result):
+        """An intrinsic that reinterprets the 64 bits of a ``source`` value (numba type, e.g.
+        ``types.float64``) as a ``result`` value: one LLVM ``bitcast``, no arithmetic."""
 
-        def codegen(context, builder, signature, args):
-            from llvmlite import ir
+        @intrinsic
+        def bitcast(typingctx, x):
+            if not isinstance(x, type(source)):
+                return None
 
-            return builder.bitcast(args[0], ir.IntType(64))
+            def codegen(context, builder, signature, args):
+                return builder.bitcast(args[0], context.get_value_type(result))
 
-        return sig, codegen
+            return result(source), codegen
 
-    @intrinsic
-    def _bitcast_i2f(typingctx, i):
-        if not isinstance(i, types.Integer):
-            return None
-        sig = types.float64(types.int64)
+        return bitcast
 
-        def codegen(context, builder, signature, args):
-            from llvmlite import ir
-
-            return builder.bitcast(args[0], ir.DoubleType())
-
-        return sig, codegen
+    _bitcast_f2i = _bitcast(types.float64, types.int64)
+    _bitcast_i2f = _bitcast(types.int64, types.float64)
 
     @numba.njit(cache=True)
     def f2i(x: float) -> int:

@@ -376,12 +376,10 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
     dx[row, 5] = gate(x, v, X_LO, X_HI)
     if major:
         # Memory inputs of this major step: visible from the next major step on (§6.2).
-        ds[PS_NEXT] = Ps
-        ds[X_NEXT] = X
-        ds[BLS_Y_NEXT] = ys
-        ds[BLS_S_NEXT] = x
-        ds[BLF_Y_NEXT] = yp
-        ds[BLF_S_NEXT] = xh
+        # One line per block: the two Memory blocks, then each backlash's (output, input).
+        ds[PS_NEXT], ds[X_NEXT] = Ps, X
+        ds[BLS_Y_NEXT], ds[BLS_S_NEXT] = ys, x
+        ds[BLF_Y_NEXT], ds[BLF_S_NEXT] = yp, xh
     if major and rec:
         y[O_T] = t
         y[O_CV] = CV
