@@ -14,6 +14,7 @@ breaks the flow/pressure algebraic loop (the role of Example IV's Memory block).
 
 from __future__ import annotations
 
+from operator import attrgetter
 from typing import Any
 
 from ..model.faults import N_FAULTS, FaultSchedule
@@ -31,8 +32,13 @@ class PlantModel:
     """One plant block: ``outputs(v)`` at the current time, ``step(v, n, h)`` advances n·h s.
 
     ``v`` maps variable names to values (inputs held over the step, parameters).  ``state`` /
-    ``set_state`` give a JSON-able copy of the internal state.
+    ``set_state`` give a JSON-able copy of the internal state: the step counter ``k``, then the
+    attributes named in :attr:`STATE`.
     """
+
+    #: The internal state after ``k``: (attribute, type) pairs; a dotted attribute reaches into
+    #: the wrapped block (``"tank.h"`` is ``self.tank.h``).
+    STATE: tuple[tuple[str, type], ...] = ()
 
     def __init__(self, v: dict[str, Any]) -> None:
         self.k = 0
@@ -44,10 +50,13 @@ class PlantModel:
         self.k += n
 
     def state(self) -> list:
-        return [self.k]
+        return [self.k] + [attrgetter(name)(self) for name, _ in self.STATE]
 
     def set_state(self, s: list) -> None:
         self.k = int(s[0])
+        for (name, kind), value in zip(self.STATE, s[1:], strict=True):
+            owner, _, attr = name.rpartition(".")
+            setattr(attrgetter(owner)(self) if owner else self, attr, kind(value))
 
 
 class _ProcBV(PlantModel):
@@ -70,6 +79,8 @@ class _Pipes(PlantModel):
 class _ProcTran(PlantModel):
     """Samples every h (draws one noise value per sample); output = the last sample."""
 
+    STATE = (("tran._state", int), ("y", float))
+
     def __init__(self, v):
         super().__init__(v)
         self.tran = ProcTran(v["scale"], v["seed"], bool(v["EN"]), v["fault"])
@@ -87,14 +98,10 @@ class _ProcTran(PlantModel):
             self.k += 1
             self.y = self._sample(v)
 
-    def state(self):
-        return [self.k, self.tran._state, self.y]
-
-    def set_state(self, s):
-        self.k, self.tran._state, self.y = int(s[0]), int(s[1]), float(s[2])
-
 
 class _Tank(PlantModel):
+    STATE = (("tank.h", float), ("F", float))
+
     def __init__(self, v):
         super().__init__(v)
         self.tank = Tank(v["area"], v["h0"], v["outflow_coefficient"], v["h_max"])
@@ -109,14 +116,10 @@ class _Tank(PlantModel):
             self.tank.step(self.F, h)
         self.k += n
 
-    def state(self):
-        return [self.k, self.tank.h, self.F]
-
-    def set_state(self, s):
-        self.k, self.tank.h, self.F = int(s[0]), float(s[1]), float(s[2])
-
 
 class _Controller(PlantModel):
+    STATE = (("ctl.y", float),)
+
     def __init__(self, v):
         super().__init__(v)
         self.ctl = PController(v["SP"], v["gain"], v["time_constant"])
@@ -128,12 +131,6 @@ class _Controller(PlantModel):
         for _ in range(n):
             self.ctl.step(v["PV"], h)
         self.k += n
-
-    def state(self):
-        return [self.k, self.ctl.y]
-
-    def set_state(self, s):
-        self.k, self.ctl.y = int(s[0]), float(s[1])
 
 
 class _FGen(PlantModel):
