@@ -10,6 +10,7 @@
   so no test ever builds into the user's ``~/.cache``.
 * Markers (declared in pyproject.toml, ``--strict-markers``): ``fmu`` is added here to every
   test that uses ``fmu_dist``; ``workbench`` and ``slow`` are set in the test files.
+* :func:`native_host`: the C test host tests/data/fmi2_host.c, compiled (skip without ``cc``).
 * Spec helpers: :func:`spec` (a number as the spec prints it), :data:`STROKE`, the Example V
   grid :data:`EXV_K`, :data:`EXV_T`, :data:`EXV_FS` and :func:`pulse` (PI-spec §6.1).
 """
@@ -88,6 +89,20 @@ def spec(text: str, units: float = 1.0):
 def pulse(a: float, b: float) -> np.ndarray:
     """FGen abrupt pulse From a To b on the Example V grid: 1 iff 10a < k < 10b (PI-spec §6.1)."""
     return ((10 * a < EXV_K) & (EXV_K < 10 * b)).astype(float)
+
+
+# ---- native FMI host ------------------------------------------------------------------------
+def native_host(folder: Path) -> Path:
+    """``folder/fmi2_host``: tests/data/fmi2_host.c compiled with ``$CC`` (default ``cc``), a C
+    host that runs an unpacked FMU without any Python of its own.  Skips the calling test when
+    there is no C compiler."""
+    cc = shutil.which(os.environ.get("CC", "cc"))
+    if cc is None:
+        pytest.skip("no C compiler for the native test host")
+    exe = folder / "fmi2_host"
+    subprocess.run([cc, "-O1", "-o", str(exe), str(REPO / "tests/data/fmi2_host.c"), "-ldl"],
+                   check=True)
+    return exe
 
 
 # ---- terminal stand-in ----------------------------------------------------------------------

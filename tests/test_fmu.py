@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import require
+from conftest import native_host, require
 
 fmpy = require("fmpy")  # skips only if not installed; a failing import fails
 require("pythonfmu")
@@ -536,12 +536,7 @@ def test_consecutive_fmpy_processes_exit_cleanly(doc_dir):
 
 def test_native_host_without_python(fmus, tmp_path):
     """A C host with no Python in it: the FMU loads libpython and runs, errors are fmi2Error."""
-    cc = shutil.which(os.environ.get("CC", "cc"))
-    if cc is None:
-        pytest.skip("no C compiler for the native test host")
-    host = tmp_path / "fmi2_host"
-    subprocess.run([cc, "-O1", "-o", str(host), str(ROOT / "tests/data/fmi2_host.c"), "-ldl"],
-                   check=True)
+    host = native_host(tmp_path)
     unpacked = tmp_path / "act"
     with zipfile.ZipFile(fmus["ACT"]) as zf:
         zf.extractall(unpacked)

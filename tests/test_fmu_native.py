@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import subprocess
 import sys
 import sysconfig
@@ -28,6 +27,7 @@ import pytest
 fmpy = pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
 
+from conftest import native_host  # noqa: E402
 from fmpy import read_model_description  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,13 +48,7 @@ def act(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    cc = shutil.which(os.environ.get("CC", "cc"))
-    if cc is None:
-        pytest.skip("no C compiler for the native test host")
-    exe = tmp_path_factory.mktemp("host") / "fmi2_host"
-    subprocess.run([cc, "-O1", "-o", str(exe), str(ROOT / "tests/data/fmi2_host.c"), "-ldl"],
-                   check=True)
-    return exe
+    return native_host(tmp_path_factory.mktemp("host"))
 
 
 @pytest.fixture(scope="module")

@@ -25,6 +25,7 @@ import pytest
 pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
 
+from conftest import native_host  # noqa: E402
 from test_fmu import PARAMS, Runner, _bits, _inputs, _outs, _reference  # noqa: E402
 
 from dablib_fmi import dgen  # noqa: E402
@@ -336,12 +337,7 @@ def test_without_numba_runs_interpreted_with_a_warning(fmus, tmp_path):
 
 def test_without_numpy_one_clear_error(fmus, tmp_path):
     """A native host whose Python has no numpy: one fmi2Error line, no traceback."""
-    cc = shutil.which(os.environ.get("CC", "cc"))
-    if cc is None:
-        pytest.skip("no C compiler for the native test host")
-    host = tmp_path / "fmi2_host"
-    subprocess.run([cc, "-O1", "-o", str(host), str(ROOT / "tests/data/fmi2_host.c"), "-ldl"],
-                   check=True)
+    host = native_host(tmp_path)
     with zipfile.ZipFile(fmus["ACT"]) as zf:
         zf.extractall(tmp_path / "act")
     block = _blocker(tmp_path / "block", "numpy")
@@ -505,16 +501,6 @@ def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
 _ODD = "Kollege Messungen ä %20"  # a space, a '%' and an 'ä'
 
 
-def _native_host(tmp_path: Path) -> Path:
-    cc = shutil.which(os.environ.get("CC", "cc"))
-    if cc is None:
-        pytest.skip("no C compiler for the native test host")
-    host = tmp_path / "fmi2_host"
-    subprocess.run([cc, "-O1", "-o", str(host), str(ROOT / "tests/data/fmi2_host.c"), "-ldl"],
-                   check=True)
-    return host
-
-
 def _core_act_default_F(fmu: Path, n: int) -> list[float]:
     """F [t/h] of the core's Act (noise on, no fault) held at ACT.fmu's input start values."""
     from fmpy import read_model_description
@@ -571,7 +557,7 @@ def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
         print(f"fmpy {name} run {k + 1}: instantiate {t['instantiate']:.3f} s, initialise "
               f"{t['initialise']:.3f} s, first step {t['first_step']:.3f} s, total {total:.3f} s")
     # the native C host, with nothing but PATH and HOME set
-    host = _native_host(tmp_path)
+    host = native_host(tmp_path)
     unpacked = folder / "ACT native ä %"
     with zipfile.ZipFile(folder / "ACT.fmu") as zf:
         zf.extractall(unpacked)
