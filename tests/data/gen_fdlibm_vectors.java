@@ -14,6 +14,8 @@
 import java.util.ArrayList;
 import java.util.List;
 import java.util.Random;
+import java.util.function.BiConsumer;
+import java.util.function.DoubleSupplier;
 import java.util.function.DoubleUnaryOperator;
 
 public class gen_fdlibm_vectors {
@@ -61,10 +63,21 @@ public class gen_fdlibm_vectors {
         return Math.exp(e);
     }
 
-    static List<Double> sinArgs() {
+    /** n values of draw, in order (one call each). */
+    static void draws(List<Double> l, int n, DoubleSupplier draw) {
+        for (int i = 0; i < n; i++) l.add(draw.getAsDouble());
+    }
+
+    /** The arguments of one function: the specials, then those add puts in from a
+     *  java.util.Random with the given seed. */
+    static List<Double> args(long seed, BiConsumer<List<Double>, Random> add) {
         List<Double> l = new ArrayList<>();
-        Random r = new Random(20240601L);
         specials(l);
+        add.accept(l, new Random(seed));
+        return l;
+    }
+
+    static void sinArgs(List<Double> l, Random r) {
         double[] tiny = {0x1p-27, 0x1p-28, 1e-9, 1e-20};
         for (double t : tiny) around(l, t);
         // range boundaries of s_sin.c / e_rem_pio2.c / k_cos.c
@@ -88,37 +101,29 @@ public class gen_fdlibm_vectors {
         around(l, 0x1p1023); around(l, 0x1p24); around(l, 0x1p53);
         for (int e = 20; e <= 1023; e += 7) l.add(Math.scalb(1.0 + r.nextDouble(), e));
         // random: |x| <= 1e6
-        for (int i = 0; i < 300; i++) l.add((2 * r.nextDouble() - 1) * 1e6);
+        draws(l, 300, () -> (2 * r.nextDouble() - 1) * 1e6);
         // random: [0, 2^19 pi/2] (medium path) and small
-        for (int i = 0; i < 500; i++) l.add(r.nextDouble() * 823550.0);
-        for (int i = 0; i < 100; i++) l.add((2 * r.nextDouble() - 1) * 4.0);
-        for (int i = 0; i < 100; i++) l.add((r.nextBoolean() ? 1 : -1) * logUniform(r, 1e-12, 1e6));
+        draws(l, 500, () -> r.nextDouble() * 823550.0);
+        draws(l, 100, () -> (2 * r.nextDouble() - 1) * 4.0);
+        draws(l, 100, () -> (r.nextBoolean() ? 1 : -1) * logUniform(r, 1e-12, 1e6));
         // DAMADICS use: sin(314.15926535897933*t)
-        for (int i = 0; i < 400; i++) l.add(314.15926535897933 * (2621 + r.nextDouble() * (90000 - 2621)));
+        draws(l, 400, () -> 314.15926535897933 * (2621 + r.nextDouble() * (90000 - 2621)));
         for (long k = 1048476; k < 1048676; k++) l.add(314.15926535897933 * (k * 0.0025));
         for (long k = 34199900; k < 34200100; k++) l.add(314.15926535897933 * (k * 0.0025));
-        return l;
     }
 
-    static List<Double> asinArgs() {
-        List<Double> l = new ArrayList<>();
-        Random r = new Random(20240602L);
-        specials(l);
+    static void asinArgs(List<Double> l, Random r) {
         around(l, 1.0); around(l, 0.5); around(l, 0.975);
         around(l, bits(0x3fef333300000000L)); around(l, bits(0x3fe0000000000000L));
         around(l, 0x1p-27); around(l, 0x1p-26);
         l.add(1.0000001); l.add(-1.0000001); l.add(2.0); l.add(-2.0); l.add(1e300);
-        for (int i = 0; i < 1000; i++) l.add(2 * r.nextDouble() - 1);
-        for (int i = 0; i < 400; i++) l.add(r.nextDouble() - 0.5);
-        for (int i = 0; i < 300; i++) l.add((r.nextBoolean() ? 1 : -1) * (1 - logUniform(r, 1e-17, 0.5)));
-        for (int i = 0; i < 200; i++) l.add((r.nextBoolean() ? 1 : -1) * logUniform(r, 1e-320, 0.5));
-        return l;
+        draws(l, 1000, () -> 2 * r.nextDouble() - 1);
+        draws(l, 400, () -> r.nextDouble() - 0.5);
+        draws(l, 300, () -> (r.nextBoolean() ? 1 : -1) * (1 - logUniform(r, 1e-17, 0.5)));
+        draws(l, 200, () -> (r.nextBoolean() ? 1 : -1) * logUniform(r, 1e-320, 0.5));
     }
 
-    static List<Double> expArgs() {
-        List<Double> l = new ArrayList<>();
-        Random r = new Random(20240603L);
-        specials(l);
+    static void expArgs(List<Double> l, Random r) {
         around(l, bits(0x40862E42FEFA39EFL));  // o_threshold
         around(l, bits(0xc0874910D52D3051L));  // u_threshold
         around(l, bits(0x40862E4200000000L));
@@ -127,38 +132,33 @@ public class gen_fdlibm_vectors {
         around(l, 0.5 * Math.log(2)); around(l, 1.5 * Math.log(2)); around(l, Math.log(2));
         around(l, -708.0); around(l, -708.4); around(l, -708.5); around(l, -709.0);
         around(l, -720.0); around(l, -740.0); around(l, -745.0); around(l, 709.0);
-        for (int i = 0; i < 1000; i++) l.add(-745.2 + r.nextDouble() * (710 + 745.2));
-        for (int i = 0; i < 400; i++) l.add(2 * r.nextDouble() - 1);
-        for (int i = 0; i < 200; i++) l.add(-709.1 - r.nextDouble() * 36.2);  // subnormal results
-        for (int i = 0; i < 200; i++) l.add((r.nextBoolean() ? 1 : -1) * logUniform(r, 1e-20, 700));
-        return l;
+        draws(l, 1000, () -> -745.2 + r.nextDouble() * (710 + 745.2));
+        draws(l, 400, () -> 2 * r.nextDouble() - 1);
+        draws(l, 200, () -> -709.1 - r.nextDouble() * 36.2);  // subnormal results
+        draws(l, 200, () -> (r.nextBoolean() ? 1 : -1) * logUniform(r, 1e-20, 700));
     }
 
-    static List<Double> logArgs() {
-        List<Double> l = new ArrayList<>();
-        Random r = new Random(20240604L);
-        specials(l);
+    static void logArgs(List<Double> l, Random r) {
         l.add(-1.0); l.add(-2.5); l.add(-1e300); l.add(2.0); l.add(0.5); l.add(Math.E);
         around(l, 1.0); around(l, Math.sqrt(2)); around(l, Math.sqrt(0.5));
         around(l, 1 + 0x1p-20); around(l, 1 - 0x1p-20); around(l, 1 + 0x1p-21);
         around(l, bits(0x3ff6147a00000000L)); around(l, bits(0x3ff6b85100000000L));
         for (int e = -1074; e <= 1023; e += 9) l.add(Math.scalb(1.0, e));
         for (int e = -1074; e <= 1023; e += 11) l.add(Math.scalb(1.0 + 0x1p-30 * r.nextDouble(), e));
-        for (int i = 0; i < 800; i++) l.add(logUniform(r, 1e-300, 1e300));
-        for (int i = 0; i < 300; i++) l.add(1 + (2 * r.nextDouble() - 1) * logUniform(r, 1e-16, 0.5));
-        for (int i = 0; i < 300; i++) l.add(r.nextDouble() * 4);
-        for (int i = 0; i < 150; i++) l.add(bits(1 + (long) (r.nextDouble() * 0x000fffffffffffffL)));  // subnormal
-        for (int i = 0; i < 100; i++) l.add(-logUniform(r, 1e-300, 1e300));
-        return l;
+        draws(l, 800, () -> logUniform(r, 1e-300, 1e300));
+        draws(l, 300, () -> 1 + (2 * r.nextDouble() - 1) * logUniform(r, 1e-16, 0.5));
+        draws(l, 300, () -> r.nextDouble() * 4);
+        draws(l, 150, () -> bits(1 + (long) (r.nextDouble() * 0x000fffffffffffffL)));  // subnormal
+        draws(l, 100, () -> -logUniform(r, 1e-300, 1e300));
     }
 
     public static void main(String[] args) {
-        List<Double> s = sinArgs();
+        List<Double> s = args(20240601L, gen_fdlibm_vectors::sinArgs);
         emit("sin", StrictMath::sin, s);
         emit("cos", StrictMath::cos, s);
-        emit("asin", StrictMath::asin, asinArgs());
-        emit("exp", StrictMath::exp, expArgs());
-        emit("log", StrictMath::log, logArgs());
+        emit("asin", StrictMath::asin, args(20240602L, gen_fdlibm_vectors::asinArgs));
+        emit("exp", StrictMath::exp, args(20240603L, gen_fdlibm_vectors::expArgs));
+        emit("log", StrictMath::log, args(20240604L, gen_fdlibm_vectors::logArgs));
         System.out.print("func,x_hex,y_hex\n");
         System.out.print(OUT);
     }
