@@ -29,6 +29,7 @@ MODEL_SOURCES = (
     "model",
     "sim",
     "fmi/variables.py",
+    "fmi/logic.py",
     "fmi/slave.py",
     "fmi/slave3.py",
     "fmi/plant.py",

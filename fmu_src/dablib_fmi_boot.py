@@ -49,6 +49,8 @@ BUNDLE_PREFIX = "_dablib_fmi_"
 _COMPLETE = "COMPLETE"
 _KINDS = {"FmuSlave": ("fmi.slave", "FmuSlave"), "DGenSlave": ("fmi.slave", "DGenSlave"),
           "PlantSlave": ("fmi.plant", "PlantSlave")}
+#: The FMI 3.0 slave bases (pythonfmu3; the FMU carries pythonfmu3 only, not pythonfmu).
+_KINDS3 = {"Fmu3Slave": ("fmi.slave3", "Fmu3Slave"), "DGen3Slave": ("fmi.slave3", "DGen3Slave")}
 #: slave_base's answers, by (model sources digest, slave module, kind).
 _BASES: dict[tuple[str, str, str], type] = {}
 
@@ -235,9 +237,49 @@ def _unavailable(model: str, message: str) -> type:
     return Unavailable
 
 
+def _unavailable3(model: str, message: str) -> type:
+    """The FMI 3.0 slave class that refuses every call with ``message`` (fmi3Error)."""
+    from pythonfmu3 import Fmi3Slave
+    from pythonfmu3.enums import Fmi3Status
+    from pythonfmu3.fmi3slave import Fmi3StepResult
+
+    text = f"{model}: {message}"
+
+    class Unavailable3(Fmi3Slave):
+        """Stands in for the FMI 3.0 slave when the FMU cannot run in this Python."""
+
+        def __init__(self, **kwargs) -> None:
+            super().__init__(**kwargs)
+            self.modelName = model
+
+        def _refuse(self, *args):
+            self.log(text, Fmi3Status.error)
+
+        def _zeros(self, vrs):
+            self._refuse()
+            return [0] * len(vrs)
+
+        enter_initialization_mode = exit_initialization_mode = terminate = _refuse
+        set_float64 = set_int32 = set_boolean = _refuse
+        get_float64 = get_int32 = get_boolean = _zeros
+
+        def do_step(self, current_time, step_size):
+            self._refuse()
+            return Fmi3StepResult(status=Fmi3Status.error)
+
+        def _get_fmu_state(self) -> dict:
+            self._refuse()
+            return {}
+
+        def _set_fmu_state(self, state) -> None:
+            self._refuse()
+
+    return Unavailable3
+
+
 def slave_base(slave_file: str, kind: str = "FmuSlave") -> type:
     """The base class for the slave module at ``slave_file`` (``kind``: ``FmuSlave``,
-    ``DGenSlave`` or ``PlantSlave``).
+    ``DGenSlave`` or ``PlantSlave``; FMI 3.0: ``Fmu3Slave`` or ``DGen3Slave``).
 
     In an FMU (``dablib_fmi_build.json`` beside ``slave_file``) it comes from the FMU's own
     dablib_fmi copy (:func:`load_bundle`); otherwise from the installed dablib_fmi.  When the
@@ -272,7 +314,7 @@ def _resources(slave_file: str) -> str:
 
 
 def _slave_base(resources: str, slave_name: str, kind: str) -> type:
-    module, attr = _KINDS[kind]
+    module, attr = _KINDS[kind] if kind in _KINDS else _KINDS3[kind]
     model = slave_name
     if not os.path.exists(os.path.join(resources, BUILD_INFO)):
         pkg = importlib.import_module("dablib_fmi." + module)  # building: the installed one
@@ -288,4 +330,4 @@ def _slave_base(resources: str, slave_name: str, kind: str) -> type:
         message = _missing_package(exc) or f"cannot import the model: {type(exc).__name__}: {exc}"
     except Exception as exc:  # noqa: BLE001 - the host gets the reason, never a traceback
         message = f"cannot load the model: {type(exc).__name__}: {exc}"
-    return _unavailable(model, message)
+    return (_unavailable3 if kind in _KINDS3 else _unavailable)(model, message)

@@ -70,8 +70,6 @@
 #define INNER_NAME "libpythonfmu-export.so"
 #define REFUSED_CATEGORY "dablibRefused" /* the slave's category for a refused call */
 
-extern char **environ;
-
 typedef void *fmi2Component;
 typedef void *fmi2ComponentEnvironment;
 typedef void *fmi2FMUstate;
@@ -100,14 +98,14 @@ typedef struct {
 
 #define EXPORT __attribute__((visibility("default")))
 
+#include "dablib_fmi_shim_common.h" /* 4. and 5. below */
+
 /* ---- the inner (stock pythonfmu) library ---- */
 typedef fmi2Component (*Instantiate_t)(fmi2String, fmi2Type, fmi2String, fmi2String,
                                        const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
 static struct {
     void *lib;
     char error[12288];
-    char python[12288]; /* how libpython was found (debug log) */
-    char python3[4096]; /* the python3 whose libpython was loaded, for the pip hint */
     Instantiate_t Instantiate;
     void (*FreeInstance)(fmi2Component);
     fmi2Status (*SetDebugLogging)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]);
@@ -153,200 +151,6 @@ static pthread_once_t in_once = PTHREAD_ONCE_INIT;
 static void release_python_state(void)
 {
     if (in.finalizePython) in.finalizePython();
-}
-
-/* ---- finding libpython (4. above) ---- */
-static int python_is_global(void) { return dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL; }
-
-static int exists(const char *path)
-{
-    struct stat st;
-    return stat(path, &st) == 0;
-}
-
-/* "3.11" from the loaded libpython's Py_GetVersion() ("3.11.7 (main, ...)") */
-static int python_version(char *out, size_t n)
-{
-    const char *(*get)(void);
-    *(void **)(&get) = dlsym(RTLD_DEFAULT, "Py_GetVersion");
-    if (!get) return 0;
-    const char *v = get();
-    const char *dot = strchr(v, '.');
-    if (!dot) return 0;
-    size_t len = strspn(dot + 1, "0123456789") + (size_t)(dot + 1 - v);
-    if (len + 1 > n) return 0;
-    memcpy(out, v, len);
-    out[len] = '\0';
-    return 1;
-}
-
-/* PYTHONHOME for a libpython at `lib`: the nearest ancestor folder P of the library with
- * P/lib/pythonX.Y/os.py (e.g. /usr for /usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0). */
-static void set_home_from_library(const char *lib)
-{
-    char ver[32], dir[4096], probe[4200];
-    const char *home = getenv("PYTHONHOME");
-    if ((home && *home) || !python_version(ver, sizeof ver)) return;
-    if (!realpath(lib, dir)) return;
-    for (int up = 0; up < 5; ++up) {
-        char *slash = strrchr(dir, '/');
-        if (!slash) return;
-        *slash = '\0';
-        snprintf(probe, sizeof probe, "%s/lib/python%s/os.py", dir[0] ? dir : "", ver);
-        if (exists(probe)) {
-            setenv("PYTHONHOME", dir[0] ? dir : "/", 1);
-            return;
-        }
-    }
-}
-
-static int load_global(const char *lib, const char *how)
-{
-    if (!dlopen(lib, RTLD_NOW | RTLD_GLOBAL)) return 0;
-    set_home_from_library(lib);
-    const char *home = getenv("PYTHONHOME");
-    snprintf(in.python, sizeof in.python, "libpython %s (%s), PYTHONHOME=%s", lib, how,
-             home ? home : "(unset)");
-    return 1;
-}
-
-struct found { char name[4096]; };
-static int find_private_libpython(struct dl_phdr_info *info, size_t size, void *data)
-{
-    (void)size;
-    const char *base = strrchr(info->dlpi_name, '/');
-    base = base ? base + 1 : info->dlpi_name;
-    if (strncmp(base, "libpython3", 10) == 0) {
-        snprintf(((struct found *)data)->name, sizeof ((struct found *)data)->name, "%s",
-                 info->dlpi_name);
-        return 1;
-    }
-    return 0;
-}
-
-/* Run `python3 -E -c CODE` (the first on PATH) and read its answer. */
-static const char PY_ASK[] =
-    "import os, sys, sysconfig\n"
-    "v = sysconfig.get_config_var\n"
-    "d = v('LIBDIR') or ''\n"
-    "lib = ''\n"
-    "for n in (v('INSTSONAME'), v('LDLIBRARY')):\n"
-    "    for b in (d, os.path.join(d, v('MULTIARCH') or '')):\n"
-    "        if n and '.so' in n and not lib and os.path.exists(os.path.join(b, n)):\n"
-    "            lib = os.path.join(b, n)\n"
-    "venv = sys.prefix != sys.base_prefix\n"
-    "extra = [p for p in sys.path if venv and p and not p.startswith(sys.base_prefix)]\n"
-    "print(lib)\n"
-    "print(sys.base_prefix + ':' + sys.base_exec_prefix)\n"
-    "print(os.pathsep.join(extra))\n"
-    "print(sys.executable)\n";
-
-static int ask_python3(char *lib, char *home, char *extra, char *exe, size_t n, char *why,
-                       size_t nwhy)
-{
-    int fd[2];
-    if (pipe(fd) != 0) {
-        snprintf(why, nwhy, "pipe failed: %s", strerror(errno));
-        return 0;
-    }
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_adddup2(&fa, fd[1], 1);
-    posix_spawn_file_actions_addclose(&fa, fd[0]);
-    posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
-    char *argv[] = {"python3", "-E", "-c", (char *)PY_ASK, NULL};
-    pid_t pid;
-    int rc = posix_spawnp(&pid, "python3", &fa, NULL, argv, environ);
-    posix_spawn_file_actions_destroy(&fa);
-    close(fd[1]);
-    if (rc != 0) {
-        close(fd[0]);
-        snprintf(why, nwhy, "no python3 on PATH (%s)", strerror(rc));
-        return 0;
-    }
-    char buf[16384];
-    size_t got = 0;
-    ssize_t r;
-    while (got + 1 < sizeof buf && ((r = read(fd[0], buf + got, sizeof buf - 1 - got)) > 0 ||
-                                    (r < 0 && errno == EINTR)))
-        if (r > 0) got += (size_t)r;
-    buf[got] = '\0';
-    close(fd[0]);
-    int status = 0;
-    while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {}
-    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-        snprintf(why, nwhy, "python3 on PATH failed to report its libpython");
-        return 0;
-    }
-    char *line[4] = {0};
-    char *p = buf;
-    for (int i = 0; i < 4 && p; ++i) {
-        line[i] = p;
-        p = strchr(p, '\n');
-        if (p) *p++ = '\0';
-    }
-    if (!line[3]) {
-        snprintf(why, nwhy, "python3 on PATH gave no answer");
-        return 0;
-    }
-    snprintf(lib, n, "%s", line[0]);
-    snprintf(home, n, "%s", line[1]);
-    snprintf(extra, n, "%s", line[2]);
-    snprintf(exe, n, "%s", line[3]);
-    if (!*lib) {
-        snprintf(why, nwhy, "python3 on PATH (%s) has no shared libpython", exe);
-        return 0;
-    }
-    return 1;
-}
-
-static void find_libpython(void)
-{
-    if (python_is_global()) {
-        snprintf(in.python, sizeof in.python, "the host process's Python");
-        return;
-    }
-    const char *var = getenv("DABLIB_FMI_LIBPYTHON");
-    if (var && *var) {
-        if (!load_global(var, "DABLIB_FMI_LIBPYTHON"))
-            snprintf(in.error, sizeof in.error,
-                     "cannot load libpython '%s' named by DABLIB_FMI_LIBPYTHON (%s)", var,
-                     dlerror());
-        return;
-    }
-    struct found f = {{0}};
-    if (dl_iterate_phdr(find_private_libpython, &f) && f.name[0]) {
-        if (dlopen(f.name, RTLD_NOW | RTLD_NOLOAD | RTLD_GLOBAL)) {
-            snprintf(in.python, sizeof in.python, "libpython %s (already in the process)",
-                     f.name);
-            return;
-        }
-    }
-    static char lib[4096], home[4096], extra[8192], exe[4096];
-    char why[9000];
-    if (ask_python3(lib, home, extra, exe, sizeof lib, why, sizeof why)) {
-        const char *h = getenv("PYTHONHOME");
-        if (!(h && *h)) setenv("PYTHONHOME", home, 1);
-        if (*extra) { /* a venv: its site-packages (and what its .pth files add) */
-            const char *pp = getenv("PYTHONPATH");
-            static char joined[16384];
-            snprintf(joined, sizeof joined, "%s%s%s", pp && *pp ? pp : "", pp && *pp ? ":" : "",
-                     extra);
-            setenv("PYTHONPATH", joined, 1);
-        }
-        if (dlopen(lib, RTLD_NOW | RTLD_GLOBAL)) {
-            snprintf(in.python, sizeof in.python, "libpython %s (of %s, the python3 on PATH), "
-                     "PYTHONHOME=%s", lib, exe, getenv("PYTHONHOME"));
-            snprintf(in.python3, sizeof in.python3, "%s", exe);
-            return;
-        }
-        snprintf(why, sizeof why, "cannot load %s, the libpython of python3 on PATH (%s)", lib,
-                 dlerror());
-    }
-    snprintf(in.error, sizeof in.error,
-             "no Python for this FMU: the host process has none and %s; set "
-             "DABLIB_FMI_LIBPYTHON to the libpython3.X.so of a Python >= 3.10 with numpy and "
-             "numba (or put that python3 first on PATH)", why);
 }
 
 /* ---- one copy of the wrapper per process (6. above) ---- */
@@ -416,7 +220,10 @@ static void load_inner(void)
     Dl_info info;
     char path[4096];
     find_libpython();
-    if (in.error[0]) return;
+    if (libpy.error[0]) {
+        snprintf(in.error, sizeof in.error, "%s", libpy.error);
+        return;
+    }
     if (!dladdr((void *)&load_inner, &info) || !info.dli_fname) {
         snprintf(in.error, sizeof in.error, "cannot locate the FMU's binary folder");
         return;
@@ -449,67 +256,6 @@ static void load_inner(void)
         dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
         atexit(release_python_state);
     }
-}
-
-/* ---- the resource location (5. above) ---- */
-static int hexval(int c)
-{
-    if (c >= '0' && c <= '9') return c - '0';
-    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-    return -1;
-}
-
-static int ascii(const unsigned char *s)
-{
-    for (; *s; ++s)
-        if (*s >= 0x80) return 0;
-    return 1;
-}
-
-/* fmuResourceLocation (file:///p, file://localhost/p, file:/p, or a plain path) -> a
- * malloc'ed file system path, or NULL with `why` set. */
-static char *uri_to_path(const char *uri, char *why, size_t nwhy)
-{
-    if (!uri || !*uri) {
-        snprintf(why, nwhy, "no fmuResourceLocation given");
-        return NULL;
-    }
-    const char *p = uri;
-    if (strncasecmp(p, "file:", 5) == 0) {
-        p += 5;
-        if (p[0] == '/' && p[1] == '/') {
-            p += 2;
-            if (strncasecmp(p, "localhost/", 10) == 0) p += 9;
-            else if (*p != '/') {
-                snprintf(why, nwhy, "fmuResourceLocation '%s' names another host", uri);
-                return NULL;
-            }
-        }
-    }
-    if (*p != '/') {
-        snprintf(why, nwhy, "fmuResourceLocation '%s' is not an absolute file URI", uri);
-        return NULL;
-    }
-    char *out = malloc(strlen(p) + 1), *o = out;
-    if (!out) return NULL;
-    for (; *p && *p != '?' && *p != '#'; ++p) {
-        int hi, lo;
-        if (*p == '%' && (hi = hexval(p[1])) >= 0 && (lo = hexval(p[2])) >= 0) {
-            *o++ = (char)(hi * 16 + lo);
-            p += 2;
-        } else {
-            *o++ = *p;
-        }
-    }
-    while (o > out + 1 && o[-1] == '/') --o;
-    *o = '\0';
-    if (memchr(out, '\0', (size_t)(o - out)) != NULL) { /* an encoded NUL */
-        free(out);
-        snprintf(why, nwhy, "fmuResourceLocation '%s' contains %%00", uri);
-        return NULL;
-    }
-    return out;
 }
 
 /* ---- one instance ---- */
@@ -570,13 +316,13 @@ static char *explain_fatal(const char *message)
     memcpy(mod, m, len);
     mod[len] = '\0';
     const char *pip = strcmp(mod, "dablib_fmi") == 0 ? "dablib-fmi" : mod;
-    const char *py = in.python3[0] ? in.python3 : "python3";
-    size_t n = strlen(mod) + strlen(pip) + strlen(py) + strlen(in.python) + 256;
+    const char *py = libpy.python3[0] ? libpy.python3 : "python3";
+    size_t n = strlen(mod) + strlen(pip) + strlen(py) + strlen(libpy.python) + 256;
     char *out = malloc(n);
     if (out)
         snprintf(out, n, "the host's Python lacks the package %s (No module named '%s'): "
                  "install it with `%s -m pip install %s` (Python used: %s)", pip, mod, py, pip,
-                 in.python[0] ? in.python : "unknown");
+                 libpy.python[0] ? libpy.python : "unknown");
     return out;
 }
 
@@ -711,53 +457,28 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
         s->logging = loggingOn;
         s->phase = INSTANTIATED;
         s->start = s->t = 0.0;
-        if (loggingOn && in.python[0]) forward(&s->host, name, fmi2OK, "logAll", in.python);
+        if (loggingOn && libpy.python[0]) forward(&s->host, name, fmi2OK, "logAll", libpy.python);
         return s;
     }
-    char why[4400];
-    char *path = uri_to_path(resources, why, sizeof why);
+    char why[8800];
+    int fd;
+    char *path = wrapper_path(resources, 1, "fmuResourceLocation", &fd, why, sizeof why);
     if (!path) {
         forward(&tmp.host, name, fmi2Error, "logStatusError", why);
         free(key);
         return NULL;
     }
-    struct stat st;
-    if (stat(path, &st) != 0 || !S_ISDIR(st.st_mode)) {
-        snprintf(why, sizeof why, "the FMU's resources folder '%s' (from fmuResourceLocation "
-                 "'%s') does not exist", path, resources);
-        forward(&tmp.host, name, fmi2Error, "logStatusError", why);
-        free(path);
-        free(key);
-        return NULL;
-    }
     s = calloc(1, sizeof *s);
-    if (!s) { free(path); free(key); return NULL; }
-    s->resources_fd = -1;
+    if (!s) { if (fd >= 0) close(fd); free(path); free(key); return NULL; }
+    s->resources_fd = fd;
     s->key = key;
-    /* pythonfmu turns "%20" into a space and deletes "file://"; an embedded interpreter in
-     * the C locale (a native host) has an ASCII file system encoding */
-    if (strstr(path, "%20") || strstr(path, "file://") || !ascii((unsigned char *)path)) {
-        s->resources_fd = open(path, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-        if (s->resources_fd < 0) {
-            snprintf(why, sizeof why, "cannot open the resources folder '%s': %s", path,
-                     strerror(errno));
-            forward(&tmp.host, name, fmi2Error, "logStatusError", why);
-            free(path);
-            free_shim(s);
-            return NULL;
-        }
-        free(path);
-        path = malloc(64);
-        if (!path) { free_shim(s); return NULL; }
-        snprintf(path, 64, "/proc/self/fd/%d", s->resources_fd);
-    }
     if (cb) s->host = *cb;
     s->name = strdup(name);
     s->logging = loggingOn;
     s->mine = s->host;
     s->mine.logger = shim_logger;
     s->mine.componentEnvironment = s;
-    if (loggingOn && in.python[0]) forward(&s->host, name, fmi2OK, "logAll", in.python);
+    if (loggingOn && libpy.python[0]) forward(&s->host, name, fmi2OK, "logAll", libpy.python);
     /* the inner wrapper always logs to us; we decide what reaches the host */
     s->inner = in.Instantiate(name, type, guid, path, &s->mine, visible, 1);
     free(path);
@@ -885,37 +606,19 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c)
     return st;
 }
 
-EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                              fmi2Real v[])
-{ SHIM(c); FWD(GetReal(s->inner, vr, n, v)); }
-
-EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                 fmi2Integer v[])
-{ SHIM(c); FWD(GetInteger(s->inner, vr, n, v)); }
-
-EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                 fmi2Boolean v[])
-{ SHIM(c); FWD(GetBoolean(s->inner, vr, n, v)); }
-
-EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                fmi2String v[])
-{ SHIM(c); FWD(GetString(s->inner, vr, n, v)); }
-
-EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                              const fmi2Real v[])
-{ SHIM(c); FWD(SetReal(s->inner, vr, n, v)); }
-
-EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                 const fmi2Integer v[])
-{ SHIM(c); FWD(SetInteger(s->inner, vr, n, v)); }
-
-EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                 const fmi2Boolean v[])
-{ SHIM(c); FWD(SetBoolean(s->inner, vr, n, v)); }
-
-EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                const fmi2String v[])
-{ SHIM(c); FWD(SetString(s->inner, vr, n, v)); }
+/* the variable getters and setters: forwarded, with the shim's status and error state */
+#define ACCESS(NAME, T)                                                                   \
+    EXPORT fmi2Status fmi2##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t n, \
+                                 T v[])                                                  \
+    { SHIM(c); FWD(NAME(s->inner, vr, n, v)); }
+ACCESS(GetReal, fmi2Real)
+ACCESS(GetInteger, fmi2Integer)
+ACCESS(GetBoolean, fmi2Boolean)
+ACCESS(GetString, fmi2String)
+ACCESS(SetReal, const fmi2Real)
+ACCESS(SetInteger, const fmi2Integer)
+ACCESS(SetBoolean, const fmi2Boolean)
+ACCESS(SetString, const fmi2String)
 
 EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st)
 { SHIM(c); FWD(GetFMUstate(s->inner, st)); }

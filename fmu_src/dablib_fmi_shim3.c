@@ -14,6 +14,14 @@
  *    Mode and the fmi3Set* calls and returns the worst status logged, so a refused parameter
  *    gives fmi3Error at fmi3ExitInitializationMode, as the FMI 2.0 FMUs do.
  * 2. fmi3GetVersion, which the wrapper does not export, returns "3.0".
+ * 4. libpython and the resource path, with the code the FMI 2.0 shim uses
+ *    (dablib_fmi_shim_common.h): when the shim is loaded it finds libpython (a Python
+ *    already in the process, $DABLIB_FMI_LIBPYTHON, the python3 on PATH with PYTHONHOME to
+ *    match; no path of the build machine) before it loads the wrapper, which needs its
+ *    symbols; without one, fmi3InstantiateCoSimulation logs one error that names
+ *    DABLIB_FMI_LIBPYTHON and returns NULL, and every forwarded call returns fmi3Error.
+ *    pythonfmu3 replaces "%20" in resourcePath by a space and deletes "file://"; a path it
+ *    would mangle, or one outside ASCII, is passed as /proc/self/fd/N of the open folder.
  * 3. Shutdown order (the defect pythonfmu 0.7.0 has too): at process exit the wrapper's static
  *    PyState is destroyed (an exit handler registered when the wrapper was loaded) before the
  *    wrapper's library destructor assigns to it again, a use-after-free that corrupts the heap
@@ -23,13 +31,23 @@
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <link.h>
 #include <pthread.h>
+#include <spawn.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #define EXPORT __attribute__((visibility("default")))
+
+#include "dablib_fmi_shim_common.h" /* 4. above */
 
 typedef void *fmi3Instance;
 typedef void *fmi3InstanceEnvironment;
@@ -54,35 +72,45 @@ typedef struct Rec {
     fmi3LogMessageCallback log;
     fmi3IntermediateUpdateCallback update;
     fmi3Status worst;
+    int resources_fd; /* the resources folder passed as /proc/self/fd/N, or -1 */
     struct Rec *next;
 } Rec;
 
 static Rec *recs = NULL;
 static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
 static void *inner = NULL;
+static char load_error[16384]; /* why the wrapper could not be loaded */
 
 static void release_python_state(void) {
     void (*f)(void) = (void (*)(void))dlsym(inner, "finalizePythonInterpreter");
     if (f != NULL) f();
 }
 
-static void *sym(const char *name) {
-    if (inner == NULL) {
-        Dl_info info;
-        if (dladdr((void *)&sym, &info) == 0 || info.dli_fname == NULL) return NULL;
-        const char *slash = strrchr(info.dli_fname, '/');
-        size_t n = slash ? (size_t)(slash - info.dli_fname + 1) : 0;
-        char *path = malloc(n + sizeof "libpythonfmu-export.so");
-        if (path == NULL) return NULL;
-        memcpy(path, info.dli_fname, n);
-        strcpy(path + n, "libpythonfmu-export.so");
-        inner = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-        free(path);
-        if (inner == NULL) return NULL;
-        atexit(release_python_state); /* see 3. above */
+/* Load the wrapper beside the shim (after libpython, 4. above); load_error says why not. */
+static void load_inner(void) {
+    find_libpython();
+    if (libpy.error[0]) {
+        snprintf(load_error, sizeof load_error, "%s", libpy.error);
+        return;
     }
-    return dlsym(inner, name);
+    Dl_info info;
+    if (dladdr((void *)&load_inner, &info) == 0 || info.dli_fname == NULL) {
+        snprintf(load_error, sizeof load_error, "cannot locate the FMU's binary folder");
+        return;
+    }
+    const char *slash = strrchr(info.dli_fname, '/');
+    int n = slash ? (int)(slash - info.dli_fname + 1) : 0;
+    char path[8192];
+    snprintf(path, sizeof path, "%.*slibpythonfmu-export.so", n, info.dli_fname);
+    inner = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (inner == NULL) {
+        snprintf(load_error, sizeof load_error, "cannot load %s (%s)", path, dlerror());
+        return;
+    }
+    atexit(release_python_state); /* see 3. above */
 }
+
+static void *sym(const char *name) { return inner != NULL ? dlsym(inner, name) : NULL; }
 
 static Rec *find(fmi3Instance inst) {
     pthread_mutex_lock(&lock);
@@ -120,18 +148,35 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
     inst_fn f = (inst_fn)sym("fmi3InstantiateCoSimulation");
     if (f == NULL) {
         if (log != NULL) log(env, fmi3Fatal, "logStatusFatal",
-                             "dablib-fmi shim: cannot load libpythonfmu-export.so");
+                             load_error[0] ? load_error
+                                           : "dablib-fmi shim: libpythonfmu-export.so has no "
+                                             "fmi3InstantiateCoSimulation");
+        return NULL;
+    }
+    char why[8800];
+    int fd;
+    char *path = wrapper_path(resources, 0, "resourcePath", &fd, why, sizeof why);
+    if (path == NULL) {
+        if (log != NULL) log(env, fmi3Error, "logStatusError", why);
         return NULL;
     }
     Rec *r = calloc(1, sizeof *r);
-    if (r == NULL) return NULL;
+    if (r == NULL) {
+        if (fd >= 0) close(fd);
+        free(path);
+        return NULL;
+    }
     r->env = env;
     r->log = log;
     r->update = update;
-    fmi3Instance inst = f(name, token, resources, visible, loggingOn, eventModeUsed,
+    r->resources_fd = fd;
+    if (loggingOn && log != NULL && libpy.python[0]) log(env, fmi3OK, "logAll", libpy.python);
+    fmi3Instance inst = f(name, token, path, visible, loggingOn, eventModeUsed,
                           earlyReturnAllowed, required, nRequired, r, on_log,
                           update != NULL ? on_update : NULL);
+    free(path);
     if (inst == NULL) {
+        if (fd >= 0) close(fd);
         free(r);
         return NULL;
     }
@@ -143,6 +188,27 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
     return inst;
 }
 
+/* FMI 3.0 model exchange and scheduled execution: not these FMUs (co-simulation only) */
+EXPORT fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token,
+                                                 fmi3String resources, fmi3Boolean visible,
+                                                 fmi3Boolean loggingOn,
+                                                 fmi3InstanceEnvironment env,
+                                                 fmi3LogMessageCallback log) {
+    (void)name; (void)token; (void)resources; (void)visible; (void)loggingOn;
+    if (log != NULL) log(env, fmi3Error, "logStatusError", "this FMU supports co-simulation only");
+    return NULL;
+}
+
+EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
+    fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible,
+    fmi3Boolean loggingOn, fmi3InstanceEnvironment env, fmi3LogMessageCallback log,
+    void *clockUpdate, void *lockPreemption, void *unlockPreemption) {
+    (void)name; (void)token; (void)resources; (void)visible; (void)loggingOn;
+    (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
+    if (log != NULL) log(env, fmi3Error, "logStatusError", "this FMU supports co-simulation only");
+    return NULL;
+}
+
 EXPORT void fmi3FreeInstance(fmi3Instance inst) {
     void (*f)(fmi3Instance) = (void (*)(fmi3Instance))sym("fmi3FreeInstance");
     if (f != NULL) f(inst);
@@ -151,6 +217,7 @@ EXPORT void fmi3FreeInstance(fmi3Instance inst) {
         if ((*p)->inst == inst) {
             Rec *r = *p;
             *p = r->next;
+            if (r->resources_fd >= 0) close(r->resources_fd);
             free(r);
             break;
         }
@@ -247,8 +314,6 @@ TRAMPOLINE(fmi3GetUInt32)
 TRAMPOLINE(fmi3GetUInt64)
 TRAMPOLINE(fmi3GetUInt8)
 TRAMPOLINE(fmi3GetVariableDependencies)
-TRAMPOLINE(fmi3InstantiateModelExchange)
-TRAMPOLINE(fmi3InstantiateScheduledExecution)
 TRAMPOLINE(fmi3Reset)
 TRAMPOLINE(fmi3SerializeFMUState)
 TRAMPOLINE(fmi3SerializedFMUStateSize)
@@ -319,8 +384,6 @@ static const struct {
     {"fmi3GetUInt64", &slot_fmi3GetUInt64},
     {"fmi3GetUInt8", &slot_fmi3GetUInt8},
     {"fmi3GetVariableDependencies", &slot_fmi3GetVariableDependencies},
-    {"fmi3InstantiateModelExchange", &slot_fmi3InstantiateModelExchange},
-    {"fmi3InstantiateScheduledExecution", &slot_fmi3InstantiateScheduledExecution},
     {"fmi3Reset", &slot_fmi3Reset},
     {"fmi3SerializeFMUState", &slot_fmi3SerializeFMUState},
     {"fmi3SerializedFMUStateSize", &slot_fmi3SerializedFMUStateSize},
@@ -347,8 +410,13 @@ static const struct {
     {"fmi3UpdateDiscreteStates", &slot_fmi3UpdateDiscreteStates}
 };
 
+/* a forwarded call without the wrapper (no libpython, 4. above): there is no instance */
+static fmi3Status unavailable(void) { return fmi3Error; }
+
 __attribute__((constructor)) static void load_wrapper(void) {
-    if (sym("fmi3DoStep") == NULL) return; /* loads the wrapper beside the shim */
-    for (size_t i = 0; i < sizeof forwarded / sizeof forwarded[0]; i++)
-        *forwarded[i].slot = dlsym(inner, forwarded[i].name);
+    load_inner();
+    for (size_t i = 0; i < sizeof forwarded / sizeof forwarded[0]; i++) {
+        void *f = sym(forwarded[i].name);
+        *forwarded[i].slot = f != NULL ? f : (void *)unavailable;
+    }
 }

@@ -35,6 +35,8 @@ import sys
 import tempfile
 import uuid
 import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -45,11 +47,14 @@ from .ssp import SSP_FMUS, write_example4_ssp
 from .ssp_faults import FAULT_FMUS, write_fault_sets
 from .variables import BUILD_INFO, DISPLAY_UNITS, FMUS, UNITS, FmuSpec
 
-__all__ = ["BUNDLE", "FMU_NAMES", "FMU_SRC", "REQUIREMENTS", "build_all", "build_fmu", "write_fmu",
-           "bundle_digest", "bundle_files", "model_description", "main"]
+__all__ = ["BUNDLE", "FMI2", "FMU_NAMES", "FMU_SRC", "REQUIREMENTS", "Flavour", "build_all",
+           "build_fmu", "bundle_digest", "bundle_files", "compile_shim", "model_description",
+           "main", "stage_resources", "write_fmu"]
 
 FMU_NAMES = tuple(FMUS)
 SHIM_SOURCE = "dablib_fmi_shim.c"
+#: The C code both shims include (libpython discovery, the resource path).
+SHIM_HEADER = "dablib_fmi_shim_common.h"
 BOOT_SOURCE = "dablib_fmi_boot.py"
 
 
@@ -70,20 +75,14 @@ FMU_SRC = _find_fmu_src()
 #: The parts of the dablib_fmi package an FMU carries (paths relative to the package; a
 #: trailing ``/`` takes every module below the folder).
 BUNDLE = ("__init__.py", "version.py", "parsers.py", "model/", "sim/", "fmi/__init__.py",
-          "fmi/slave.py", "fmi/plant.py", "fmi/variables.py")
+          "fmi/logic.py", "fmi/slave.py", "fmi/slave3.py", "fmi/plant.py", "fmi/variables.py")
 #: resources/requirements.txt of every FMU: what the host's Python needs (interface.md §2.1).
 REQUIREMENTS = "numpy>=1.24\nnumba>=0.59\n"
 _PKG_DIR = Path(__file__).resolve().parents[1]
 INNER_LIB = "libpythonfmu-export.so"
 #: DefaultExperiment of every FMU [s].
 DEFAULT_EXPERIMENT = {"startTime": "0", "stopTime": "1500", "stepSize": "1"}
-_LOG_CATEGORIES = (
-    ("logStatusWarning", "Log messages with fmi2Warning status."),
-    ("logStatusDiscard", "Log messages with fmi2Discard status."),
-    ("logStatusError", "Log messages with fmi2Error status."),
-    ("logStatusFatal", "Log messages with fmi2Fatal status."),
-    ("logAll", "Log all messages."),
-)
+_LOG_STATUSES = ("Warning", "Discard", "Error", "Fatal")
 
 
 def _boot():
@@ -114,18 +113,54 @@ def bundle_digest() -> str:
     return _boot().digest_of(bundle_files())
 
 
-def _pythonfmu_version() -> str:
-    import pythonfmu
-
-    return pythonfmu.__version__
-
-
-def _fmt(value: float | int | bool) -> str:
+def fmt(value: float | int | bool) -> str:
+    """A start/min/max value as modelDescription.xml writes it (floats repr-exact)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
         return str(value)
     return repr(float(value))
+
+
+def add_units_and_categories(root: ET.Element, spec: FmuSpec, fmi: str,
+                             extra_units: set[str] = frozenset()) -> None:
+    """UnitDefinitions (the units ``spec`` uses, with display units), LogCategories and the
+    DefaultExperiment of a modelDescription.xml (``fmi``: ``"fmi2"`` or ``"fmi3"``)."""
+    used = {v.unit for v in spec.variables if v.unit} | set(extra_units)
+    units = ET.SubElement(root, "UnitDefinitions")
+    for name, base in UNITS.items():
+        if name in used:
+            u = ET.SubElement(units, "Unit", {"name": name})
+            ET.SubElement(u, "BaseUnit", base)
+            for dname, factor in DISPLAY_UNITS.get(name, ()):
+                ET.SubElement(u, "DisplayUnit", {"name": dname, "factor": factor})
+    cats = ET.SubElement(root, "LogCategories")
+    for status in _LOG_STATUSES:
+        ET.SubElement(cats, "Category", {"name": f"logStatus{status}",
+                                         "description": f"Log messages with {fmi}{status} "
+                                                        "status."})
+    ET.SubElement(cats, "Category", {"name": "logAll", "description": "Log all messages."})
+    ET.SubElement(root, "DefaultExperiment", DEFAULT_EXPERIMENT)
+
+
+def value_attributes(v) -> dict[str, str]:
+    """start, unit, min, max, nominal of one variable (repr-exact numbers), where it has them."""
+    attrs: dict[str, str] = {}
+    if v.start is not None:
+        attrs["start"] = fmt(v.start)
+    if v.unit:
+        attrs["unit"] = v.unit
+    for key in ("min", "max", "nominal"):
+        value = getattr(v, key)
+        if value is not None:
+            attrs[key] = fmt(value)
+    return attrs
+
+
+def finish_xml(root: ET.Element) -> bytes:
+    """The modelDescription.xml text of ``root`` (indented, UTF-8)."""
+    ET.indent(root, "  ")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, "utf-8") + b"\n"
 
 
 def model_description(spec: FmuSpec, guid: str) -> bytes:
@@ -138,7 +173,7 @@ def model_description(spec: FmuSpec, guid: str) -> bytes:
         "author": "dablib-fmi",
         "version": __version__,
         "license": "BSD-3-Clause",
-        "generationTool": f"dablib-fmi {__version__} (pythonfmu {_pythonfmu_version()})",
+        "generationTool": f"dablib-fmi {__version__} (pythonfmu {FMI2.version()})",
         "variableNamingConvention": "structured",
         "numberOfEventIndicators": "0",
     })
@@ -155,34 +190,14 @@ def model_description(spec: FmuSpec, guid: str) -> bytes:
         "canSerializeFMUstate": "true",
         "providesDirectionalDerivative": "false",
     })
-    used = {v.unit for v in spec.variables if v.unit}
-    units = ET.SubElement(root, "UnitDefinitions")
-    for name, base in UNITS.items():
-        if name in used:
-            u = ET.SubElement(units, "Unit", {"name": name})
-            ET.SubElement(u, "BaseUnit", base)
-            for dname, factor in DISPLAY_UNITS.get(name, ()):
-                ET.SubElement(u, "DisplayUnit", {"name": dname, "factor": factor})
-    cats = ET.SubElement(root, "LogCategories")
-    for name, text in _LOG_CATEGORIES:
-        ET.SubElement(cats, "Category", {"name": name, "description": text})
-    ET.SubElement(root, "DefaultExperiment", DEFAULT_EXPERIMENT)
+    add_units_and_categories(root, spec, "fmi2")
     mv = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(spec.variables):
         sv = ET.SubElement(mv, "ScalarVariable", {
             "name": v.name, "valueReference": str(vr), "description": v.description,
             "causality": v.causality, "variability": v.fmi_variability,
         })
-        attrs: dict[str, str] = {}
-        if v.start is not None:
-            attrs["start"] = _fmt(v.start)
-        if v.unit:
-            attrs["unit"] = v.unit
-        for key in ("min", "max", "nominal"):
-            value = getattr(v, key)
-            if value is not None:
-                attrs[key] = _fmt(value)
-        ET.SubElement(sv, v.type, attrs)
+        ET.SubElement(sv, v.type, value_attributes(v))
     ms = ET.SubElement(root, "ModelStructure")
     outs = [i + 1 for i, v in enumerate(spec.variables) if v.causality == "output"]
     o = ET.SubElement(ms, "Outputs")
@@ -191,25 +206,25 @@ def model_description(spec: FmuSpec, guid: str) -> bytes:
     iu = ET.SubElement(ms, "InitialUnknowns")
     for i in outs:
         ET.SubElement(iu, "Unknown", {"index": str(i)})
-    ET.indent(root, "  ")
-    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, "utf-8") + b"\n"
+    return finish_xml(root)
 
 
-def _doc_html(spec: FmuSpec) -> str:
+def _doc_html(spec: FmuSpec, flavour: Flavour) -> str:
     """documentation/index.html of one FMU."""
     e = html.escape
+    fmi = f"fmi{flavour.fmi}"
     rows = []
     for v in spec.variables:
         rng = "" if v.min is None and v.max is None else (
-            f"{'' if v.min is None else _fmt(v.min)} .. {'' if v.max is None else _fmt(v.max)}")
-        start = "" if v.start is None else _fmt(v.start)
+            f"{'' if v.min is None else fmt(v.min)} .. {'' if v.max is None else fmt(v.max)}")
+        start = "" if v.start is None else fmt(v.start)
         rows.append(f"<tr><td><code>{e(v.name)}</code></td><td>{v.causality}</td>"
-                    f"<td>{v.type}</td><td>{e(v.unit or '')}</td><td>{e(start)}</td>"
-                    f"<td>{e(rng)}</td><td>{e(v.description)}</td></tr>")
+                    f"<td>{flavour.types.get(v.type, v.type)}</td><td>{e(v.unit or '')}</td>"
+                    f"<td>{e(start)}</td><td>{e(rng)}</td><td>{e(v.description)}</td></tr>")
     if spec.block.startswith("plant:"):
         example = f"fmpy simulate {spec.name}.fmu --stop-time 10 --output-interval 0.01"
         what = ("An Example IV plant block (docs/example4.md). Inputs are held over each "
-                "communication step; the outputs are evaluated in fmi2DoStep from them (no "
+                f"communication step; the outputs are evaluated in {fmi}DoStep from them (no "
                 "direct feed-through). Every communication step must be a multiple of the "
                 "parameter step_size. The system is dist/Example4.ssp.")
     elif spec.block == "DGen":
@@ -222,29 +237,30 @@ def _doc_html(spec: FmuSpec) -> str:
     else:
         example = (f"fmpy simulate {spec.name}.fmu --start-values fault 13 fault_start 10 "
                    "--stop-time 60 --output-interval 1 --output-file out.csv")
-        what = ("Inputs are held over each communication step (FMI 2.0 co-simulation); the "
-                "outputs are evaluated after every step with those inputs. Every "
-                "communication step must be a multiple of the parameter step_size.")
+        what = (f"Inputs are held over each communication step (FMI {flavour.fmi}.0 "
+                "co-simulation); the outputs are evaluated after every step with those "
+                "inputs. Every communication step must be a multiple of the parameter "
+                "step_size.")
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{e(spec.name)} (dablib-fmi)</title>
 <style>body{{font-family:sans-serif;max-width:70em}}td,th{{border:1px solid #ccc;
 padding:2px 6px}}table{{border-collapse:collapse}}</style></head><body>
-<h1>{e(spec.name)}: {e(spec.description)}</h1>
+<h1>{e(spec.name)} (FMI {flavour.fmi}.0 co-simulation): {e(spec.description)}</h1>
 <p>dablib-fmi {e(__version__)}: a bit-exact Python re-implementation of the DAMADICS Actuator
-Benchmark Library (DABLib v1.22). {e(what)}</p>
+Benchmark Library (DABLib v1.22), built with {flavour.library}. {e(what)}</p>
 <h2>Host requirements</h2>
 <p>CPython 3.10 or newer with the packages of <code>resources/requirements.txt</code>:
 {e(", ".join(REQUIREMENTS.split()))} (numba for speed: without it the model runs interpreted,
 much slower, and the FMU logs a warning). Install them with
 <code>python3 -m pip install numpy numba</code>
-(or <code>pythonfmu deploy -f {e(spec.name)}.fmu</code>).
+(or <code>{flavour.library} deploy -f {e(spec.name)}.fmu</code>).
 The FMU carries the dablib-fmi {e(__version__)} model sources it was built from: no
 dablib-fmi install and no source checkout are needed. On first use the sources are copied
 once into <code>~/.cache/dablib-fmi/models/</code> (<code>$XDG_CACHE_HOME</code> if set), so
 that numba's compiled kernels are reused from the second instantiation on. Native (C/C++)
 hosts load libpython themselves (see docs/fmu.md of dablib-fmi; <code>DABLIB_FMI_LIBPYTHON</code>
-overrides it). Linux x86-64. Parameter errors are reported at fmi2ExitInitializationMode with
-fmi2Error and a log message.</p>
+overrides it). Linux x86-64. Parameter errors are reported at {fmi}ExitInitializationMode with
+{fmi}Error and a log message.</p>
 <h2>Example</h2>
 <pre>{e(example)}</pre>
 <h2>Variables</h2>
@@ -255,10 +271,10 @@ fmi2Error and a log message.</p>
 """
 
 
-def _compile_shim(work: Path) -> Path:
-    """Compile fmu_src/dablib_fmi_shim.c into a shared library in ``work``."""
-    src = FMU_SRC / SHIM_SOURCE
-    out = work / "shim.so"
+def compile_shim(work: Path, source: str = SHIM_SOURCE) -> Path:
+    """Compile the shim ``fmu_src/<source>`` (with the header it includes) into ``work``."""
+    src = FMU_SRC / source
+    out = work / (Path(source).stem + ".so")
     cc = os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise RuntimeError(f"dablib-fmi build needs a C compiler for {src.name}: '{cc}' not "
@@ -273,44 +289,41 @@ def _compile_shim(work: Path) -> Path:
     return out
 
 
-def _pythonfmu_build(spec: FmuSpec, work: Path, project_files: list[Path]) -> Path:
-    """Run pythonfmu's builder on the slave (restoring sys.path afterwards)."""
-    from pythonfmu import FmuBuilder
-
-    script = FMU_SRC / f"{spec.module}.py"
-    saved = list(sys.path)
-    try:
-        return Path(FmuBuilder.build_FMU(script, dest=work / spec.name,
-                                         project_files=project_files))
-    finally:
-        sys.path[:] = saved
+def _registered2(xml: bytes) -> list[tuple]:
+    """(name, value reference, causality) of the variables in pythonfmu's modelDescription."""
+    return [(sv.get("name"), sv.get("valueReference"), sv.get("causality"))
+            for sv in ET.fromstring(xml).iter("ScalarVariable")]
 
 
-def _check_pythonfmu_xml(spec: FmuSpec, xml: bytes) -> None:
-    """pythonfmu's own variable list must match the spec (names, order, causality)."""
-    got = [(sv.get("name"), sv.get("valueReference"), sv.get("causality"))
-           for sv in ET.fromstring(xml).iter("ScalarVariable")]
-    want = [(v.name, str(i), v.causality) for i, v in enumerate(spec.variables)]
-    if got != want:
-        raise RuntimeError(f"{spec.name}: the slave registers other variables than FMUS "
-                           f"describes:\n{got}\n!=\n{want}")
+@dataclass(frozen=True)
+class Flavour:
+    """What differs between the FMI 2.0 and the FMI 3.0 build of an FMU."""
+
+    fmi: str  #: "2" or "3"
+    library: str  #: the pythonfmu package that builds it
+    slaves: Path  #: the folder of the slave modules
+    suffix: str  #: of the slave module names (one Python, one module per name)
+    platform: str  #: the binaries/ folder of the shim
+    shim: str  #: the shim source in fmu_src/
+    model_description: Callable[[FmuSpec, str], bytes]
+    registered: Callable[[bytes], list[tuple]]  #: the variables the library saw
+    extra: tuple[tuple[str, str], ...] = ()  #: (name, causality) registered after the table
+    types: dict[str, str] = field(default_factory=dict)  #: type names for the documentation
+
+    def version(self) -> str:
+        return str(importlib.import_module(self.library).__version__)
 
 
-def _guid(spec: FmuSpec, members: dict[str, bytes]) -> str:
-    """GUID from the FMU's sources: identical sources give the identical GUID."""
-    h = hashlib.sha256()
-    h.update(model_description(spec, "{GUID}"))
-    h.update((FMU_SRC / SHIM_SOURCE).read_bytes())
-    for name in sorted(members):
-        if name.startswith(("resources/", "documentation/")):
-            h.update(name.encode() + b"\0" + members[name])
-    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "dablib-fmi:" + h.hexdigest())) + "}"
+FMI2 = Flavour("2", "pythonfmu", FMU_SRC, "", "linux64", SHIM_SOURCE, model_description,
+               _registered2)
 
 
-def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
-              validate: bool = True) -> Path:
-    """Build one FMU into ``out_dir`` (see the module docstring); returns its path."""
-    stage = work / f"{spec.name}-info"
+def stage_resources(spec: FmuSpec, stage: Path, **info: str) -> list[Path]:
+    """Write what resources/ of an FMU carries beside the slave into ``stage``: the bundled
+    package ``_dablib_fmi_<digest>/`` (:func:`bundle_files`), ``dablib_fmi_build.json`` (model,
+    version, digest, model digest and ``info``) and ``requirements.txt``; returns them with
+    the loader ``dablib_fmi_boot.py``, as the builder's project files.  The FMI 2.0 and FMI 3.0
+    FMUs carry the same bundle (one digest, one copy in the user cache)."""
     stage.mkdir(parents=True, exist_ok=True)
     boot = _boot()
     files = bundle_files()
@@ -321,25 +334,64 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
         (bundle / rel).write_bytes(data)
     if boot.bundle_digest(str(bundle)) != digest:
         raise RuntimeError(f"the bundled sources in {bundle} do not have the digest {digest}")
-    info = stage / BUILD_INFO
-    info.write_text(json.dumps({"model": spec.name, "version": __version__,
-                                "digest": digest, "model_digest": model_digest(),
-                                "pythonfmu": _pythonfmu_version()}, indent=1) + "\n")
+    meta = stage / BUILD_INFO
+    meta.write_text(json.dumps({"model": spec.name, "version": __version__, "digest": digest,
+                                "model_digest": model_digest(), **info}, indent=1) + "\n")
     req = stage / "requirements.txt"
     req.write_text(REQUIREMENTS)
-    raw = _pythonfmu_build(spec, work, [info, req, FMU_SRC / BOOT_SOURCE, bundle])
+    return [meta, req, FMU_SRC / BOOT_SOURCE, bundle]
+
+
+def _library_build(spec: FmuSpec, flavour: Flavour, work: Path,
+                   project_files: list[Path]) -> dict[str, bytes]:
+    """Run the library's builder on the slave (restoring sys.path); the FMU's files, without
+    the binaries of other platforms (nothing here tests them; docs/fmu.md)."""
+    builder = importlib.import_module(flavour.library).FmuBuilder
+    script = flavour.slaves / f"{spec.module}{flavour.suffix}.py"
+    saved = list(sys.path)
+    try:
+        raw = Path(builder.build_FMU(script, dest=work / f"{spec.name}-fmi{flavour.fmi}",
+                                     project_files=project_files))
+    finally:
+        sys.path[:] = saved
     with zipfile.ZipFile(raw) as zf:
-        # no binaries/win64: pythonfmu's unmodified DLL is untested here (docs/fmu.md)
-        members = {n: zf.read(n) for n in zf.namelist()
-                   if not n.endswith("/") and not n.startswith("binaries/win64/")}
-    _check_pythonfmu_xml(spec, members.pop("modelDescription.xml"))
-    so = f"binaries/linux64/{spec.name}.so"
+        return {n: zf.read(n) for n in zf.namelist() if not n.endswith("/") and (
+            not n.startswith("binaries/") or n.startswith(f"binaries/{flavour.platform}/"))}
+
+
+def _source_uuid(spec: FmuSpec, flavour: Flavour, members: dict[str, bytes]) -> str:
+    """GUID / instantiationToken from the FMU's sources: identical sources, identical id."""
+    h = hashlib.sha256()
+    h.update(flavour.model_description(spec, "{GUID}"))
+    for name in (flavour.shim, SHIM_HEADER):
+        h.update((FMU_SRC / name).read_bytes())
+    for name in sorted(members):
+        if name.startswith(("resources/", "documentation/")):
+            h.update(name.encode() + b"\0" + members[name])
+    space = "dablib-fmi:" if flavour.fmi == "2" else f"dablib-fmi-fmi{flavour.fmi}:"
+    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, space + h.hexdigest())) + "}"
+
+
+def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
+              validate: bool = True, flavour: Flavour = FMI2) -> Path:
+    """Build one FMU into ``out_dir`` (see the module docstring); returns its path."""
+    project = stage_resources(spec, work / f"{spec.name}-fmi{flavour.fmi}-info",
+                              **{flavour.library: flavour.version()})
+    members = _library_build(spec, flavour, work, project)
+    got = flavour.registered(members.pop("modelDescription.xml"))
+    want = [(v.name, str(i), v.causality) for i, v in enumerate(spec.variables)]
+    want += [(n, str(len(want) + i), c) for i, (n, c) in enumerate(flavour.extra)]
+    if got != want:
+        raise RuntimeError(f"{spec.name}: the FMI {flavour.fmi}.0 slave registers other "
+                           f"variables than FMUS describes:\n{got}\n!=\n{want}")
+    so = f"binaries/{flavour.platform}/{spec.name}.so"
     if so not in members:
-        raise RuntimeError(f"pythonfmu produced no {so}")
-    members[f"binaries/linux64/{INNER_LIB}"] = members.pop(so)
-    members[so] = shim.read_bytes()
-    members["documentation/index.html"] = _doc_html(spec).encode("utf-8")
-    members["modelDescription.xml"] = model_description(spec, _guid(spec, members))
+        raise RuntimeError(f"{flavour.library} produced no {so}")
+    members[f"binaries/{flavour.platform}/{INNER_LIB}"] = members.pop(so)
+    members[so] = shim.read_bytes()  # the shim in front, the library's wrapper beside it
+    members["documentation/index.html"] = _doc_html(spec, flavour).encode("utf-8")
+    members["modelDescription.xml"] = flavour.model_description(
+        spec, _source_uuid(spec, flavour, members))
     return write_fmu(out_dir / f"{spec.name}.fmu", members, validate=validate)
 
 
@@ -379,7 +431,7 @@ def build_all(out_dir: str | os.PathLike = "dist", names: tuple[str, ...] | None
     out = Path(out_dir)
     with tempfile.TemporaryDirectory(prefix="dablib_fmi_build_") as tmp:
         work = Path(tmp)
-        shim = _compile_shim(work)
+        shim = compile_shim(work)
         paths = [build_fmu(FMUS[n], out, shim, work, validate=validate) for n in names]
 
     if set(SSP_FMUS) <= set(names):  # every FMU of the Example IV system was built
