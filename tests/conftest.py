@@ -6,8 +6,9 @@
   installed.  An installed package that fails to import fails the test.
 * ``fmu_dist``: every FMU and Example4.ssp, built once per session by ``build_fmu.py`` (in a
   subprocess, as a user would) into a temporary folder.  A build failure fails every test that
-  needs it.  ``DABLIB_FMI_FMU_DIR`` points at a session temporary folder for the whole session,
-  so no test ever builds into the user's ``~/.cache``.
+  needs it (``fmi3_dist``: the FMI 3.0 FMUs, likewise).  ``DABLIB_FMI_FMU_DIR`` points at a
+  session temporary folder for the whole session, so no test ever builds into the user's
+  ``~/.cache``.
 * Markers (declared in pyproject.toml, ``--strict-markers``): ``fmu`` is added here to every
   test that uses ``fmu_dist``; ``workbench`` and ``slow`` are set in the test files.
 * Spec helpers: :func:`spec` (a number as the spec prints it), :data:`STROKE`, the Example V
@@ -161,6 +162,20 @@ def fmu_dist(tmp_path_factory, fmu_cache_dir) -> Path:
     cached.mkdir(parents=True, exist_ok=True)  # a first-use build may have made it
     for p in out.glob("*.fmu"):
         shutil.copy(p, cached / p.name)
+    return out
+
+
+@pytest.fixture(scope="session")
+def fmi3_dist(tmp_path_factory) -> Path:
+    """The FMI 3.0 FMUs (``build_fmu.py --fmi 3 --out DIR``), built once per session."""
+    require("pythonfmu3")
+    require("fmpy")
+    out = tmp_path_factory.mktemp("fmi3")
+    proc = subprocess.run([sys.executable, str(REPO / "build_fmu.py"), "--fmi", "3", "--out",
+                           str(out)], capture_output=True, text=True, cwd=REPO)
+    if proc.returncode != 0:
+        pytest.fail(f"build_fmu.py --fmi 3 failed:\n{proc.stdout}\n{proc.stderr}",
+                    pytrace=False)
     return out
 
 

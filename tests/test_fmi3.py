@@ -26,20 +26,6 @@ BIN = Path(sys.executable).parent
 FMI3 = ("ACT", "ExtAct", "ProcAct", "DGen")
 
 
-@pytest.fixture(scope="module")
-def fmi3_dist(tmp_path_factory) -> Path:
-    """``build_fmu.py --fmi 3 --out DIR`` once per module."""
-    require("pythonfmu3")
-    require("fmpy")
-    out = tmp_path_factory.mktemp("fmi3")
-    proc = subprocess.run([sys.executable, str(REPO / "build_fmu.py"), "--fmi", "3", "--out",
-                           str(out)], capture_output=True, text=True, cwd=REPO)
-    if proc.returncode != 0:
-        pytest.fail(f"build_fmu.py --fmi 3 failed:\n{proc.stdout}\n{proc.stderr}",
-                    pytrace=False)
-    return out
-
-
 def _md(fmu: Path) -> ET.Element:
     with zipfile.ZipFile(fmu) as zf:
         return ET.fromstring(zf.read("modelDescription.xml"))

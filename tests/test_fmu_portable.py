@@ -116,11 +116,12 @@ json.dump(result, open(sys.argv[3], "w", encoding="utf-8"))
 
 
 def _host(python: str, fmu: Path, spec: dict, work: Path, env: dict | None = None,
-          timeout: float = 900) -> dict:
-    """Run :data:`HOST_SCRIPT` with ``python`` on ``fmu``; returns its result."""
+          timeout: float = 900, host_script: str = HOST_SCRIPT) -> dict:
+    """Run :data:`HOST_SCRIPT` (or ``host_script``, e.g. the FMI 3.0 one of
+    test_fmi3_portable) with ``python`` on ``fmu``; returns its result."""
     work.mkdir(parents=True, exist_ok=True)
     script, spec_file, out = work / "host.py", work / "spec.json", work / "out.json"
-    script.write_text(HOST_SCRIPT, encoding="utf-8")
+    script.write_text(host_script, encoding="utf-8")
     spec_file.write_text(json.dumps(spec), encoding="utf-8")
     proc = subprocess.run([python, str(script), str(fmu), str(spec_file), str(out)], cwd=work,
                           env=env, capture_output=True, text=True, timeout=timeout)

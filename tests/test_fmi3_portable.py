@@ -1,0 +1,322 @@
+"""FMI 3.0 FMUs that travel (issue 13 item 1 "just as self-contained and portable", issue 11).
+
+The FMI 3.0 ACT.fmu and DGen.fmu carry the same bundled model sources, loader and host
+requirements as the FMI 2.0 ones, find libpython in a native host (tests/data/fmi3_host.c)
+with no path of the build machine, run from a folder with a space, '%' and 'ä', and never mix
+with an installed dablib-fmi of another version.  References: the core's outputs computed in
+this process (test_fmu_portable's helpers), compared bit for bit; the bundle digest written
+out independently (interface.md §2.1).  The FMUs come from the session fixtures ``fmi3_dist``
+(FMI 3.0) and ``fmus`` (FMI 2.0) of tests/conftest.py.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+pytest.importorskip("pythonfmu3")
+
+from test_fmu import PARAMS, _bits, _outs, _reference  # noqa: E402
+from test_fmu_portable import (  # noqa: E402
+    _ODD,
+    ROOT,
+    _act_reference,
+    _act_spec,
+    _core_act_default_F,
+    _dgen_reference,
+    _digest,
+    _env,
+    _floats,
+    _host,
+    _make_venv,
+    _versions,
+)
+
+from dablib_fmi.sim.engine import DEFAULT_SEEDS  # noqa: E402
+
+SITE = Path(fmpy.__file__).resolve().parents[1]  # the site-packages with numpy, numba, fmpy
+#: The user's cache (XDG): the FMUs' model copy and numba's kernel cache stay warm there.
+CACHE = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+
+#: :data:`test_fmu_portable.HOST_SCRIPT` with fmpy's FMI 3.0 API: the same spec and result.
+HOST3_SCRIPT = r'''
+import json, struct, sys, time
+t_start = time.perf_counter()
+spec = json.load(open(sys.argv[2], encoding="utf-8"))
+pre = None
+if spec.get("preimport"):
+    import dablib_fmi
+    from dablib_fmi.sim.engine import DEFAULT_SEEDS
+    pre = {"file": dablib_fmi.__file__, "version": dablib_fmi.__version__,
+           "seeds": DEFAULT_SEEDS}
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Slave
+path = sys.argv[1]
+md = read_model_description(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+types = {v.name: v.type for v in md.modelVariables}
+outs = [v.name for v in md.modelVariables if v.causality == "output"]
+log = []
+def logger(env, status, category, message):
+    log.append([status, message.decode("utf-8", "replace")])
+unzipdir = extract(path, spec["unzipdir"]) if spec.get("unzipdir") else extract(path)
+fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir,
+                modelIdentifier=md.coSimulation.modelIdentifier, instanceName="colleague")
+def put(values):
+    for name, value in values.items():
+        if name == "f":
+            fmu.setFloat64([vr[f"f[{i}]"] for i in range(1, 20)], value)
+        elif types[name] == "Float64":
+            fmu.setFloat64([vr[name]], [value])
+        elif types[name] == "Int32":
+            fmu.setInt32([vr[name]], [value])
+        else:
+            fmu.setBoolean([vr[name]], [value])
+def row():
+    return [struct.unpack("<q", struct.pack("<d", x))[0]
+            for x in fmu.getFloat64([vr[o] for o in outs])]
+result = {"pre": pre, "log": log, "rows": []}
+try:
+    t0 = time.perf_counter()
+    fmu.instantiate(logMessage=logger)
+    t1 = time.perf_counter()
+    fmu.enterInitializationMode(startTime=0.0)
+    put(spec["params"])
+    if spec["inputs"]:
+        put(spec["inputs"][0])
+    fmu.exitInitializationMode()
+    t2 = time.perf_counter()
+    result["rows"].append(row())
+    n = spec.get("steps", len(spec["inputs"]))
+    for i in range(n):
+        if spec["inputs"]:
+            put(spec["inputs"][i])
+        fmu.doStep(i * spec["dt"], spec["dt"])
+        if i == 0:
+            t3 = time.perf_counter()
+        result["rows"].append(row())
+    result["times"] = {"process_to_instantiate": t0 - t_start, "instantiate": t1 - t0,
+                       "initialise": t2 - t1, "first_step": t3 - t2}
+    fmu.terminate()
+    fmu.freeInstance()
+except Exception as exc:
+    result["error"] = f"{type(exc).__name__}: {exc}"
+result["modules"] = sorted(m for m in sys.modules if "dablib" in m)
+json.dump(result, open(sys.argv[3], "w", encoding="utf-8"))
+'''
+
+
+def _host3(python: str, fmu: Path, spec: dict, work: Path, env: dict) -> dict:
+    return _host(python, fmu, spec, work, env, host_script=HOST3_SCRIPT)
+
+
+def _vr(fmu: Path) -> dict[str, int]:
+    return {v.name: v.valueReference
+            for v in fmpy.read_model_description(str(fmu)).modelVariables}
+
+
+def _unpack(fmu: Path, folder: Path) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def host3(tmp_path_factory) -> Path:
+    """tests/data/fmi3_host.c, compiled."""
+    cc = shutil.which(os.environ.get("CC", "cc"))
+    if cc is None:
+        pytest.skip("no C compiler for the native test host")
+    exe = tmp_path_factory.mktemp("host3") / "fmi3_host"
+    subprocess.run([cc, "-O1", "-o", str(exe), str(ROOT / "tests/data/fmi3_host.c"), "-ldl"],
+                   check=True)
+    return exe
+
+
+def _native(host: Path, folder: Path, n: int, vr_out: int, env: dict,
+            *extra: str) -> subprocess.CompletedProcess:
+    """The native host under ``env -i`` with only ``env`` (HOME: the user's, for the caches)."""
+    env = {"HOME": str(Path.home()), "XDG_CACHE_HOME": CACHE, "FMI3_HOST_LOGGING": "1", **env}
+    return subprocess.run(["env", "-i", *[f"{k}={v}" for k, v in env.items()], str(host),
+                           str(folder), "ACT", str(n), str(vr_out), *extra],
+                          capture_output=True, text=True, timeout=600)
+
+
+def _values(out: str) -> list[float]:
+    return [float(x.split()[1]) for x in out.splitlines() if not x.startswith("log ")]
+
+
+def _libpython() -> str:
+    lib = Path(sysconfig.get_config_var("LIBDIR") or "") / (
+        sysconfig.get_config_var("INSTSONAME") or "")
+    if not lib.is_file():
+        pytest.skip("this Python has no shared libpython")
+    return str(lib)
+
+
+# ---- what the FMU carries ----
+def test_fmi3_fmu_carries_the_bundle_of_the_fmi2_fmu(fmi3_dist, fmus, tmp_path):
+    """The same bundled sources (one digest, one cache copy), loader, requirements, docs."""
+    unzipped = _unpack(fmi3_dist / "ACT.fmu", tmp_path / "act3")
+    res = unzipped / "resources"
+    info = json.loads((res / "dablib_fmi_build.json").read_text())
+    assert info["model"] == "ACT" and "pythonfmu3" in info
+    bundle = res / f"_dablib_fmi_{info['digest']}"
+    assert _digest(bundle) == info["digest"]
+    rel = {p.relative_to(bundle).as_posix() for p in bundle.rglob("*.py")}
+    assert {"model/kernel.py", "sim/engine.py", "fmi/logic.py", "fmi/slave3.py"} <= rel
+    assert not any(r.startswith(("workbench/", "cli")) or r.startswith("fmi/build") for r in rel)
+    for r in rel:  # the package's sources, byte for byte
+        assert (bundle / r).read_bytes() == (ROOT / "dablib_fmi" / r).read_bytes()
+    with zipfile.ZipFile(fmus["ACT"]) as zf:  # the FMI 2.0 FMU carries the same bundle
+        assert json.loads(zf.read("resources/dablib_fmi_build.json"))["digest"] == info["digest"]
+    assert (res / "dablib_fmi_boot.py").read_bytes() == (
+        ROOT / "fmu_src" / "dablib_fmi_boot.py").read_bytes()
+    reqs = (res / "requirements.txt").read_text().split()
+    assert [r.split(">=")[0] for r in reqs] == ["numpy", "numba"]
+    doc = (unzipped / "documentation" / "index.html").read_text()
+    assert "python3 -m pip install numpy numba" in doc and "FMI 3.0" in doc
+    assert "fmi3ExitInitializationMode" in doc
+
+
+def test_fmi3_shim_holds_no_path_of_the_build_machine(fmi3_dist):
+    with zipfile.ZipFile(fmi3_dist / "ACT.fmu") as zf:
+        data = zf.read("binaries/x86_64-linux/ACT.so")
+        binaries = sorted(n for n in zf.namelist() if n.startswith("binaries/"))
+    assert binaries == ["binaries/x86_64-linux/ACT.so",
+                        "binaries/x86_64-linux/libpythonfmu-export.so"]
+    strings = {s.decode() for s in re.findall(rb"[\x20-\x7e]{4,}", data)}
+    paths = sorted(s for s in strings if s.startswith("/") and "/" in s[1:])
+    assert paths == ["/proc/self/fd/%d"], paths
+    for needle in (str(ROOT), sys.base_prefix, sys.prefix, _libpython(), "/root", "/home"):
+        assert needle.encode() not in data
+
+
+# ---- an installed dablib-fmi of another version in the same process ----
+def test_fmi3_installed_other_version_does_not_mix(fmi3_dist, tmp_path):
+    site = tmp_path / "site"
+    shutil.copytree(ROOT / "dablib_fmi", site / "dablib_fmi",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    ver = site / "dablib_fmi" / "version.py"
+    assert '__version__ = "0.1.0"' in ver.read_text()
+    ver.write_text(ver.read_text().replace('__version__ = "0.1.0"', '__version__ = "9.9.9"'))
+    eng = site / "dablib_fmi" / "sim" / "engine.py"
+    first = str(DEFAULT_SEEDS[next(iter(DEFAULT_SEEDS))])
+    text = eng.read_text()
+    assert f": {first}," in text
+    eng.write_text(text.replace(f": {first},", f": {int(first) + 1},", 1))
+    got = _host3(sys.executable, fmi3_dist / "ACT.fmu", _act_spec(6, preimport=True),
+                 tmp_path / "run", _env(PYTHONPATH=str(site)))
+    assert "error" not in got, got
+    assert got["pre"]["version"] == "9.9.9" and got["pre"]["file"].startswith(str(site))
+    assert got["pre"]["seeds"] != dict(DEFAULT_SEEDS)  # the other version was imported first
+    assert _bits(_floats(got["rows"])) == _bits(_act_reference(6))  # the FMU's own model
+    assert any(m.startswith("_dablib_fmi_") for m in got["modules"])
+    # the changed seed would change the noise: a mixed run could not have matched
+    alt = dict(PARAMS, seed_CV=got["pre"]["seeds"]["CV"])
+    other = _reference("Act", alt, 1.0, 6.0, _outs("ACT"), True)
+    assert _bits(other) != _bits(_act_reference(6))
+
+
+# ---- the native FMI 3.0 host: libpython with no path of the build machine ----
+def test_fmi3_native_host_finds_libpython(fmi3_dist, host3, tmp_path):
+    """``env -i``: the venv's python3 on PATH supplies libpython, home and site-packages;
+    DABLIB_FMI_LIBPYTHON with /usr/bin first on PATH; both equal the core bit for bit, from
+    a folder with a space, '%' and 'ä'."""
+    fmu = fmi3_dist / "ACT.fmu"
+    folder = _unpack(fmu, tmp_path / "ACT ä %20 unpacked")
+    want = _core_act_default_F(fmu, 3)
+    venv_bin = Path(sys.executable).parent
+    if sys.prefix != sys.base_prefix:
+        proc = _native(host3, folder, 3, _vr(fmu)["F"], {"PATH": f"{venv_bin}:/usr/bin:/bin"})
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        assert "the python3 on PATH), PYTHONHOME=" in proc.stdout
+        assert _values(proc.stdout) == want
+    proc = _native(host3, folder, 3, _vr(fmu)["F"], {
+        "PATH": "/usr/bin:/bin", "PYTHONPATH": str(SITE), "DABLIB_FMI_LIBPYTHON": _libpython()})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert f"(DABLIB_FMI_LIBPYTHON), PYTHONHOME={sys.base_prefix}" in proc.stdout
+    assert _values(proc.stdout) == want
+
+
+@pytest.mark.parametrize("env,message", [
+    ({"PATH": "/nonexistent"}, "no python3 on PATH"),
+    ({"PATH": "/usr/bin:/bin", "DABLIB_FMI_LIBPYTHON": "/nonexistent/libpython3.so"},
+     "cannot load libpython '/nonexistent/libpython3.so' named by DABLIB_FMI_LIBPYTHON"),
+])
+def test_fmi3_no_python_is_a_logged_error_naming_the_variable(fmi3_dist, host3, tmp_path, env,
+                                                              message):
+    folder = _unpack(fmi3_dist / "ACT.fmu", tmp_path / "act")
+    proc = _native(host3, folder, 2, _vr(fmi3_dist / "ACT.fmu")["F"], env)
+    assert proc.returncode == 14, proc.stdout + proc.stderr  # no instance
+    logs = [x for x in proc.stdout.splitlines() if x.startswith("log ")]
+    assert len(logs) == 1 and message in logs[0] and "DABLIB_FMI_LIBPYTHON" in logs[0], logs
+    assert "status=4" in logs[0]  # fmi3Fatal: nothing of the FMU can run
+
+
+# ---- what a colleague does ----
+@pytest.fixture(scope="module")
+def colleague3_python(tmp_path_factory) -> Path:
+    """A fresh venv with only numpy, numba and fmpy (the versions of this environment)."""
+    return _make_venv(tmp_path_factory.mktemp("colleague3") / "venv",
+                      *_versions("numpy", "numba", "fmpy"))
+
+
+@pytest.mark.slow
+def test_a_colleague_runs_the_fmi3_fmus(fmi3_dist, tmp_path, colleague3_python, host3):
+    """ACT.fmu and DGen.fmu (FMI 3.0) copied into a folder with a space, '%' and 'ä', run from
+    a fresh venv with only numpy, numba and fmpy, with fmpy and the native host under
+    ``env -i``: the core's numbers bit for bit; the second run loads every kernel from numba's
+    cache.  (The user's cache: a cold first run is measured in docs/fmu.md.)"""
+    venv_bin = colleague3_python.parent
+    folder = tmp_path / _ODD
+    folder.mkdir()
+    for name in ("ACT", "DGen"):
+        shutil.copy(fmi3_dist / f"{name}.fmu", folder / f"{name}.fmu")
+    home = tmp_path / "home"
+    home.mkdir()
+    base = {"PATH": f"{venv_bin}:/usr/bin:/bin", "HOME": str(home), "XDG_CACHE_HOME": CACHE}
+    probe = subprocess.run([str(colleague3_python), "-c", "import dablib_fmi"], cwd=folder,
+                           env=base, capture_output=True, text=True)
+    assert "No module named 'dablib_fmi'" in probe.stderr  # no install, no checkout
+    refs = {"ACT": _act_reference(20), "DGen": _dgen_reference(20)}
+    specs = {"ACT": _act_spec(20), "DGen": {"params": {"fault": 13, "mode": 4}, "dt": 1.0,
+                                            "inputs": [], "steps": 20}}
+    for name in ("ACT", "DGen"):
+        for k in range(2):
+            spec = dict(specs[name], unzipdir=str(folder / f"{name} unpacked ä% {k}"))
+            got = _host3(str(colleague3_python), folder / f"{name}.fmu", spec,
+                         folder / f"run {name} {k}", dict(base, NUMBA_DEBUG_CACHE="1"))
+            assert "error" not in got, got
+            assert _bits(_floats(got["rows"])) == _bits(refs[name]), name
+            assert got["modules"] and all(m.startswith(("_dablib_fmi_", "dablib_fmi_"))
+                                          for m in got["modules"])
+            if k == 1:  # the second run loads every kernel from the cache
+                assert "data loaded from" in got["stdout"]
+                assert "data saved to" not in got["stdout"]
+            t = got["times"]
+            print(f"fmpy FMI 3.0 {name} run {k + 1}: instantiate {t['instantiate']:.3f} s, "
+                  f"initialise {t['initialise']:.3f} s, first step {t['first_step']:.3f} s")
+    unpacked = _unpack(folder / "ACT.fmu", folder / "ACT native ä %")
+    want = _core_act_default_F(folder / "ACT.fmu", 5)
+    for k in range(2):
+        t0 = time.perf_counter()
+        proc = subprocess.run(["env", "-i", *[f"{a}={b}" for a, b in base.items()], str(host3),
+                               str(unpacked), "ACT", "5", str(_vr(folder / "ACT.fmu")["F"])],
+                              capture_output=True, text=True, timeout=900)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        assert _values(proc.stdout) == want
+        print(f"native FMI 3.0 host run {k + 1}: {time.perf_counter() - t0:.3f} s for the "
+              "whole process (5 steps of 1 s)")
