@@ -9,7 +9,7 @@ for speed): no dablib-fmi install and no source checkout.
 :func:`slave_base` (called by each slave module) does, once per process and FMU build:
 
 1. checks that numpy can be imported; if not, the FMU's slave class only logs one fmi2Error
-   line naming the package and the command that installs it;
+   (FMI 3.0 FMUs: fmi3Error) line naming the package and the command that installs it;
 2. copies the bundled package, once per machine, into the user cache
    ``$XDG_CACHE_HOME/dablib-fmi/models/<digest>/`` (default ``~/.cache``), under a file lock
    (``fcntl``) so that concurrent first uses do not race, and checks the copy's digest.  Hosts

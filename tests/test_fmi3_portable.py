@@ -30,6 +30,7 @@ pytest.importorskip("pythonfmu3")
 from test_fmu import PARAMS, _bits, _outs, _reference  # noqa: E402
 from test_fmu_portable import (  # noqa: E402
     _ODD,
+    HOST_SCRIPT,
     ROOT,
     _act_reference,
     _act_spec,
@@ -40,6 +41,7 @@ from test_fmu_portable import (  # noqa: E402
     _floats,
     _host,
     _make_venv,
+    _native_host,
     _versions,
 )
 
@@ -49,76 +51,39 @@ SITE = Path(fmpy.__file__).resolve().parents[1]  # the site-packages with numpy,
 #: The user's cache (XDG): the FMUs' model copy and numba's kernel cache stay warm there.
 CACHE = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
 
-#: :data:`test_fmu_portable.HOST_SCRIPT` with fmpy's FMI 3.0 API: the same spec and result.
-HOST3_SCRIPT = r'''
-import json, struct, sys, time
-t_start = time.perf_counter()
-spec = json.load(open(sys.argv[2], encoding="utf-8"))
-pre = None
-if spec.get("preimport"):
-    import dablib_fmi
-    from dablib_fmi.sim.engine import DEFAULT_SEEDS
-    pre = {"file": dablib_fmi.__file__, "version": dablib_fmi.__version__,
-           "seeds": DEFAULT_SEEDS}
-from fmpy import extract, read_model_description
-from fmpy.fmi3 import FMU3Slave
-path = sys.argv[1]
-md = read_model_description(path)
-vr = {v.name: v.valueReference for v in md.modelVariables}
-types = {v.name: v.type for v in md.modelVariables}
-outs = [v.name for v in md.modelVariables if v.causality == "output"]
-log = []
-def logger(env, status, category, message):
-    log.append([status, message.decode("utf-8", "replace")])
-unzipdir = extract(path, spec["unzipdir"]) if spec.get("unzipdir") else extract(path)
-fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir,
-                modelIdentifier=md.coSimulation.modelIdentifier, instanceName="colleague")
-def put(values):
-    for name, value in values.items():
-        if name == "f":
-            fmu.setFloat64([vr[f"f[{i}]"] for i in range(1, 20)], value)
-        elif types[name] == "Float64":
-            fmu.setFloat64([vr[name]], [value])
-        elif types[name] == "Int32":
-            fmu.setInt32([vr[name]], [value])
-        else:
-            fmu.setBoolean([vr[name]], [value])
-def row():
-    return [struct.unpack("<q", struct.pack("<d", x))[0]
-            for x in fmu.getFloat64([vr[o] for o in outs])]
-result = {"pre": pre, "log": log, "rows": []}
-try:
-    t0 = time.perf_counter()
-    fmu.instantiate(logMessage=logger)
-    t1 = time.perf_counter()
-    fmu.enterInitializationMode(startTime=0.0)
-    put(spec["params"])
-    if spec["inputs"]:
-        put(spec["inputs"][0])
-    fmu.exitInitializationMode()
-    t2 = time.perf_counter()
-    result["rows"].append(row())
-    n = spec.get("steps", len(spec["inputs"]))
-    for i in range(n):
-        if spec["inputs"]:
-            put(spec["inputs"][i])
-        fmu.doStep(i * spec["dt"], spec["dt"])
-        if i == 0:
-            t3 = time.perf_counter()
-        result["rows"].append(row())
-    result["times"] = {"process_to_instantiate": t0 - t_start, "instantiate": t1 - t0,
-                       "initialise": t2 - t1, "first_step": t3 - t2}
-    fmu.terminate()
-    fmu.freeInstance()
-except Exception as exc:
-    result["error"] = f"{type(exc).__name__}: {exc}"
-result["modules"] = sorted(m for m in sys.modules if "dablib" in m)
-json.dump(result, open(sys.argv[3], "w", encoding="utf-8"))
-'''
+#: (old, new) that make :data:`test_fmu_portable.HOST_SCRIPT` (fmpy's FMI 2.0 API) the FMI 3.0
+#: host script: the same spec, procedure and result.
+_TO_FMI3 = (
+    ("""from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                       fmi2CallbackLoggerTYPE, free)""", "from fmpy.fmi3 import FMU3Slave"),
+    ("def logger(env, name, status, category, message):",
+     "def logger(env, status, category, message):"),
+    ("""cb = fmi2CallbackFunctions()
+cb.logger = fmi2CallbackLoggerTYPE(logger)
+cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+""", ""),
+    ("FMU2Slave(", "FMU3Slave("),
+    ('types[name] == "Real"', 'types[name] == "Float64"'),
+    ('types[name] == "Integer"', 'types[name] == "Int32"'),
+    ("setReal(", "setFloat64("), ("setInteger(", "setInt32("), ("getReal(", "getFloat64("),
+    ("fmu.instantiate(callbacks=cb)", "fmu.instantiate(logMessage=logger)"),
+    ("""fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()""", "fmu.enterInitializationMode(startTime=0.0)"),
+)
+
+
+def _fmi3_script() -> str:
+    text = HOST_SCRIPT
+    for old, new in _TO_FMI3:
+        assert old in text, old  # HOST_SCRIPT changed: adapt _TO_FMI3
+        text = text.replace(old, new)
+    return text
 
 
 def _host3(python: str, fmu: Path, spec: dict, work: Path, env: dict) -> dict:
-    return _host(python, fmu, spec, work, env, host_script=HOST3_SCRIPT)
+    return _host(python, fmu, spec, work, env, host_script=_fmi3_script())
 
 
 def _vr(fmu: Path) -> dict[str, int]:
@@ -136,13 +101,7 @@ def _unpack(fmu: Path, folder: Path) -> Path:
 @pytest.fixture(scope="module")
 def host3(tmp_path_factory) -> Path:
     """tests/data/fmi3_host.c, compiled."""
-    cc = shutil.which(os.environ.get("CC", "cc"))
-    if cc is None:
-        pytest.skip("no C compiler for the native test host")
-    exe = tmp_path_factory.mktemp("host3") / "fmi3_host"
-    subprocess.run([cc, "-O1", "-o", str(exe), str(ROOT / "tests/data/fmi3_host.c"), "-ldl"],
-                   check=True)
-    return exe
+    return _native_host(tmp_path_factory.mktemp("host3"), "fmi3_host.c")
 
 
 def _native(host: Path, folder: Path, n: int, vr_out: int, env: dict,
@@ -199,7 +158,7 @@ def test_fmi3_shim_holds_no_path_of_the_build_machine(fmi3_dist):
                         "binaries/x86_64-linux/libpythonfmu-export.so"]
     strings = {s.decode() for s in re.findall(rb"[\x20-\x7e]{4,}", data)}
     paths = sorted(s for s in strings if s.startswith("/") and "/" in s[1:])
-    assert paths == ["/proc/self/fd/%d"], paths
+    assert paths == ["/dev/null", "/proc/self/fd/%d"], paths  # python3 -c stderr, 4. of shim3
     for needle in (str(ROOT), sys.base_prefix, sys.prefix, _libpython(), "/root", "/home"):
         assert needle.encode() not in data
 

@@ -506,12 +506,13 @@ def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
 _ODD = "Kollege Messungen ä %20"  # a space, a '%' and an 'ä'
 
 
-def _native_host(tmp_path: Path) -> Path:
+def _native_host(tmp_path: Path, source: str = "fmi2_host.c") -> Path:
+    """The native test host tests/data/``source``, compiled into ``tmp_path``."""
     cc = shutil.which(os.environ.get("CC", "cc"))
     if cc is None:
         pytest.skip("no C compiler for the native test host")
-    host = tmp_path / "fmi2_host"
-    subprocess.run([cc, "-O1", "-o", str(host), str(ROOT / "tests/data/fmi2_host.c"), "-ldl"],
+    host = tmp_path / Path(source).stem
+    subprocess.run([cc, "-O1", "-o", str(host), str(ROOT / "tests" / "data" / source), "-ldl"],
                    check=True)
     return host
 

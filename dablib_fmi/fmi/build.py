@@ -8,7 +8,8 @@ slave of ``fmu_src/`` with pythonfmu and then rewrites the FMU:
   InitialUnknowns), a DefaultExperiment 0..1500 s with 1 s steps, generation tool and version,
   and a GUID derived from the sources (identical sources give the same GUID);
 * binaries/linux64/<id>.so is the native shim ``fmu_src/dablib_fmi_shim.c`` (compiled here
-  with the C compiler ``$CC`` or ``cc``) in front of pythonfmu's wrapper, which gives fmi2Error
+  with the C compiler ``$CC`` or ``cc``; it includes ``dablib_fmi_shim_common.h``, the code it
+  shares with the FMI 3.0 shim) in front of pythonfmu's wrapper, which gives fmi2Error
   for refused parameters and always passes errors to the host's logger;
 * resources/ carries the dablib_fmi sources the slaves need (:data:`BUNDLE`: the model, the
   simulation and the FMI slave runtime, not the workbench) as the package folder
@@ -17,6 +18,10 @@ slave of ``fmu_src/`` with pythonfmu and then rewrites the FMU:
   ``requirements.txt`` (the host's needs, pythonfmu's ``deploy`` convention);
 * documentation/index.html describes the block, its host requirements, its variables and an
   example.
+
+The FMI 3.0 build (:mod:`dablib_fmi.fmi.build3`) is this implementation too
+(:func:`build_fmu` with the :class:`Flavour` ``FMI3``): the same resources/, documentation and
+source-derived id, its own modelDescription, slaves and shim.
 
 The build fails (``RuntimeError``) if ``fmpy validate`` reports any problem.
 """
@@ -441,14 +446,18 @@ def build_all(out_dir: str | os.PathLike = "dist", names: tuple[str, ...] | None
     return paths
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m dablib_fmi.fmi.build [--out DIR] [NAME ...]``."""
-    ap = argparse.ArgumentParser(prog="build_fmu.py", description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="dist", help="output folder (default: dist)")
-    ap.add_argument("names", nargs="*", help=f"FMUs to build (default: {' '.join(FMU_NAMES)})")
+def main(argv: list[str] | None = None, *, builder: Callable[..., list[Path]] | None = None,
+         out: str = "dist", names: tuple[str, ...] = FMU_NAMES,
+         prog: str = "build_fmu.py") -> int:
+    """``python -m dablib_fmi.fmi.build [--out DIR] [NAME ...]``: :func:`build_all` into
+    ``out`` by default; the FMI 3.0 build (:func:`dablib_fmi.fmi.build3.main`) passes its
+    ``builder``, default folder and names."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=out, help=f"output folder (default: {out})")
+    ap.add_argument("names", nargs="*", help=f"FMUs to build (default: {' '.join(names)})")
     args = ap.parse_args(argv)
     try:
-        paths = build_all(args.out, tuple(args.names) or None)
+        paths = (builder or build_all)(args.out, tuple(args.names) or None)
     except (RuntimeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import tempfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -146,15 +145,5 @@ def main(argv: list[str] | None = None) -> int:
     args, rest = ap.parse_known_args(argv)
     if args.fmi == "2":
         return main2(rest)
-    ap3 = argparse.ArgumentParser(prog="build_fmu.py --fmi 3", description=__doc__.splitlines()[0])
-    ap3.add_argument("--out", default="dist/fmi3", help="output folder (default: dist/fmi3)")
-    ap3.add_argument("names", nargs="*", help=f"FMUs to build (default: {' '.join(FMI3_NAMES)})")
-    args3 = ap3.parse_args(rest)
-    try:
-        paths = build_all3(args3.out, tuple(args3.names) or None)
-    except (RuntimeError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    for p in paths:
-        print(p)
-    return 0
+    return main2(rest, builder=build_all3, out="dist/fmi3", names=FMI3_NAMES,
+                 prog="build_fmu.py --fmi 3")
