@@ -286,16 +286,50 @@ def slave_base(slave_file: str, kind: str = "FmuSlave") -> type:
     FMU cannot run here (numpy missing, damaged FMU) it is a class whose every call logs the
     reason as one fmi2Error line.
     """
-    resources = _resources(slave_file)
+    base = _base_in(_resources(slave_file), os.path.basename(slave_file), kind)
+    return _per_fmu3(base, os.path.basename(slave_file), kind) if kind in _KINDS3 else base
+
+
+def _base_in(resources: str, slave_name: str, kind: str) -> type:
+    """:func:`slave_base` for the FMU whose resources folder is ``resources`` (cached)."""
     try:
         with open(os.path.join(resources, BUILD_INFO), encoding="utf-8") as fh:
             digest = str(json.load(fh).get("digest"))
     except (OSError, ValueError):
         digest = ""
-    key = (digest, os.path.basename(slave_file), kind)
+    key = (digest, slave_name, kind)
     if key not in _BASES:
-        _BASES[key] = _slave_base(resources, os.path.basename(slave_file), kind)
+        _BASES[key] = _slave_base(resources, slave_name, kind)
     return _BASES[key]
+
+
+#: FMI 3.0 slave classes of other FMU builds, by (their base, the slave module's class).
+_OTHER3: dict[tuple[type, type], type] = {}
+
+
+def _per_fmu3(base: type, slave_name: str, kind: str) -> type:
+    """``base`` for an FMI 3.0 slave class, which makes each instance one of the model of the
+    FMU being instantiated.
+
+    pythonfmu3 imports a slave module once per process and never runs it again (unlike
+    pythonfmu 0.7.0), so the module's class is that of the first FMU build loaded.  Its
+    ``__new__`` takes the ``resources`` folder pythonfmu3 passes: for another build of the
+    FMU (other sources, or a damaged one first) it returns an instance of a class with that
+    FMU's own base, so each FMU file runs its own model.
+    """
+
+    class PerFmu(base):
+        def __new__(cls, **kwargs):
+            own = _base_in(kwargs.get("resources") or "", slave_name, kind)
+            if own is base:
+                return super().__new__(cls)
+            sub = _OTHER3.get((own, cls))
+            if sub is None:
+                sub = _OTHER3[own, cls] = type(cls.__name__, (own,), {
+                    "model": getattr(cls, "model", ""), "__module__": cls.__module__})
+            return sub(**kwargs)
+
+    return PerFmu
 
 
 def _resources(slave_file: str) -> str:

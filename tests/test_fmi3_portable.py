@@ -17,7 +17,6 @@ import re
 import shutil
 import subprocess
 import sys
-import sysconfig
 import time
 import zipfile
 from pathlib import Path
@@ -28,6 +27,7 @@ fmpy = pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu3")
 
 from test_fmu import PARAMS, _bits, _outs, _reference  # noqa: E402
+from test_fmu_native import _libpython, _unpack  # noqa: E402
 from test_fmu_portable import (  # noqa: E402
     _ODD,
     HOST_SCRIPT,
@@ -35,6 +35,7 @@ from test_fmu_portable import (  # noqa: E402
     _act_reference,
     _act_spec,
     _core_act_default_F,
+    _damaged_copy,
     _dgen_reference,
     _digest,
     _env,
@@ -42,6 +43,7 @@ from test_fmu_portable import (  # noqa: E402
     _host,
     _make_venv,
     _native_host,
+    _other_version_site,
     _versions,
 )
 
@@ -91,13 +93,6 @@ def _vr(fmu: Path) -> dict[str, int]:
             for v in fmpy.read_model_description(str(fmu)).modelVariables}
 
 
-def _unpack(fmu: Path, folder: Path) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(fmu) as zf:
-        zf.extractall(folder)
-    return folder
-
-
 @pytest.fixture(scope="module")
 def host3(tmp_path_factory) -> Path:
     """tests/data/fmi3_host.c, compiled."""
@@ -115,14 +110,6 @@ def _native(host: Path, folder: Path, n: int, vr_out: int, env: dict,
 
 def _values(out: str) -> list[float]:
     return [float(x.split()[1]) for x in out.splitlines() if not x.startswith("log ")]
-
-
-def _libpython() -> str:
-    lib = Path(sysconfig.get_config_var("LIBDIR") or "") / (
-        sysconfig.get_config_var("INSTSONAME") or "")
-    if not lib.is_file():
-        pytest.skip("this Python has no shared libpython")
-    return str(lib)
 
 
 # ---- what the FMU carries ----
@@ -165,17 +152,7 @@ def test_fmi3_shim_holds_no_path_of_the_build_machine(fmi3_dist):
 
 # ---- an installed dablib-fmi of another version in the same process ----
 def test_fmi3_installed_other_version_does_not_mix(fmi3_dist, tmp_path):
-    site = tmp_path / "site"
-    shutil.copytree(ROOT / "dablib_fmi", site / "dablib_fmi",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    ver = site / "dablib_fmi" / "version.py"
-    assert '__version__ = "0.1.0"' in ver.read_text()
-    ver.write_text(ver.read_text().replace('__version__ = "0.1.0"', '__version__ = "9.9.9"'))
-    eng = site / "dablib_fmi" / "sim" / "engine.py"
-    first = str(DEFAULT_SEEDS[next(iter(DEFAULT_SEEDS))])
-    text = eng.read_text()
-    assert f": {first}," in text
-    eng.write_text(text.replace(f": {first},", f": {int(first) + 1},", 1))
+    site = _other_version_site(tmp_path)
     got = _host3(sys.executable, fmi3_dist / "ACT.fmu", _act_spec(6, preimport=True),
                  tmp_path / "run", _env(PYTHONPATH=str(site)))
     assert "error" not in got, got
@@ -187,6 +164,33 @@ def test_fmi3_installed_other_version_does_not_mix(fmi3_dist, tmp_path):
     alt = dict(PARAMS, seed_CV=got["pre"]["seeds"]["CV"])
     other = _reference("Act", alt, 1.0, 6.0, _outs("ACT"), True)
     assert _bits(other) != _bits(_act_reference(6))
+
+
+def test_fmi3_builds_of_one_fmu_in_one_process_each_run_their_own(fmi3_dist, tmp_path):
+    """pythonfmu3 imports a slave module once per process and never again: a second FMU file
+    with the same model identifier must still get its own model (a damaged one first, refused
+    with its reason; then the good one runs, equal to the core bit for bit)."""
+    bad = _damaged_copy(fmi3_dist / "ACT.fmu", tmp_path / "old ACT.fmu")
+    code = f"""
+import json, struct
+from fmpy import simulate_fmu
+try:
+    simulate_fmu({str(bad)!r}, stop_time=2.0, output_interval=1.0)
+    print("BAD RAN")
+except Exception as exc:
+    print("BAD REFUSED", exc)
+res = simulate_fmu({str(fmi3_dist / "ACT.fmu")!r}, stop_time=3.0, output_interval=1.0)
+print(json.dumps([struct.unpack("<q", struct.pack("<d", float(x)))[0] for x in res["F"]]))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=tmp_path, env=_env(), timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = proc.stdout.splitlines()
+    assert any(x.startswith("BAD REFUSED") for x in lines) and "BAD RAN" not in lines, lines
+    assert "carries no model sources resources/_dablib_fmi_0123456789abcdef0123/" in proc.stdout
+    got = _floats([json.loads(lines[-1])])[0]
+    want = _core_act_default_F(fmi3_dist / "ACT.fmu", 3)
+    assert list(got[1:]) == want  # F after 1, 2, 3 s of the core's Act at the start values
 
 
 # ---- the native FMI 3.0 host: libpython with no path of the build machine ----

@@ -186,7 +186,8 @@ def test_fmu_carries_its_model_sources(fmus, tmp_path):
 
 
 # ---- an installed dablib-fmi of another version in the same process ----
-def test_installed_other_version_does_not_mix(fmus, tmp_path):
+def _other_version_site(tmp_path: Path) -> Path:
+    """A folder with dablib_fmi 9.9.9: this package with another version and a changed seed."""
     site = tmp_path / "site"
     shutil.copytree(ROOT / "dablib_fmi", site / "dablib_fmi",
                     ignore=shutil.ignore_patterns("__pycache__"))
@@ -198,6 +199,11 @@ def test_installed_other_version_does_not_mix(fmus, tmp_path):
     first = str(DEFAULT_SEEDS[next(iter(DEFAULT_SEEDS))])
     assert f": {first}," in text
     eng.write_text(text.replace(f": {first},", f": {int(first) + 1},", 1))
+    return site
+
+
+def test_installed_other_version_does_not_mix(fmus, tmp_path):
+    site = _other_version_site(tmp_path)
     got = _host(sys.executable, fmus["ACT"], _act_spec(6, preimport=True), tmp_path / "run",
                 _env(PYTHONPATH=str(site)))
     assert "error" not in got, got

@@ -127,6 +127,18 @@ def fmt(value: float | int | bool) -> str:
     return repr(float(value))
 
 
+def description_root(spec: FmuSpec, flavour: Flavour, ident: dict[str, str],
+                     **extra: str) -> ET.Element:
+    """The fmiModelDescription element: version, name, ``ident`` (FMI 2.0 guid, FMI 3.0
+    instantiationToken), description, author, version, licence, generation tool."""
+    return ET.Element("fmiModelDescription", {
+        "fmiVersion": f"{flavour.fmi}.0", "modelName": spec.name, **ident,
+        "description": spec.description, "author": "dablib-fmi", "version": __version__,
+        "license": "BSD-3-Clause",
+        "generationTool": f"dablib-fmi {__version__} ({flavour.library} {flavour.version()})",
+        "variableNamingConvention": "structured", **extra})
+
+
 def add_units_and_categories(root: ET.Element, spec: FmuSpec, fmi: str,
                              extra_units: set[str] = frozenset()) -> None:
     """UnitDefinitions (the units ``spec`` uses, with display units), LogCategories and the
@@ -170,18 +182,7 @@ def finish_xml(root: ET.Element) -> bytes:
 
 def model_description(spec: FmuSpec, guid: str) -> bytes:
     """modelDescription.xml of one FMU (FMI 2.0 co-simulation) as UTF-8 bytes."""
-    root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "2.0",
-        "modelName": spec.name,
-        "guid": guid,
-        "description": spec.description,
-        "author": "dablib-fmi",
-        "version": __version__,
-        "license": "BSD-3-Clause",
-        "generationTool": f"dablib-fmi {__version__} (pythonfmu {FMI2.version()})",
-        "variableNamingConvention": "structured",
-        "numberOfEventIndicators": "0",
-    })
+    root = description_root(spec, FMI2, {"guid": guid}, numberOfEventIndicators="0")
     ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": spec.name,
         "needsExecutionTool": "true",

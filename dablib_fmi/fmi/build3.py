@@ -36,13 +36,13 @@ import tempfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..version import __version__
 from .build import (
     FMU_SRC,
     Flavour,
     add_units_and_categories,
     build_fmu,
     compile_shim,
+    description_root,
     finish_xml,
     value_attributes,
 )
@@ -60,17 +60,7 @@ SHIM3_SOURCE = "dablib_fmi_shim3.c"
 
 def model_description3(spec: FmuSpec, token: str) -> bytes:
     """modelDescription.xml of one FMU (FMI 3.0 co-simulation) as UTF-8 bytes."""
-    root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "3.0",
-        "modelName": spec.name,
-        "instantiationToken": token,
-        "description": spec.description,
-        "author": "dablib-fmi",
-        "version": __version__,
-        "license": "BSD-3-Clause",
-        "generationTool": f"dablib-fmi {__version__} (pythonfmu3 {FMI3.version()})",
-        "variableNamingConvention": "structured",
-    })
+    root = description_root(spec, FMI3, {"instantiationToken": token})
     ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": spec.name,
         "needsExecutionTool": "true",
