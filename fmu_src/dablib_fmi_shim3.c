@@ -14,6 +14,12 @@
  *    Mode and the fmi3Set* calls and returns the worst status logged, so a refused parameter
  *    gives fmi3Error at fmi3ExitInitializationMode, as the FMI 2.0 FMUs do.
  * 2. fmi3GetVersion, which the wrapper does not export, returns "3.0".
+ * 3. Shutdown order (the defect pythonfmu 0.7.0 has too): at process exit the wrapper's static
+ *    PyState is destroyed (an exit handler registered when the wrapper was loaded) before the
+ *    wrapper's library destructor assigns to it again, a use-after-free that corrupts the heap
+ *    ("corrupted double-linked list" at exit).  The shim registers an exit handler when it
+ *    loads the wrapper, which therefore runs first and releases the PyState through the
+ *    wrapper's own finalizePythonInterpreter; the later steps then find it empty.
  * 4. libpython and the resource path, with the code the FMI 2.0 shim uses
  *    (dablib_fmi_shim_common.h): when the shim is loaded it finds libpython (a Python
  *    already in the process, $DABLIB_FMI_LIBPYTHON, the python3 on PATH with PYTHONHOME to
@@ -22,12 +28,6 @@
  *    DABLIB_FMI_LIBPYTHON and returns NULL, and every forwarded call returns fmi3Error.
  *    pythonfmu3 replaces "%20" in resourcePath by a space and deletes "file://"; a path it
  *    would mangle, or one outside ASCII, is passed as /proc/self/fd/N of the open folder.
- * 3. Shutdown order (the defect pythonfmu 0.7.0 has too): at process exit the wrapper's static
- *    PyState is destroyed (an exit handler registered when the wrapper was loaded) before the
- *    wrapper's library destructor assigns to it again, a use-after-free that corrupts the heap
- *    ("corrupted double-linked list" at exit).  The shim registers an exit handler when it
- *    first uses the wrapper, which therefore runs first and releases the PyState through the
- *    wrapper's own finalizePythonInterpreter; the later steps then find it empty.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>

@@ -225,7 +225,8 @@ class SlaveLogic:
         return m.group(1) if m else ""
 
     def _fail(self, message: str) -> None:
-        """Log ``message`` with fmi2Error and remember it (the FMU refuses to step on)."""
+        """Log ``message`` with status Error (fmi2Error, fmi3Error) and remember it (the FMU
+        refuses to step on)."""
         if self._error is None:
             self._error = message
         self.log(f"{self.model}: {message}", self.STATUS.error)
