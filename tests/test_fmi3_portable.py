@@ -34,9 +34,9 @@ from test_fmu_portable import (  # noqa: E402
     ROOT,
     _act_reference,
     _act_spec,
+    _colleague_cases,
     _core_act_default_F,
-    _damaged_copy,
-    _dgen_reference,
+    _damaged_first_then_good,
     _digest,
     _env,
     _floats,
@@ -170,25 +170,7 @@ def test_fmi3_builds_of_one_fmu_in_one_process_each_run_their_own(fmi3_dist, tmp
     """pythonfmu3 imports a slave module once per process and never again: a second FMU file
     with the same model identifier must still get its own model (a damaged one first, refused
     with its reason; then the good one runs, equal to the core bit for bit)."""
-    bad = _damaged_copy(fmi3_dist / "ACT.fmu", tmp_path / "old ACT.fmu")
-    code = f"""
-import json, struct
-from fmpy import simulate_fmu
-try:
-    simulate_fmu({str(bad)!r}, stop_time=2.0, output_interval=1.0)
-    print("BAD RAN")
-except Exception as exc:
-    print("BAD REFUSED", exc)
-res = simulate_fmu({str(fmi3_dist / "ACT.fmu")!r}, stop_time=3.0, output_interval=1.0)
-print(json.dumps([struct.unpack("<q", struct.pack("<d", float(x)))[0] for x in res["F"]]))
-"""
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          cwd=tmp_path, env=_env(), timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    lines = proc.stdout.splitlines()
-    assert any(x.startswith("BAD REFUSED") for x in lines) and "BAD RAN" not in lines, lines
-    assert "carries no model sources resources/_dablib_fmi_0123456789abcdef0123/" in proc.stdout
-    got = _floats([json.loads(lines[-1])])[0]
+    got = _damaged_first_then_good(fmi3_dist / "ACT.fmu", tmp_path, {})
     want = _core_act_default_F(fmi3_dist / "ACT.fmu", 3)
     assert list(got[1:]) == want  # F after 1, 2, 3 s of the core's Act at the start values
 
@@ -254,9 +236,7 @@ def test_a_colleague_runs_the_fmi3_fmus(fmi3_dist, tmp_path, colleague3_python, 
     probe = subprocess.run([str(colleague3_python), "-c", "import dablib_fmi"], cwd=folder,
                            env=base, capture_output=True, text=True)
     assert "No module named 'dablib_fmi'" in probe.stderr  # no install, no checkout
-    refs = {"ACT": _act_reference(20), "DGen": _dgen_reference(20)}
-    specs = {"ACT": _act_spec(20), "DGen": {"params": {"fault": 13, "mode": 4}, "dt": 1.0,
-                                            "inputs": [], "steps": 20}}
+    refs, specs = _colleague_cases()
     for name in ("ACT", "DGen"):
         for k in range(2):
             spec = dict(specs[name], unzipdir=str(folder / f"{name} unpacked ä% {k}"))

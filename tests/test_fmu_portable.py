@@ -230,11 +230,10 @@ def _damaged_copy(src: Path, dst: Path) -> Path:
     return dst
 
 
-def test_builds_of_one_fmu_in_one_process_each_run_their_own(fmus, tmp_path):
-    """pythonfmu imports a slave module once per process: a second FMU file with the same
-    model identifier must still get its own model (here: a damaged one first, refused; then
-    the good one runs, bit for bit)."""
-    bad = _damaged_copy(fmus["ACT"], tmp_path / "old ACT.fmu")
+def _damaged_first_then_good(fmu: Path, tmp_path: Path, start: dict) -> np.ndarray:
+    """In one fmpy process: simulate a damaged copy of ``fmu`` (must be refused, naming its
+    missing sources), then ``fmu`` itself with ``start`` for 3 s of 1 s steps; its F."""
+    bad = _damaged_copy(fmu, tmp_path / f"old {fmu.name}")
     code = f"""
 import json, struct, sys
 from fmpy import simulate_fmu
@@ -243,9 +242,7 @@ try:
     print("BAD RAN")
 except Exception as exc:
     print("BAD REFUSED", exc)
-res = simulate_fmu({str(fmus["ACT"])!r}, stop_time=3.0, output_interval=1.0,
-                   start_values={{"fault": 13, "fault_start": 1.5, "fault_strength": 0.3,
-                                  "fault_development_time": 4.0, "fault_direction": -1}})
+res = simulate_fmu({str(fmu)!r}, stop_time=3.0, output_interval=1.0, start_values={start!r})
 print(json.dumps([struct.unpack("<q", struct.pack("<d", float(x)))[0] for x in res["F"]]))
 """
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -254,7 +251,16 @@ print(json.dumps([struct.unpack("<q", struct.pack("<d", float(x)))[0] for x in r
     lines = proc.stdout.splitlines()
     assert any(x.startswith("BAD REFUSED") for x in lines) and "BAD RAN" not in lines, lines
     assert "carries no model sources resources/_dablib_fmi_0123456789abcdef0123/" in proc.stdout
-    got = _floats([json.loads(lines[-1])])[0]
+    return _floats([json.loads(lines[-1])])[0]
+
+
+def test_builds_of_one_fmu_in_one_process_each_run_their_own(fmus, tmp_path):
+    """pythonfmu imports a slave module once per process: a second FMU file with the same
+    model identifier must still get its own model (here: a damaged one first, refused; then
+    the good one runs, bit for bit)."""
+    got = _damaged_first_then_good(fmus["ACT"], tmp_path, {
+        "fault": 13, "fault_start": 1.5, "fault_strength": 0.3, "fault_development_time": 4.0,
+        "fault_direction": -1})
     # the core's Act at the FMU's input start values, with the same fault
     from fmpy import read_model_description
 
@@ -544,6 +550,15 @@ def _core_act_default_F(fmu: Path, n: int) -> list[float]:
     return out
 
 
+def _colleague_cases() -> tuple[dict, dict]:
+    """The colleague's runs, 20 s of 1 s steps: the core's references and the host specs of
+    ACT (PARAMS, time-varying inputs) and DGen (f13 incipient)."""
+    refs = {"ACT": _act_reference(20), "DGen": _dgen_reference(20)}
+    specs = {"ACT": _act_spec(20), "DGen": {"params": {"fault": 13, "mode": 4}, "dt": 1.0,
+                                            "inputs": [], "steps": 20}}
+    return refs, specs
+
+
 @pytest.mark.slow
 def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
     venv_bin = colleague_python.parent
@@ -557,9 +572,7 @@ def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
     probe = subprocess.run([str(colleague_python), "-c", "import dablib_fmi"], cwd=folder,
                            env=base, capture_output=True, text=True)
     assert "No module named 'dablib_fmi'" in probe.stderr  # no install, no checkout
-    refs = {"ACT": _act_reference(20), "DGen": _dgen_reference(20)}
-    specs = {"ACT": _act_spec(20), "DGen": {"params": {"fault": 13, "mode": 4}, "dt": 1.0,
-                                            "inputs": [], "steps": 20}}
+    refs, specs = _colleague_cases()
     times = {}
     for name in ("ACT", "DGen"):
         for k in range(2):
