@@ -9,7 +9,7 @@ for speed): no dablib-fmi install and no source checkout.
 :func:`slave_base` (called by each slave module) does, once per process and FMU build:
 
 1. checks that numpy can be imported; if not, the FMU's slave class only logs one fmi2Error
-   line naming the package and the command that installs it;
+   (FMI 3.0 FMUs: fmi3Error) line naming the package and the command that installs it;
 2. copies the bundled package, once per machine, into the user cache
    ``$XDG_CACHE_HOME/dablib-fmi/models/<digest>/`` (default ``~/.cache``), under a file lock
    (``fcntl``) so that concurrent first uses do not race, and checks the copy's digest.  Hosts
@@ -49,6 +49,8 @@ BUNDLE_PREFIX = "_dablib_fmi_"
 _COMPLETE = "COMPLETE"
 _KINDS = {"FmuSlave": ("fmi.slave", "FmuSlave"), "DGenSlave": ("fmi.slave", "DGenSlave"),
           "PlantSlave": ("fmi.plant", "PlantSlave")}
+#: The FMI 3.0 slave bases (pythonfmu3; the FMU carries pythonfmu3 only, not pythonfmu).
+_KINDS3 = {"Fmu3Slave": ("fmi.slave3", "Fmu3Slave"), "DGen3Slave": ("fmi.slave3", "DGen3Slave")}
 #: slave_base's answers, by (model sources digest, slave module, kind).
 _BASES: dict[tuple[str, str, str], type] = {}
 
@@ -235,25 +237,99 @@ def _unavailable(model: str, message: str) -> type:
     return Unavailable
 
 
+def _unavailable3(model: str, message: str) -> type:
+    """The FMI 3.0 slave class that refuses every call with ``message`` (fmi3Error)."""
+    from pythonfmu3 import Fmi3Slave
+    from pythonfmu3.enums import Fmi3Status
+    from pythonfmu3.fmi3slave import Fmi3StepResult
+
+    text = f"{model}: {message}"
+
+    class Unavailable3(Fmi3Slave):
+        """Stands in for the FMI 3.0 slave when the FMU cannot run in this Python."""
+
+        def __init__(self, **kwargs) -> None:
+            super().__init__(**kwargs)
+            self.modelName = model
+
+        def _refuse(self, *args):
+            self.log(text, Fmi3Status.error)
+
+        def _zeros(self, vrs):
+            self._refuse()
+            return [0] * len(vrs)
+
+        enter_initialization_mode = exit_initialization_mode = terminate = _refuse
+        set_float64 = set_int32 = set_boolean = _refuse
+        get_float64 = get_int32 = get_boolean = _zeros
+
+        def do_step(self, current_time, step_size):
+            self._refuse()
+            return Fmi3StepResult(status=Fmi3Status.error)
+
+        def _get_fmu_state(self) -> dict:
+            self._refuse()
+            return {}
+
+        def _set_fmu_state(self, state) -> None:
+            self._refuse()
+
+    return Unavailable3
+
+
 def slave_base(slave_file: str, kind: str = "FmuSlave") -> type:
     """The base class for the slave module at ``slave_file`` (``kind``: ``FmuSlave``,
-    ``DGenSlave`` or ``PlantSlave``).
+    ``DGenSlave`` or ``PlantSlave``; FMI 3.0: ``Fmu3Slave`` or ``DGen3Slave``).
 
     In an FMU (``dablib_fmi_build.json`` beside ``slave_file``) it comes from the FMU's own
     dablib_fmi copy (:func:`load_bundle`); otherwise from the installed dablib_fmi.  When the
     FMU cannot run here (numpy missing, damaged FMU) it is a class whose every call logs the
     reason as one fmi2Error line.
     """
-    resources = _resources(slave_file)
+    base = _base_in(_resources(slave_file), os.path.basename(slave_file), kind)
+    return _per_fmu3(base, os.path.basename(slave_file), kind) if kind in _KINDS3 else base
+
+
+def _base_in(resources: str, slave_name: str, kind: str) -> type:
+    """:func:`slave_base` for the FMU whose resources folder is ``resources`` (cached)."""
     try:
         with open(os.path.join(resources, BUILD_INFO), encoding="utf-8") as fh:
             digest = str(json.load(fh).get("digest"))
     except (OSError, ValueError):
         digest = ""
-    key = (digest, os.path.basename(slave_file), kind)
+    key = (digest, slave_name, kind)
     if key not in _BASES:
-        _BASES[key] = _slave_base(resources, os.path.basename(slave_file), kind)
+        _BASES[key] = _slave_base(resources, slave_name, kind)
     return _BASES[key]
+
+
+#: FMI 3.0 slave classes of other FMU builds, by (their base, the slave module's class).
+_OTHER3: dict[tuple[type, type], type] = {}
+
+
+def _per_fmu3(base: type, slave_name: str, kind: str) -> type:
+    """``base`` for an FMI 3.0 slave class, which makes each instance one of the model of the
+    FMU being instantiated.
+
+    pythonfmu3 imports a slave module once per process and never runs it again (unlike
+    pythonfmu 0.7.0), so the module's class is that of the first FMU build loaded.  Its
+    ``__new__`` takes the ``resources`` folder pythonfmu3 passes: for another build of the
+    FMU (other sources, or a damaged one first) it returns an instance of a class with that
+    FMU's own base, so each FMU file runs its own model.
+    """
+
+    class PerFmu(base):
+        def __new__(cls, **kwargs):
+            own = _base_in(kwargs.get("resources") or "", slave_name, kind)
+            if own is base:
+                return super().__new__(cls)
+            sub = _OTHER3.get((own, cls))
+            if sub is None:
+                sub = _OTHER3[own, cls] = type(cls.__name__, (own,), {
+                    "model": getattr(cls, "model", ""), "__module__": cls.__module__})
+            return sub(**kwargs)
+
+    return PerFmu
 
 
 def _resources(slave_file: str) -> str:
@@ -272,7 +348,7 @@ def _resources(slave_file: str) -> str:
 
 
 def _slave_base(resources: str, slave_name: str, kind: str) -> type:
-    module, attr = _KINDS[kind]
+    module, attr = _KINDS[kind] if kind in _KINDS else _KINDS3[kind]
     model = slave_name
     if not os.path.exists(os.path.join(resources, BUILD_INFO)):
         pkg = importlib.import_module("dablib_fmi." + module)  # building: the installed one
@@ -288,4 +364,4 @@ def _slave_base(resources: str, slave_name: str, kind: str) -> type:
         message = _missing_package(exc) or f"cannot import the model: {type(exc).__name__}: {exc}"
     except Exception as exc:  # noqa: BLE001 - the host gets the reason, never a traceback
         message = f"cannot load the model: {type(exc).__name__}: {exc}"
-    return _unavailable(model, message)
+    return (_unavailable3 if kind in _KINDS3 else _unavailable)(model, message)
