@@ -6,7 +6,8 @@ was built from (the model, the simulation and the FMI slave runtime) as the pack
 ``dablib_fmi_build.json``.  A host therefore needs only CPython >= 3.10 with numpy (and numba
 for speed): no dablib-fmi install and no source checkout.
 
-:func:`slave_base` (called by each slave module) does, once per process and FMU build:
+:func:`slave_base` (through :func:`bind_slave`, which each slave module calls) does, once
+per process and FMU build:
 
 1. checks that numpy can be imported; if not, the FMU's slave class only logs one fmi2Error
    line naming the package and the command that installs it;
@@ -25,7 +26,9 @@ is used.
 
 This file is shipped into every FMU and may be imported by the slaves of FMUs built by
 other dablib-fmi versions in the same process (the module name is fixed), so its interface
-(:func:`slave_base`, :func:`pin_module`, :func:`bundle_digest`) must stay compatible.
+(:func:`slave_base`, :func:`pin_module`, :func:`bind_slave`, :func:`bundle_digest`) must stay
+compatible; the slave modules fall back to :func:`slave_base` where an older copy without
+:func:`bind_slave` was imported first.
 """
 
 from __future__ import annotations
@@ -39,8 +42,8 @@ import shutil
 import sys
 from types import ModuleType
 
-__all__ = ["BUILD_INFO", "BUNDLE_PREFIX", "bundle_digest", "cache_root", "digest_of",
-           "load_bundle", "pin_module", "slave_base"]
+__all__ = ["BUILD_INFO", "BUNDLE_PREFIX", "bind_slave", "bundle_digest", "cache_root",
+           "digest_of", "load_bundle", "pin_module", "slave_base"]
 
 #: Build information file beside the slave in resources/ (written by dablib_fmi.fmi.build).
 BUILD_INFO = "dablib_fmi_build.json"
@@ -244,7 +247,11 @@ def slave_base(slave_file: str, kind: str = "FmuSlave") -> type:
     FMU cannot run here (numpy missing, damaged FMU) it is a class whose every call logs the
     reason as one fmi2Error line.
     """
-    resources = _resources(slave_file)
+    return _base_for(_resources(slave_file), slave_file, kind)
+
+
+def _base_for(resources: str, slave_file: str, kind: str) -> type:
+    """:func:`slave_base` for the FMU whose resources folder is ``resources``."""
     try:
         with open(os.path.join(resources, BUILD_INFO), encoding="utf-8") as fh:
             digest = str(json.load(fh).get("digest"))
@@ -269,6 +276,77 @@ def _resources(slave_file: str) -> str:
     if sys.path and os.path.isfile(os.path.join(sys.path[0], name)):
         return sys.path[0]
     return os.path.dirname(os.path.abspath(slave_file))
+
+
+def bind_slave(module_globals: dict, slave_file: str, name: str, doc: str,
+               kind: str = "FmuSlave") -> type:
+    """Bind the slave class ``name`` of the FMU being instantiated in a slave module's globals.
+
+    Called by each slave module (``fmu_src/dablib_fmi_<model>_slave.py``) at module level in
+    place of a class statement, with its ``globals()``, ``__file__``, the class name (the
+    model identifier), the class docstring ``doc`` and the base ``kind`` (:func:`slave_base`).
+    The class is a new subclass of that base with ``model = name``.
+
+    Why not a class statement: pythonfmu 0.7.0's loader (``findClass`` in its
+    ``PySlaveInstance.cpp``) imports the slave module once per process and then, at every
+    fmi2Instantiate, runs the module's text again with the module's globals and a separate
+    locals dictionary.  Every class it finds in those locals it keeps for good: it makes a
+    list of the class's MRO and the ``repr`` of each entry and never releases them (about
+    5 KB per instantiation: the class with its dictionary and ABC data, the list, the
+    texts).  The slave module's text therefore binds no class itself; this function
+    puts the class into the module's globals, under ``name`` and under ``""``: with no class
+    in the locals, that loader takes the module attribute named ``""``.  The class is made
+    anew at each instantiation (pythonfmu calls ``_fmu_state_from_bytes`` on it, so it tells
+    which instance that call serves) and is released with that instance.
+
+    In the re-runs (the module is already imported), the entry pythonfmu put first on
+    ``sys.path`` for this FMU is taken off again (:func:`_take_loader_entry`): pythonfmu adds
+    one per fmi2Instantiate and never removes it.  Returns the class.
+    """
+    first_run = "" not in module_globals  # the import itself: __file__ is this FMU's
+    folder = None if first_run else _take_loader_entry(os.path.basename(slave_file))
+    if folder is None:
+        folder = _resources(slave_file)
+    base = _base_for(folder, slave_file, kind)
+    cls = type(name, (base,), {"__doc__": doc, "__module__": module_globals["__name__"],
+                               "__qualname__": name, "model": name})
+    module_globals[name] = module_globals[""] = cls
+    return cls
+
+
+def _take_loader_entry(slave_name: str) -> str | None:
+    """Take pythonfmu's ``sys.path`` entry for the FMU being instantiated off again.
+
+    pythonfmu 0.7.0 inserts the resources folder at ``sys.path[0]`` at every fmi2Instantiate,
+    with a reference it never releases, and never removes it: 400 load/simulate/free cycles
+    made ``sys.path`` 400 entries longer (each import of a module not yet loaded then
+    searches them all, and ``sys.path_importer_cache`` keeps a finder for each).  The slave
+    module and this file are imported by then, the model package has its own search path
+    (:func:`load_bundle`), so the entry is no longer needed.
+
+    Only an absolute entry that is an FMU's resources folder holding the slave module
+    ``slave_name`` and ``dablib_fmi_build.json`` is taken.  When that file says the FMU was
+    built with pythonfmu 0.7.0 and the entry's reference count shows exactly the one
+    reference that pythonfmu leaked, that reference is released too.  Returns the folder (a
+    copy of the entry's text), or None if ``sys.path[0]`` is no such entry.
+    """
+    entry = sys.path[0] if sys.path else None
+    if not (type(entry) is str and os.path.isabs(entry)
+            and os.path.isfile(os.path.join(entry, slave_name))
+            and os.path.isfile(os.path.join(entry, BUILD_INFO))):
+        return None
+    folder = entry.encode("utf-8", "surrogatepass").decode("utf-8", "surrogatepass")
+    del sys.path[0]
+    sys.path_importer_cache.pop(entry, None)
+    try:
+        with open(os.path.join(folder, BUILD_INFO), encoding="utf-8") as fh:
+            leaks = json.load(fh).get("pythonfmu") == "0.7.0"
+    except (OSError, ValueError):
+        leaks = False
+    # references now: `entry` here, getrefcount's argument and pythonfmu's leaked one
+    if leaks and sys.getrefcount(entry) == 3:
+        ctypes.pythonapi.Py_DecRef(ctypes.py_object(entry))
+    return folder
 
 
 def _slave_base(resources: str, slave_name: str, kind: str) -> type:

@@ -1,22 +1,21 @@
 """Slave of ProcAct.fmu: the DABLib ProcAct block (CoreAct with external air supply).
 
 A thin adapter: the variables and the model are in the dablib_fmi copy the FMU carries in
-resources/ (loaded by dablib_fmi_boot.slave_base; interface.md §2.1).  Build with
+resources/ (loaded by dablib_fmi_boot.bind_slave; interface.md §2.1).  Build with
 `dablib-fmi build`.
 """
 
-from dablib_fmi_boot import pin_module, slave_base
+import dablib_fmi_boot as boot
 
-pin_module(globals())  # works around pythonfmu 0.7.0's exit crash, see pin_module
-
-
-class ProcAct(slave_base(__file__)):
-    """FMI 2.0 co-simulation slave ProcAct (interface.md §2)."""
-
-    model = "ProcAct"
-
-
-# pythonfmu runs this body again at every fmi2Instantiate, with the class statement's name
-# bound apart from the module, and then takes the module's attribute: make it this run's class
-# (the model of the FMU being instantiated, dablib_fmi_boot.slave_base).
-globals()["ProcAct"] = ProcAct
+boot.pin_module(globals())  # works around pythonfmu 0.7.0's exit crash, see pin_module
+# No class statement: pythonfmu runs this text again at every fmi2Instantiate and keeps
+# every class it defines.  bind_slave binds ProcAct (and "") to a new slave class of the
+# FMU being instantiated, released with its instance; see dablib_fmi_boot.bind_slave.
+if hasattr(boot, "bind_slave"):
+    boot.bind_slave(globals(), __file__, "ProcAct",
+                    "FMI 2.0 co-simulation slave ProcAct (interface.md §2).")
+else:  # the loader of an FMU by an older dablib-fmi came first in this process
+    base = boot.slave_base(__file__)
+    ns = {"model": "ProcAct", "__module__": __name__}
+    globals()["ProcAct"] = globals()[""] = type("ProcAct", (base,), ns)
+    del base, ns  # no class may stay in this text's namespace (see above)
