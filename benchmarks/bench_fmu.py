@@ -8,8 +8,9 @@ Prints (all measured in this run):
   noise on, 1 s communication/output interval) through ACT.fmu with ``fmpy.simulate_fmu``
   and on the core (``Engine`` held-input mode, ``Engine.run``), their ratio, and whether the
   two results are bit-identical;
-* the time to instantiate and initialise ACT.fmu in a fresh process (cold: imports dablib_fmi,
-  numba and the cached kernel) and a second instance in the same process (warm);
+* the time of fmi2Instantiate and to the end of the first 1 s step of ACT.fmu in a fresh
+  process (the first instance imports the FMU's dablib_fmi copy, numba and the cached kernel)
+  and of further instances in the same process;
 * the resident memory of a process with one instance, and per further instance;
 * the memory drift under repeated use (issue 11, item 6; target <= 1 MB each), in fresh
   processes: ``--cycles`` load/simulate/free cycles of ACT.fmu with ``fmpy.simulate_fmu``
@@ -17,7 +18,8 @@ Prints (all measured in this run):
   mappings, and ``--instances-cycles`` instantiate/initialise/step/free cycles on one
   extracted FMU; both after a warm-up of 50 cycles (first imports, caches, the kept instance).
 
-    python benchmarks/bench_fmu.py --only-drift [--cycles 400] [--instance-cycles 2000]
+    python benchmarks/bench_fmu.py --only-memory [--cycles 400] [--instance-cycles 2000]
+    python benchmarks/bench_fmu.py --only-drift (the drift figures alone)
 """
 
 from __future__ import annotations
@@ -50,11 +52,12 @@ def rss():
             if line.startswith("VmRSS:"):
                 return int(line.split()[1]) / 1024.0
 base = rss()
-times, mem, fmus = [], [], []
+times, inst, mem, fmus = [], [], [], []
 for i in range(n):
     t = time.perf_counter()
     f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="ACT", instanceName=f"i{i}")
     f.instantiate()
+    inst.append(time.perf_counter() - t)
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
     f.exitInitializationMode()
@@ -62,7 +65,7 @@ for i in range(n):
     times.append(time.perf_counter() - t)
     mem.append(rss())
     fmus.append(f)
-print(json.dumps({"times": times, "rss": mem, "base": base,
+print(json.dumps({"times": times, "instantiate": inst, "rss": mem, "base": base,
                   "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
                   "process": time.perf_counter() - t0}))
 """
@@ -94,7 +97,7 @@ else:
         f.enterInitializationMode()
         f.exitInitializationMode()
         f.doStep(0.0, 1.0)
-        f.freeInstance()
+        f.fmi2FreeInstance(f.component)  # fmpy's freeInstance also unloads the library
 for _ in range(warm):
     cycle()
 gc.collect()
@@ -182,9 +185,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--instance-cycles", type=int, default=2000,
                     help="instantiate/free cycles on one extracted FMU")
     ap.add_argument("--only-drift", action="store_true", help="only the memory drift figures")
+    ap.add_argument("--only-memory", action="store_true",
+                    help="instantiate times, memory per instance and drift (no scenario)")
     args = ap.parse_args(argv)
     fmu = _fmu(args.fmu)
-    if args.only_drift:
+    if args.only_drift or args.only_memory:
+        if args.only_memory:
+            print_memory(fmu, args.instances)
         print_drift(fmu, args.cycles, args.instance_cycles)
         return 0
     from dablib_fmi.model import kernel as K
@@ -201,12 +208,20 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  ACT.fmu via fmpy.simulate_fmu:   {t_fmu:8.2f} s")
     print(f"  FMU/core time ratio:             {t_fmu / t_core:8.3f}")
     print(f"  outputs bit-identical:           {same}")
-    p = probe(fmu, args.instances)
-    print("instantiate + initialise + first 1 s step:")
-    print(f"  cold (first instance in a fresh process): {p['times'][0]:.3f} s "
-          f"(process start to that point {p['process'] - sum(p['times'][1:]):.3f} s)")
-    print(f"  warm (further instances, mean):           "
-          f"{np.mean(p['times'][1:]):.3f} s")
+    print_memory(fmu, args.instances)
+    print_drift(fmu, args.cycles, args.instance_cycles)
+    return 0
+
+
+def print_memory(fmu: Path, instances: int) -> None:
+    """Print instantiate times and memory per instance, measured in a fresh process."""
+    p = probe(fmu, instances)
+    print("ACT.fmu in a fresh process (numba's kernel cache warm from an earlier run):")
+    print(f"  first instance: fmi2Instantiate {p['instantiate'][0]:.3f} s, to the end of the "
+          f"first 1 s step {p['times'][0]:.3f} s (process start to that point "
+          f"{p['process'] - sum(p['times'][1:]):.3f} s)")
+    print(f"  further instances (mean): fmi2Instantiate {np.mean(p['instantiate'][1:]):.3f} s, "
+          f"to the end of the first step {np.mean(p['times'][1:]):.3f} s")
     per = (p["rss"][-1] - p["rss"][0]) / max(1, len(p["rss"]) - 1)
     print("memory (resident):")
     print(f"  process before the first instance: {p['base']:7.1f} MiB")
@@ -214,8 +229,6 @@ def main(argv: list[str] | None = None) -> int:
           f"(+{p['rss'][0] - p['base']:.1f} MiB: dablib_fmi, numba, kernel)")
     print(f"  per further instance:              {per:7.2f} MiB")
     print(f"  peak of the process ({len(p['rss'])} instances):   {p['peak']:7.1f} MiB")
-    print_drift(fmu, args.cycles, args.instance_cycles)
-    return 0
 
 
 if __name__ == "__main__":
