@@ -42,11 +42,12 @@
  *    therefore runs first and releases the PyState through the wrapper's own
  *    finalizePythonInterpreter; that shim stays loaded (RTLD_NODELETE) so that the handler
  *    runs at process exit and not when the host unloads one FMU.
- * 8. Instances are reused: pythonfmu's loader leaks about 5 KB per fmi2Instantiate (it runs the
- *    slave file again, and leaks the class it defines and reprs of its MRO).  fmi2FreeInstance
- *    therefore resets the instance (a fresh Python slave, pythonfmu's fmi2Reset) and keeps up
- *    to POOL_SIZE of them; fmi2Instantiate with the same GUID and resource location takes one
- *    back.  They are released when the host unloads the FMU.
+ * 8. Instances are reused: pythonfmu's loader runs the slave file again at every
+ *    fmi2Instantiate (the slaves define no class there, so it keeps none: see
+ *    dablib_fmi_boot.bind_slave; it still costs time).  fmi2FreeInstance therefore resets the
+ *    instance (a fresh Python slave, pythonfmu's fmi2Reset) and keeps up to POOL_SIZE of
+ *    them; fmi2Instantiate with the same GUID and resource location takes one back.  They are
+ *    released when the host unloads the FMU.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
