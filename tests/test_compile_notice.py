@@ -28,7 +28,8 @@ from dablib_fmi_tank_slave import Tank
 act = ACT(instance_name="a", resources=None)
 tank = Tank(instance_name="t", resources=None)
 print(json.dumps(dict(cached=not kernel_cache_cold(),
-                      act=[m.msg for m in act.log_queue], tank=[m.msg for m in tank.log_queue])))
+                      act=[m.msg for m in act.log_queue], tank=[m.msg for m in tank.log_queue],
+                      status=[[int(m.status), m.category] for m in act.log_queue])))
 """
 
 
@@ -47,6 +48,8 @@ def test_empty_cache_logs_the_compile_notice(tmp_path):
     assert got["cached"] is False
     notes = [m for m in got["act"] if NOTICE in m]
     assert len(notes) == 1 and re.fullmatch(rf"ACT: {NOTICE}, ~\d+ s", notes[0]), notes
+    # fmi2Warning (= 1, FMI 2.0 §2.1.3: shown to the user even with debug logging off)
+    assert got["status"][got["act"].index(notes[0])] == [1, "logStatusWarning"]
     assert not any(NOTICE in m for m in got["tank"])
     assert list(tmp_path.rglob("*.nbi")) == []  # nothing was compiled
 
@@ -66,3 +69,26 @@ def test_filled_cache_and_interpreted_path_log_nothing(tmp_path):
     got = _construct(NUMBA_CACHE_DIR=str(tmp_path / "empty"), DABLIB_FMI_JIT="0")
     assert got["cached"] is True and not any(NOTICE in m for m in got["act"])
 
+
+
+_FMU_CHILD = """
+import json, sys
+from dablib_fmi.fmi.host import FmuSession
+with FmuSession(sys.argv[1], "cold") as s:  # fmpy's default: loggingOn = fmi2False
+    status = s.fmu.setupExperiment(None, 0.0)
+    print(json.dumps(dict(status=status, log=list(s.log))))
+"""
+
+
+def test_fmu_shows_the_notice_with_logging_off(fmus, tmp_path):
+    """Through ACT.fmu (its shim), debug logging off, a cold cache: the host's logger gets the
+    notice as fmi2Warning (1) and the call that delivers it, the first after fmi2Instantiate,
+    returns fmi2Warning (FMI 2.0 §2.1.3).  Nothing is compiled (no initialisation)."""
+    pytest.importorskip("numba")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cold"), DABLIB_FMI_JIT="1")
+    out = subprocess.run([sys.executable, "-c", _FMU_CHILD, str(fmus["ACT"])], env=env,
+                         capture_output=True, text=True, check=True, timeout=300)
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["status"] == 1
+    notes = [line for line in got["log"] if NOTICE in line]
+    assert len(notes) == 1 and re.fullmatch(rf"\[1\] ACT: {NOTICE}, ~\d+ s", notes[0]), got

@@ -137,9 +137,11 @@ class FmuSlave(Fmi2Slave):
         self._guid = self._read_guid(kwargs.get("resources"))
         _INSTANCES.add(self)
         if self.uses_kernel and kernel_cache_cold():
-            # the first fmi2ExitInitializationMode/fmi2DoStep compiles: say so, hosts may wait
+            # the first fmi2ExitInitializationMode/fmi2DoStep compiles: say so, hosts may wait.
+            # A warning (FMI 2.0 §2.1.3: the host is expected to show it to the user); with
+            # fmi2OK it would be debug logging, shown only with loggingOn (§2.1.5)
             self.log(f"{self.model}: compiling the model kernel, first use on this machine, "
-                     f"~{COLD_START_S} s")
+                     f"~{COLD_START_S} s", Fmi2Status.warning)
 
     # ---- variables ----
     def _getter(self, name: str):
