@@ -1,4 +1,5 @@
-"""Repeated use of an FMI 2.0 FMU leaves nothing behind (issue 11, item 6; docs/fmu.md "Memory").
+"""Repeated use of an FMI 2.0 FMU leaves nothing behind (issue 11, item 6; docs/fmu.md, "No
+growth under repeated use").
 
 pythonfmu 0.7.0's loader runs the slave module's text again at every fmi2Instantiate with a
 separate locals dictionary, and it kept every class that text defined there for good (with a
@@ -8,7 +9,7 @@ no class in their text (``dablib_fmi_boot.bind_slave``), and the boot takes the 
 
 These tests count what one cycle leaves (slave classes, ``sys.path`` entries, references), not
 resident memory: ``benchmarks/bench_fmu.py`` measures that (400 fmpy load/simulate/free cycles:
-+1.74 MiB before, +0.24 MiB after on the same machine).
++1.73 MiB before, +0.24 MiB after, same machine and hour).
 """
 
 from __future__ import annotations
@@ -59,15 +60,11 @@ def test_load_simulate_free_cycles_leave_no_class_and_no_sys_path_entry(fmus):
     assert _slave_classes("dablib_fmi_act_slave", "ACT") <= classes
 
 
-class _Module(types.ModuleType):
-    pass
-
-
 def _load_like_pythonfmu(stub: Path) -> tuple[dict, list[dict]]:
     """What pythonfmu 0.7.0's loader does with a slave module: import it once, then run its
     text again with the module's globals and new locals (once per fmi2Instantiate, twice)."""
     name = stub.stem
-    module = _Module(name)
+    module = types.ModuleType(name)
     module.__file__ = str(stub)
     code = compile(stub.read_text(encoding="utf-8"), str(stub), "exec")
     exec(code, module.__dict__)  # the import
