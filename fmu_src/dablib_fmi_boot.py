@@ -201,83 +201,57 @@ def _missing_package(exc: ImportError) -> str | None:
             f"(Python {sys.version.split()[0]} at {sys.prefix}): {exc}")
 
 
-def _unavailable(model: str, message: str) -> type:
-    """A slave class that refuses every call with ``message`` (fmi2Error, no traceback)."""
-    from pythonfmu import Fmi2Slave
-    from pythonfmu.enums import Fmi2Status
+def _unavailable(model: str, message: str, fmi3: bool = False) -> type:
+    """A slave class that refuses every call with ``message``: one fmi2Error (``fmi3``:
+    fmi3Error) log line per call, no traceback; getters return zeros."""
+    if fmi3:
+        from pythonfmu3 import Fmi3Slave as Base
+        from pythonfmu3.enums import Fmi3Status as Status
+        from pythonfmu3.fmi3slave import Fmi3StepResult
 
-    text = f"{model}: {message}"
+        def failed_step():
+            return Fmi3StepResult(status=Status.error)
 
-    class Unavailable(Fmi2Slave):
-        """Stands in for the slave when the FMU cannot run in this Python."""
+        calls = ("enter_initialization_mode", "exit_initialization_mode", "terminate",
+                 "set_float64", "set_int32", "set_boolean")
+        getters = ("get_float64", "get_int32", "get_boolean")
+    else:
+        from pythonfmu import Fmi2Slave as Base
+        from pythonfmu.enums import Fmi2Status as Status
 
-        def __init__(self, **kwargs) -> None:
-            super().__init__(**kwargs)
-            self.modelName = model
-
-        def _refuse(self, *args):
-            self.log(text, Fmi2Status.error)
-
-        def _zeros(self, vrs):
-            self._refuse()
-            return [0] * len(vrs)
-
-        setup_experiment = enter_initialization_mode = exit_initialization_mode = _refuse
-        terminate = set_real = set_integer = set_boolean = set_string = _refuse
-        get_real = get_integer = get_boolean = get_string = _zeros
-
-        def do_step(self, current_time, step_size) -> bool:
-            self._refuse()
+        def failed_step():
             return False
 
-        def _get_fmu_state(self) -> dict:
-            self._refuse()
-            return {}
-
-        def _set_fmu_state(self, state) -> None:
-            self._refuse()
-
-    return Unavailable
-
-
-def _unavailable3(model: str, message: str) -> type:
-    """The FMI 3.0 slave class that refuses every call with ``message`` (fmi3Error)."""
-    from pythonfmu3 import Fmi3Slave
-    from pythonfmu3.enums import Fmi3Status
-    from pythonfmu3.fmi3slave import Fmi3StepResult
-
+        calls = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode",
+                 "terminate", "set_real", "set_integer", "set_boolean", "set_string")
+        getters = ("get_real", "get_integer", "get_boolean", "get_string")
     text = f"{model}: {message}"
 
-    class Unavailable3(Fmi3Slave):
-        """Stands in for the FMI 3.0 slave when the FMU cannot run in this Python."""
+    def __init__(self, **kwargs) -> None:
+        Base.__init__(self, **kwargs)
+        self.modelName = model
 
-        def __init__(self, **kwargs) -> None:
-            super().__init__(**kwargs)
-            self.modelName = model
+    def refuse(self, *args) -> None:
+        self.log(text, Status.error)
 
-        def _refuse(self, *args):
-            self.log(text, Fmi3Status.error)
+    def zeros(self, vrs) -> list:
+        refuse(self)
+        return [0] * len(vrs)
 
-        def _zeros(self, vrs):
-            self._refuse()
-            return [0] * len(vrs)
+    def do_step(self, current_time, step_size):
+        refuse(self)
+        return failed_step()
 
-        enter_initialization_mode = exit_initialization_mode = terminate = _refuse
-        set_float64 = set_int32 = set_boolean = _refuse
-        get_float64 = get_int32 = get_boolean = _zeros
+    def get_state(self) -> dict:
+        refuse(self)
+        return {}
 
-        def do_step(self, current_time, step_size):
-            self._refuse()
-            return Fmi3StepResult(status=Fmi3Status.error)
-
-        def _get_fmu_state(self) -> dict:
-            self._refuse()
-            return {}
-
-        def _set_fmu_state(self, state) -> None:
-            self._refuse()
-
-    return Unavailable3
+    body = {"__doc__": "Stands in for the slave when the FMU cannot run in this Python.",
+            "__init__": __init__, "do_step": do_step, "_get_fmu_state": get_state,
+            "_set_fmu_state": refuse}
+    body.update({name: refuse for name in calls})
+    body.update({name: zeros for name in getters})
+    return type("Unavailable3" if fmi3 else "Unavailable", (Base,), body)
 
 
 def slave_base(slave_file: str, kind: str = "FmuSlave") -> type:
@@ -438,4 +412,4 @@ def _slave_base(resources: str, slave_name: str, kind: str) -> type:
         message = _missing_package(exc) or f"cannot import the model: {type(exc).__name__}: {exc}"
     except Exception as exc:  # noqa: BLE001 - the host gets the reason, never a traceback
         message = f"cannot load the model: {type(exc).__name__}: {exc}"
-    return (_unavailable3 if kind in _KINDS3 else _unavailable)(model, message)
+    return _unavailable(model, message, fmi3=kind in _KINDS3)
