@@ -134,39 +134,143 @@ if JIT:
     if _PackageCacheLocator not in _locators:
         _locators.insert(0, _PackageCacheLocator)
 
-    def _one_specialisation(disp):
-        """Make compiled callers of ``disp`` use the non-literal argument types.
+    from numba.core import compiler as _compiler
+    from numba.core import compiler_machinery as _machinery
+    from numba.core.codegen import JITCodeLibrary as _JITCodeLibrary
+    from numba.core.typed_passes import AnnotateTypes as _AnnotateTypes
+    from numba.extending import overload as _overload
 
-        numba types a constant argument of a call from compiled code as a literal
-        (``Literal[int](29)``) and compiles the callee once per distinct constant: eight
-        copies of ``kernel._noise``, two of each backlash and memo helper.  LLVM inlines the
-        small helpers into their callers and folds the constants there anyway, so one
-        specialisation per type is compiled instead.
+    class _NoEnvCodegen:
+        """The codegen seen by a subroutine library: it has no machine code, so there is no
+        environment pointer to set (its linked copy in a caller is the caller's)."""
+
+        def __init__(self, codegen):
+            self._codegen = codegen
+
+        def set_env(self, env_name, env):
+            return None
+
+        def __getattr__(self, name):
+            return getattr(self._codegen, name)
+
+    class _SubroutineLibrary(_JITCodeLibrary):
+        """The LLVM module of a function compiled for compiled callers only.
+
+        numba finalizes every compiled function's library on its own: it links the modules of
+        all callees in, runs LLVM's module passes over the whole closure and emits machine
+        code for it.  Each level of a call chain then optimises and emits everything below it
+        once more (the fdlibm sine chain, ``kernel._evaluate``: about 3/4 of the first-use
+        compile).  This library only collects its IR (function passes only, as numba runs
+        them when IR is added) and its callees' IR; the caller that Python calls (an entry
+        point, :func:`njit`'s dispatcher) links the closure, optimises it once with LLVM's
+        full pipeline (inlining across functions) and emits it once.
         """
-        orig = disp.get_call_template
 
-        def get_call_template(args, kws):
-            return orig(tuple(types.unliteral(a) for a in args),
-                        {k: types.unliteral(v) for k, v in kws.items()})
+        @property
+        def codegen(self):
+            return _NoEnvCodegen(self._codegen)
 
-        disp.get_call_template = get_call_template
-        return disp
+        def finalize(self):
+            self._raise_if_finalized()
+            seen = set()
+            for library in self._linking_libraries:
+                if library not in seen:
+                    seen.add(library)
+                    self._reload_init.update(library._reload_init)
+                    self._final_module.link_in(library._get_module_for_linking(),
+                                               preserve=True)
+            self._finalize_dynamic_globals()
+            self._finalized = True
+
+        def get_pointer_to_function(self, name):
+            return 0  # never executed on its own: no machine code, no wrappers
+
+    @_machinery.register_pass(mutates_CFG=False, analysis_only=True)
+    class _SubroutineLibraryPass(_machinery.LoweringPass):
+        """Lower into a :class:`_SubroutineLibrary` (runs just before numba's lowering)."""
+
+        _name = "dablib_subroutine_library"
+
+        def __init__(self):
+            _machinery.LoweringPass.__init__(self)
+
+        def run_pass(self, state):
+            state.library = _SubroutineLibrary(state.targetctx.codegen(),
+                                               state.func_id.func_qualname)
+            return False
+
+    class _SubroutineCompiler(_compiler.CompilerBase):
+        """numba's nopython pipeline, lowering into a :class:`_SubroutineLibrary`."""
+
+        def define_pipelines(self):
+            pm = _compiler.DefaultPassBuilder.define_nopython_pipeline(self.state)
+            pm.add_pass_after(_SubroutineLibraryPass, _AnnotateTypes)
+            pm.finalize()
+            return [pm]
+
+    class Kernel:
+        """A function of the model, compiled by numba in two roles.
+
+        * Called from compiled code, it is a subroutine: typed and lowered per argument
+          type (per literal value with ``specialise=True``), never optimised or emitted on
+          its own, linked into its callers as IR (:class:`_SubroutineLibrary`).
+        * Called from Python (the kernel's entry points ``kernel._steps``/``_peek``, and the
+          component tests), a ``numba.njit`` dispatcher compiled on that first call and
+          cached: it links the closure, optimises and emits it once.
+
+        Attributes of the dispatcher (``signatures``, ``overloads``, ...) are forwarded; the
+        Python source is ``py_func``.
+        """
+
+        def __init__(self, fn, options: dict, specialise: bool):
+            self.py_func = fn
+            self._options = options
+            self._dispatcher = None
+            self.__name__ = fn.__name__
+            self.__qualname__ = fn.__qualname__
+            self.__module__ = fn.__module__
+            self.__doc__ = fn.__doc__
+            self.__wrapped__ = fn
+            sub = dict(options, cache=False, no_cpython_wrapper=True, no_cfunc_wrapper=True,
+                       pipeline_class=_SubroutineCompiler)
+
+            def typer(*args, **kwargs):
+                return fn
+
+            _overload(self, jit_options=sub, strict=False, prefer_literal=specialise)(typer)
+
+        def dispatcher(self):
+            """The ``numba.njit`` dispatcher for calls from Python (created on first use)."""
+            if self._dispatcher is None:
+                self._dispatcher = numba.njit(**self._options)(self.py_func)
+            return self._dispatcher
+
+        def __call__(self, *args, **kwargs):
+            return self.dispatcher()(*args, **kwargs)
+
+        def __getattr__(self, name):
+            if name.startswith("_"):  # numba probes _numba_type_ etc.: not a dispatcher type
+                raise AttributeError(name)
+            return getattr(self.dispatcher(), name)
+
+        def __repr__(self):
+            return f"<dablib_fmi kernel {self.__module__}.{self.__qualname__}>"
 
     def njit(*args, specialise: bool = False, **kwargs):
-        """``numba.njit`` with ``cache=True`` and strict IEEE semantics.
+        """``numba.njit`` with ``cache=True`` and strict IEEE semantics, as a :class:`Kernel`.
 
-        ``specialise=True`` keeps numba's compilation per literal argument value for calls
-        from compiled code (for large callees whose constant flags prune branches, e.g.
+        ``specialise=True`` compiles a subroutine per literal argument value for calls from
+        compiled code (for large callees whose constant flags prune branches, e.g.
         ``kernel._evaluate``'s ``major``); otherwise one compilation per argument type.
         """
         kwargs.setdefault("cache", True)
         kwargs["fastmath"] = False
         kwargs.setdefault("error_model", "numpy")
-        wrap = (lambda d: d) if specialise else _one_specialisation
         if args and callable(args[0]) and len(args) == 1:
-            return wrap(numba.njit(**kwargs)(args[0]))
-        dec = numba.njit(*args, **kwargs)
-        return lambda f: wrap(dec(f))
+            return Kernel(args[0], kwargs, specialise)
+        if args:
+            raise TypeError("njit: no signatures (compiled per argument type on use)")
+        return lambda f: Kernel(f, kwargs, specialise)
 
     @intrinsic
     def _bitcast_f2i(typingctx, x):
@@ -194,12 +298,12 @@ if JIT:
 
         return sig, codegen
 
-    @numba.njit(cache=True)
+    @njit
     def f2i(x: float) -> int:
         """The IEEE-754 bits of the double ``x`` as a signed 64-bit integer."""
         return _bitcast_f2i(x)
 
-    @numba.njit(cache=True)
+    @njit
     def i2f(i: int) -> float:
         """The double whose IEEE-754 bits are the signed 64-bit integer ``i``."""
         return _bitcast_i2f(i)
