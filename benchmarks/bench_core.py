@@ -1,11 +1,13 @@
 """Speed and memory of the model core: DGen with noise, ode4 and ode5 (issue: core).
 
 Prints, measured in this run:
-* cold start: first call in a fresh process with an empty numba cache (compile time);
-* warm start: first call in a fresh process with the cache filled;
-* real-time factor (simulated seconds per wall-clock second, one core) of a DGen run
-  (default: f2 incipient, 85 500 s) for ode4 and ode5, each in its own process, the median
-  (and best) of ``--repeat`` processes;
+* cold start: first call in a fresh process with an empty numba cache (compile time), wall
+  and CPU seconds (user + sys of the process up to the first result, imports included; the
+  CPU figure is the one to compare on a shared machine);
+* warm start: first call in a fresh process with the cache filled, wall and CPU;
+* real-time factor (simulated seconds per wall-clock second, one core) and ns per solver step
+  (wall and CPU) of a DGen run (default: f2 incipient, 85 500 s) for ode4 and ode5, each in
+  its own process, the median (and best) of ``--repeat`` processes;
 * peak resident memory of those processes.
 
 Usage: python benchmarks/bench_core.py [--t-stop 85500] [--fault 2 --mode incipient] [--repeat 3]
@@ -28,11 +30,15 @@ t0 = time.perf_counter()
 from dablib_fmi import dgen
 dgen({fault!r}, {mode!r}, t_stop=1.0, solver={solver!r})
 first = time.perf_counter() - t0
+first_cpu = time.process_time()  # the whole process so far: interpreter, imports, compile
 t1 = time.perf_counter()
+c1 = time.process_time()
 res = dgen({fault!r}, {mode!r}, t_stop={t_stop!r}, solver={solver!r})
 run = time.perf_counter() - t1
+run_cpu = time.process_time() - c1
 rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-print(json.dumps(dict(first=first, run=run, rows=len(res), rss_mb=rss)))
+print(json.dumps(dict(first=first, first_cpu=first_cpu, run=run, run_cpu=run_cpu,
+                      rows=len(res), rss_mb=rss)))
 """
 
 
@@ -58,18 +64,22 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as cache:
         t0 = time.perf_counter()
         cold = child(args.fault, args.mode, "ode4", 1.0, cache)
-        print(f"cold start (compile, empty cache): {cold['first']:.1f} s "
-              f"(process {time.perf_counter() - t0:.1f} s)")
+        print(f"cold start (compile, empty cache): {cold['first']:.1f} s wall, "
+              f"{cold['first_cpu']:.1f} s CPU (process {time.perf_counter() - t0:.1f} s wall)")
         warm = child(args.fault, args.mode, "ode4", 1.0, cache)
-        print(f"warm start (cached):               {warm['first']:.2f} s")
+        print(f"warm start (cached):               {warm['first']:.2f} s wall, "
+              f"{warm['first_cpu']:.2f} s CPU")
     for solver in ("ode4", "ode5"):
         child(args.fault, args.mode, solver, 1.0)  # fill the default cache
         runs = [child(args.fault, args.mode, solver, args.t_stop) for _ in range(args.repeat)]
         walls = sorted(r["run"] for r in runs)
         med = statistics.median(walls)
+        steps = args.t_stop / 0.0025
+        cpu_ns = statistics.median(r["run_cpu"] for r in runs) / steps * 1e9
         print(f"{solver}: {args.t_stop:g} s simulated in {med:.2f} s wall (median of "
               f"{len(walls)}: {', '.join(f'{w:.2f}' for w in walls)}) -> real-time factor "
               f"{args.t_stop / med:,.0f} (best {args.t_stop / walls[0]:,.0f}); "
+              f"{med / steps * 1e9:,.0f} ns/step wall, {cpu_ns:,.0f} ns/step CPU (medians); "
               f"rows {runs[0]['rows']}; peak RSS {max(r['rss_mb'] for r in runs):.0f} MB")
 
 

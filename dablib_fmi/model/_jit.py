@@ -214,7 +214,7 @@ if JIT:
         * Called from compiled code, it is a subroutine: typed and lowered per argument
           type (per literal value with ``specialise=True``), never optimised or emitted on
           its own, linked into its callers as IR (:class:`_SubroutineLibrary`).
-        * Called from Python (the kernel's entry points ``kernel._steps``/``_peek``, and the
+        * Called from Python (the kernel's entry point ``kernel._steps``, and the
           component tests), a ``numba.njit`` dispatcher compiled on that first call and
           cached: it links the closure, optimises and emits it once.
 

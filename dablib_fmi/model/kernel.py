@@ -460,13 +460,17 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
     work = (np.empty(6), np.empty((6, 6)), np.empty(N_FAULTS), np.empty(5), np.empty(N_OUT),
             np.empty(N_OUT), _new_memo(), hb5, ha5)
     return int(_steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, int(n_steps),
-                      int(rec_every), out, int(row), work))
+                      int(rec_every), out, int(row), work, False))
 
 
 @njit(_nrt=False)
 def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out, row,
-           work):
-    """The step loop of :func:`advance` on the work arrays it allocated.
+           work, major_only):
+    """The step loop of :func:`advance` on the work arrays it allocated; with ``major_only``
+    (:func:`peek`, on copies of the state) it stops after the first major evaluation.
+
+    The kernel's one compiled entry point: every helper is linked into it and LLVM optimises
+    and emits the whole closure once (docs/model-notes.md "First use").
 
     Compiled without numba's reference counting (``_nrt=False``; it allocates nothing): the
     atomic increments and decrements of every array handed to a helper cost about 15 % of
@@ -505,6 +509,8 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
             for j in range(N_OUT):
                 out[row, j] = y[j]
             row += 1
+        if major_only:
+            break
         # ---- minor evaluations ----
         if solver == 4:
             # stages at t+h/2, t+h/2, t+h; one loop so that the stage evaluation is compiled once
@@ -554,28 +560,10 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
 def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
     """Record the major evaluation of step ``ist[I_STEP]`` without changing the state.
 
-    Python, as :func:`advance`: the compiled part is :func:`_peek`."""
-    work = (xc.copy(), ds.copy(), ist.copy(), f_ext.copy(), np.empty(5), np.empty(N_OUT),
-            np.empty((1, 6)), _new_memo())
-    return int(_peek(cfg, par, u_held, f_ext, src_t, src_u, out, int(row), work))
-
-
-@njit(_nrt=False)
-def _peek(cfg, par, u_held, f_ext, src_t, src_u, out, row, work):
-    """:func:`peek` on copies of the state (no reference counting, as :func:`_steps`)."""
-    xs, d2, i2, fv, u5, y, dx, memo = work
-    k = i2[I_STEP]
-    tk = k * par[P_H]
-    fval = _faults(tk, cfg, par, f_ext, fv)
-    _sources(tk, cfg, i2, u_held, src_t, src_u, u5)
-    en = cfg[C_NOISE] == 1 and cfg[C_BLOCK] != BLOCK_PROCACT
-    grid = par[P_H] == GRID_STEP
-    rec = row >= 0  # always true; a run-time bool shares the compiled major evaluation
-    sine = _mains(tk, en, grid)
-    _evaluate(True, rec, k, tk, xs, d2, i2, cfg, fv, u5, sine, memo, dx, 0, y)
-    y[O_FV_SCHED] = fval
-    _measure(cfg, d2, fv, sine, y)
-    for j in range(N_OUT):
-        out[row, j] = y[j]
-    return row + 1
-
+    Python, as :func:`advance`: :func:`_steps` runs on copies of the state and stops after
+    the major evaluation (one compiled entry point for both)."""
+    h = par[P_H]
+    work = (np.empty(6), np.empty((6, 6)), np.empty(N_FAULTS), np.empty(5), np.empty(N_OUT),
+            np.empty(N_OUT), _new_memo(), h * _B5, h * _A5)
+    return int(_steps(xc.copy(), ds.copy(), ist.copy(), cfg, par, u_held, f_ext, src_t, src_u,
+                      1, 1, out, int(row), work, True))
