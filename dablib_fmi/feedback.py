@@ -1,7 +1,7 @@
 """Feedback on long work, on a terminal only (issue 12, class 7).
 
 * :func:`compile_notice`: one line when the compiled model kernel is not in numba's cache yet
-  ("compiling the model kernel, first run only, ~30 s").  Cold means: no numba index file
+  ("compiling the model kernel, first run only, ~15 s").  Cold means: no numba index file
   (``kernel.*.pyXY.nbi``) in the cache folder of the current numba cache key
   (:func:`dablib_fmi.model.kernel_cache_cold`), a directory listing, no compilation.
 * :func:`run_bar`: a tqdm bar of simulated seconds for ``dablib-fmi dgen``.

@@ -59,8 +59,8 @@ def test_filled_cache_and_interpreted_path_log_nothing(tmp_path):
             "assert c(); dgen(1, 'abrupt-large', t_stop=1.0); assert not c()")
     subprocess.run([sys.executable, "-c", code], env=dict(os.environ, **env), check=True,
                    timeout=900)
-    assert {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")} >= {"kernel._steps",
-                                                                        "kernel._peek"}
+    # the one entry point; its helpers are linked into it as IR, not compiled on their own
+    assert {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")} == {"kernel._steps"}
     got = _construct(**env)
     assert got["cached"] is True and not any(NOTICE in m for m in got["act"])
     got = _construct(NUMBA_CACHE_DIR=str(tmp_path / "empty"), DABLIB_FMI_JIT="0")

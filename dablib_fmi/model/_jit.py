@@ -76,9 +76,10 @@ def cache_folder() -> str | None:
 
 
 #: CPU seconds of the kernel's first use on an empty cache (``dablib-fmi dgen --t-stop 10``
-#: compiles advance and peek; docs/model-notes.md "Speed"); the wall time is longer on a busy
-#: machine.  Quoted by the compile notices of the CLI and the FMUs.
-COLD_START_S = 30
+#: compiles the one entry point ``kernel._steps``; docs/model-notes.md "First use": 14.5 s
+#: median); the wall time is longer on a busy machine.  Quoted by the compile notices of the
+#: CLI and the FMUs.
+COLD_START_S = 15
 
 
 def kernel_cache_cold() -> bool:
@@ -248,8 +249,13 @@ if JIT:
         def __call__(self, *args, **kwargs):
             return self.dispatcher()(*args, **kwargs)
 
+        #: Dispatcher attributes forwarded (numba's passes probe others, e.g. ``name``,
+        #: ``targetoptions``, ``_numba_type_``: those must not create or type a dispatcher).
+        FORWARDED = frozenset({"signatures", "nopython_signatures", "overloads", "stats",
+                               "inspect_types", "inspect_llvm", "inspect_asm", "inspect_cfg"})
+
         def __getattr__(self, name):
-            if name.startswith("_"):  # numba probes _numba_type_ etc.: not a dispatcher type
+            if name not in Kernel.FORWARDED:
                 raise AttributeError(name)
             return getattr(self.dispatcher(), name)
 
