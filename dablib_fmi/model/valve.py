@@ -77,7 +77,7 @@ _C_T1, _C_PV, _C_XE, _C_KEQ, _C_RHOT, _C_COMP = 0, 1, 2, 3, 4, 5
 _C_KX, _C_KV, _C_KM = 6, 10, 11
 
 
-@njit(_nrt=False)
+@njit(_nrt=False, forceinline=True)
 def cached_vapour_pressure(T1: float, cache) -> float:
     """:func:`vapour_pressure` memoised on the exact value of T1 (same bits, fewer exp calls)."""
     if T1 != cache[_C_T1]:
