@@ -6,10 +6,11 @@ was built from (the model, the simulation and the FMI slave runtime) as the pack
 ``dablib_fmi_build.json``.  A host therefore needs only CPython >= 3.10 with numpy (and numba
 for speed): no dablib-fmi install and no source checkout.
 
-:func:`slave_base` (called by each slave module) does, once per process and FMU build:
+:func:`slave_base` (through :func:`bind_slave`, which each slave module calls) does, once
+per process and FMU build:
 
 1. checks that numpy can be imported; if not, the FMU's slave class only logs one fmi2Error
-   line naming the package and the command that installs it;
+   (FMI 3.0 FMUs: fmi3Error) line naming the package and the command that installs it;
 2. copies the bundled package, once per machine, into the user cache
    ``$XDG_CACHE_HOME/dablib-fmi/models/<digest>/`` (default ``~/.cache``), under a file lock
    (``fcntl``) so that concurrent first uses do not race, and checks the copy's digest.  Hosts
@@ -25,7 +26,9 @@ is used.
 
 This file is shipped into every FMU and may be imported by the slaves of FMUs built by
 other dablib-fmi versions in the same process (the module name is fixed), so its interface
-(:func:`slave_base`, :func:`pin_module`, :func:`bundle_digest`) must stay compatible.
+(:func:`slave_base`, :func:`pin_module`, :func:`bind_slave`, :func:`bundle_digest`) must stay
+compatible; the slave modules fall back to :func:`slave_base` where an older copy without
+:func:`bind_slave` was imported first.
 """
 
 from __future__ import annotations
@@ -39,8 +42,8 @@ import shutil
 import sys
 from types import ModuleType
 
-__all__ = ["BUILD_INFO", "BUNDLE_PREFIX", "bundle_digest", "cache_root", "digest_of",
-           "load_bundle", "pin_module", "slave_base"]
+__all__ = ["BUILD_INFO", "BUNDLE_PREFIX", "bind_slave", "bundle_digest", "cache_root",
+           "digest_of", "load_bundle", "pin_module", "slave_base"]
 
 #: Build information file beside the slave in resources/ (written by dablib_fmi.fmi.build).
 BUILD_INFO = "dablib_fmi_build.json"
@@ -49,6 +52,8 @@ BUNDLE_PREFIX = "_dablib_fmi_"
 _COMPLETE = "COMPLETE"
 _KINDS = {"FmuSlave": ("fmi.slave", "FmuSlave"), "DGenSlave": ("fmi.slave", "DGenSlave"),
           "PlantSlave": ("fmi.plant", "PlantSlave")}
+#: The FMI 3.0 slave bases (pythonfmu3; the FMU carries pythonfmu3 only, not pythonfmu).
+_KINDS3 = {"Fmu3Slave": ("fmi.slave3", "Fmu3Slave"), "DGen3Slave": ("fmi.slave3", "DGen3Slave")}
 #: slave_base's answers, by (model sources digest, slave module, kind).
 _BASES: dict[tuple[str, str, str], type] = {}
 
@@ -235,25 +240,99 @@ def _unavailable(model: str, message: str) -> type:
     return Unavailable
 
 
+def _unavailable3(model: str, message: str) -> type:
+    """The FMI 3.0 slave class that refuses every call with ``message`` (fmi3Error)."""
+    from pythonfmu3 import Fmi3Slave
+    from pythonfmu3.enums import Fmi3Status
+    from pythonfmu3.fmi3slave import Fmi3StepResult
+
+    text = f"{model}: {message}"
+
+    class Unavailable3(Fmi3Slave):
+        """Stands in for the FMI 3.0 slave when the FMU cannot run in this Python."""
+
+        def __init__(self, **kwargs) -> None:
+            super().__init__(**kwargs)
+            self.modelName = model
+
+        def _refuse(self, *args):
+            self.log(text, Fmi3Status.error)
+
+        def _zeros(self, vrs):
+            self._refuse()
+            return [0] * len(vrs)
+
+        enter_initialization_mode = exit_initialization_mode = terminate = _refuse
+        set_float64 = set_int32 = set_boolean = _refuse
+        get_float64 = get_int32 = get_boolean = _zeros
+
+        def do_step(self, current_time, step_size):
+            self._refuse()
+            return Fmi3StepResult(status=Fmi3Status.error)
+
+        def _get_fmu_state(self) -> dict:
+            self._refuse()
+            return {}
+
+        def _set_fmu_state(self, state) -> None:
+            self._refuse()
+
+    return Unavailable3
+
+
 def slave_base(slave_file: str, kind: str = "FmuSlave") -> type:
     """The base class for the slave module at ``slave_file`` (``kind``: ``FmuSlave``,
-    ``DGenSlave`` or ``PlantSlave``).
+    ``DGenSlave`` or ``PlantSlave``; FMI 3.0: ``Fmu3Slave`` or ``DGen3Slave``).
 
     In an FMU (``dablib_fmi_build.json`` beside ``slave_file``) it comes from the FMU's own
     dablib_fmi copy (:func:`load_bundle`); otherwise from the installed dablib_fmi.  When the
     FMU cannot run here (numpy missing, damaged FMU) it is a class whose every call logs the
     reason as one fmi2Error line.
     """
-    resources = _resources(slave_file)
+    base = _base_in(_resources(slave_file), os.path.basename(slave_file), kind)
+    return _per_fmu3(base, os.path.basename(slave_file), kind) if kind in _KINDS3 else base
+
+
+def _base_in(resources: str, slave_name: str, kind: str) -> type:
+    """:func:`slave_base` for the FMU whose resources folder is ``resources`` (cached)."""
     try:
         with open(os.path.join(resources, BUILD_INFO), encoding="utf-8") as fh:
             digest = str(json.load(fh).get("digest"))
     except (OSError, ValueError):
         digest = ""
-    key = (digest, os.path.basename(slave_file), kind)
+    key = (digest, slave_name, kind)
     if key not in _BASES:
-        _BASES[key] = _slave_base(resources, os.path.basename(slave_file), kind)
+        _BASES[key] = _slave_base(resources, slave_name, kind)
     return _BASES[key]
+
+
+#: FMI 3.0 slave classes of other FMU builds, by (their base, the slave module's class).
+_OTHER3: dict[tuple[type, type], type] = {}
+
+
+def _per_fmu3(base: type, slave_name: str, kind: str) -> type:
+    """``base`` for an FMI 3.0 slave class, which makes each instance one of the model of the
+    FMU being instantiated.
+
+    pythonfmu3 imports a slave module once per process and never runs it again (unlike
+    pythonfmu 0.7.0), so the module's class is that of the first FMU build loaded.  Its
+    ``__new__`` takes the ``resources`` folder pythonfmu3 passes: for another build of the
+    FMU (other sources, or a damaged one first) it returns an instance of a class with that
+    FMU's own base, so each FMU file runs its own model.
+    """
+
+    class PerFmu(base):
+        def __new__(cls, **kwargs):
+            own = _base_in(kwargs.get("resources") or "", slave_name, kind)
+            if own is base:
+                return super().__new__(cls)
+            sub = _OTHER3.get((own, cls))
+            if sub is None:
+                sub = _OTHER3[own, cls] = type(cls.__name__, (own,), {
+                    "model": getattr(cls, "model", ""), "__module__": cls.__module__})
+            return sub(**kwargs)
+
+    return PerFmu
 
 
 def _resources(slave_file: str) -> str:
@@ -271,8 +350,79 @@ def _resources(slave_file: str) -> str:
     return os.path.dirname(os.path.abspath(slave_file))
 
 
+def bind_slave(module_globals: dict, slave_file: str, name: str, doc: str,
+               kind: str = "FmuSlave") -> type:
+    """Bind the slave class ``name`` of the FMU being instantiated in a slave module's globals.
+
+    Called by each slave module (``fmu_src/dablib_fmi_<model>_slave.py``) at module level in
+    place of a class statement, with its ``globals()``, ``__file__``, the class name (the
+    model identifier), the class docstring ``doc`` and the base ``kind`` (:func:`slave_base`).
+    The class is a new subclass of that base with ``model = name``.
+
+    Why not a class statement: pythonfmu 0.7.0's loader (``findClass`` in its
+    ``PySlaveInstance.cpp``) imports the slave module once per process and then, at every
+    fmi2Instantiate, runs the module's text again with the module's globals and a separate
+    locals dictionary.  Every class it finds in those locals it keeps for good: it makes a
+    list of the class's MRO and the ``repr`` of each entry and never releases them (about
+    5 KB per instantiation: the class with its dictionary and ABC data, the list, the
+    texts).  The slave module's text therefore binds no class itself; this function
+    puts the class into the module's globals, under ``name`` and under ``""``: with no class
+    in the locals, that loader takes the module attribute named ``""``.  The class is made
+    anew at each instantiation (pythonfmu calls ``_fmu_state_from_bytes`` on it, so it tells
+    which instance that call serves) and is released with that instance.
+
+    In the re-runs (the module is already imported), the entry pythonfmu put first on
+    ``sys.path`` for this FMU is taken off again (:func:`_take_loader_entry`): pythonfmu adds
+    one per fmi2Instantiate and never removes it.  Returns the class.
+    """
+    first_run = "" not in module_globals  # the import itself: __file__ is this FMU's
+    folder = None if first_run else _take_loader_entry(os.path.basename(slave_file))
+    if folder is None:
+        folder = _resources(slave_file)
+    base = _base_in(folder, os.path.basename(slave_file), kind)
+    cls = type(name, (base,), {"__doc__": doc, "__module__": module_globals["__name__"],
+                               "__qualname__": name, "model": name})
+    module_globals[name] = module_globals[""] = cls
+    return cls
+
+
+def _take_loader_entry(slave_name: str) -> str | None:
+    """Take pythonfmu's ``sys.path`` entry for the FMU being instantiated off again.
+
+    pythonfmu 0.7.0 inserts the resources folder at ``sys.path[0]`` at every fmi2Instantiate,
+    with a reference it never releases, and never removes it: 400 load/simulate/free cycles
+    made ``sys.path`` 400 entries longer (each import of a module not yet loaded then
+    searches them all, and ``sys.path_importer_cache`` keeps a finder for each).  The slave
+    module and this file are imported by then, the model package has its own search path
+    (:func:`load_bundle`), so the entry is no longer needed.
+
+    Only an absolute entry that is an FMU's resources folder holding the slave module
+    ``slave_name`` and ``dablib_fmi_build.json`` is taken.  When that file says the FMU was
+    built with pythonfmu 0.7.0 and the entry's reference count shows exactly the one
+    reference that pythonfmu leaked, that reference is released too.  Returns the folder (a
+    copy of the entry's text), or None if ``sys.path[0]`` is no such entry.
+    """
+    entry = sys.path[0] if sys.path else None
+    if not (type(entry) is str and os.path.isabs(entry)
+            and os.path.isfile(os.path.join(entry, slave_name))
+            and os.path.isfile(os.path.join(entry, BUILD_INFO))):
+        return None
+    folder = entry.encode("utf-8", "surrogatepass").decode("utf-8", "surrogatepass")
+    del sys.path[0]
+    sys.path_importer_cache.pop(entry, None)
+    try:
+        with open(os.path.join(folder, BUILD_INFO), encoding="utf-8") as fh:
+            leaks = json.load(fh).get("pythonfmu") == "0.7.0"
+    except (OSError, ValueError):
+        leaks = False
+    # references now: `entry` here, getrefcount's argument and pythonfmu's leaked one
+    if leaks and sys.getrefcount(entry) == 3:
+        ctypes.pythonapi.Py_DecRef(ctypes.py_object(entry))
+    return folder
+
+
 def _slave_base(resources: str, slave_name: str, kind: str) -> type:
-    module, attr = _KINDS[kind]
+    module, attr = _KINDS[kind] if kind in _KINDS else _KINDS3[kind]
     model = slave_name
     if not os.path.exists(os.path.join(resources, BUILD_INFO)):
         pkg = importlib.import_module("dablib_fmi." + module)  # building: the installed one
@@ -288,4 +438,4 @@ def _slave_base(resources: str, slave_name: str, kind: str) -> type:
         message = _missing_package(exc) or f"cannot import the model: {type(exc).__name__}: {exc}"
     except Exception as exc:  # noqa: BLE001 - the host gets the reason, never a traceback
         message = f"cannot load the model: {type(exc).__name__}: {exc}"
-    return _unavailable(model, message)
+    return (_unavailable3 if kind in _KINDS3 else _unavailable)(model, message)

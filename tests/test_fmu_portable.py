@@ -25,6 +25,7 @@ import pytest
 pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
 
+from conftest import native_host  # noqa: E402
 from test_fmu import PARAMS, Runner, _bits, _inputs, _outs, _reference  # noqa: E402
 
 from dablib_fmi import dgen  # noqa: E402
@@ -116,11 +117,12 @@ json.dump(result, open(sys.argv[3], "w", encoding="utf-8"))
 
 
 def _host(python: str, fmu: Path, spec: dict, work: Path, env: dict | None = None,
-          timeout: float = 900) -> dict:
-    """Run :data:`HOST_SCRIPT` with ``python`` on ``fmu``; returns its result."""
+          timeout: float = 900, host_script: str = HOST_SCRIPT) -> dict:
+    """Run :data:`HOST_SCRIPT` (or ``host_script``, e.g. the FMI 3.0 one of
+    test_fmi3_portable) with ``python`` on ``fmu``; returns its result."""
     work.mkdir(parents=True, exist_ok=True)
     script, spec_file, out = work / "host.py", work / "spec.json", work / "out.json"
-    script.write_text(HOST_SCRIPT, encoding="utf-8")
+    script.write_text(host_script, encoding="utf-8")
     spec_file.write_text(json.dumps(spec), encoding="utf-8")
     proc = subprocess.run([python, str(script), str(fmu), str(spec_file), str(out)], cwd=work,
                           env=env, capture_output=True, text=True, timeout=timeout)
@@ -185,7 +187,8 @@ def test_fmu_carries_its_model_sources(fmus, tmp_path):
 
 
 # ---- an installed dablib-fmi of another version in the same process ----
-def test_installed_other_version_does_not_mix(fmus, tmp_path):
+def _other_version_site(tmp_path: Path) -> Path:
+    """A folder with dablib_fmi 9.9.9: this package with another version and a changed seed."""
     site = tmp_path / "site"
     shutil.copytree(ROOT / "dablib_fmi", site / "dablib_fmi",
                     ignore=shutil.ignore_patterns("__pycache__"))
@@ -197,6 +200,11 @@ def test_installed_other_version_does_not_mix(fmus, tmp_path):
     first = str(DEFAULT_SEEDS[next(iter(DEFAULT_SEEDS))])
     assert f": {first}," in text
     eng.write_text(text.replace(f": {first},", f": {int(first) + 1},", 1))
+    return site
+
+
+def test_installed_other_version_does_not_mix(fmus, tmp_path):
+    site = _other_version_site(tmp_path)
     got = _host(sys.executable, fmus["ACT"], _act_spec(6, preimport=True), tmp_path / "run",
                 _env(PYTHONPATH=str(site)))
     assert "error" not in got, got
@@ -223,11 +231,10 @@ def _damaged_copy(src: Path, dst: Path) -> Path:
     return dst
 
 
-def test_builds_of_one_fmu_in_one_process_each_run_their_own(fmus, tmp_path):
-    """pythonfmu imports a slave module once per process: a second FMU file with the same
-    model identifier must still get its own model (here: a damaged one first, refused; then
-    the good one runs, bit for bit)."""
-    bad = _damaged_copy(fmus["ACT"], tmp_path / "old ACT.fmu")
+def _damaged_first_then_good(fmu: Path, tmp_path: Path, start: dict) -> np.ndarray:
+    """In one fmpy process: simulate a damaged copy of ``fmu`` (must be refused, naming its
+    missing sources), then ``fmu`` itself with ``start`` for 3 s of 1 s steps; its F."""
+    bad = _damaged_copy(fmu, tmp_path / f"old {fmu.name}")
     code = f"""
 import json, struct, sys
 from fmpy import simulate_fmu
@@ -236,9 +243,7 @@ try:
     print("BAD RAN")
 except Exception as exc:
     print("BAD REFUSED", exc)
-res = simulate_fmu({str(fmus["ACT"])!r}, stop_time=3.0, output_interval=1.0,
-                   start_values={{"fault": 13, "fault_start": 1.5, "fault_strength": 0.3,
-                                  "fault_development_time": 4.0, "fault_direction": -1}})
+res = simulate_fmu({str(fmu)!r}, stop_time=3.0, output_interval=1.0, start_values={start!r})
 print(json.dumps([struct.unpack("<q", struct.pack("<d", float(x)))[0] for x in res["F"]]))
 """
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -247,7 +252,16 @@ print(json.dumps([struct.unpack("<q", struct.pack("<d", float(x)))[0] for x in r
     lines = proc.stdout.splitlines()
     assert any(x.startswith("BAD REFUSED") for x in lines) and "BAD RAN" not in lines, lines
     assert "carries no model sources resources/_dablib_fmi_0123456789abcdef0123/" in proc.stdout
-    got = _floats([json.loads(lines[-1])])[0]
+    return _floats([json.loads(lines[-1])])[0]
+
+
+def test_builds_of_one_fmu_in_one_process_each_run_their_own(fmus, tmp_path):
+    """pythonfmu imports a slave module once per process: a second FMU file with the same
+    model identifier must still get its own model (here: a damaged one first, refused; then
+    the good one runs, bit for bit)."""
+    got = _damaged_first_then_good(fmus["ACT"], tmp_path, {
+        "fault": 13, "fault_start": 1.5, "fault_strength": 0.3, "fault_development_time": 4.0,
+        "fault_direction": -1})
     # the core's Act at the FMU's input start values, with the same fault
     from fmpy import read_model_description
 
@@ -336,12 +350,7 @@ def test_without_numba_runs_interpreted_with_a_warning(fmus, tmp_path):
 
 def test_without_numpy_one_clear_error(fmus, tmp_path):
     """A native host whose Python has no numpy: one fmi2Error line, no traceback."""
-    cc = shutil.which(os.environ.get("CC", "cc"))
-    if cc is None:
-        pytest.skip("no C compiler for the native test host")
-    host = tmp_path / "fmi2_host"
-    subprocess.run([cc, "-O1", "-o", str(host), str(ROOT / "tests/data/fmi2_host.c"), "-ldl"],
-                   check=True)
+    host = native_host(tmp_path)
     with zipfile.ZipFile(fmus["ACT"]) as zf:
         zf.extractall(tmp_path / "act")
     block = _blocker(tmp_path / "block", "numpy")
@@ -471,7 +480,10 @@ def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
     with zipfile.ZipFile(wheel) as zf:
         names = set(zf.namelist())
     assert {"dablib_fmi_fmu_src/dablib_fmi_shim.c", "dablib_fmi_fmu_src/dablib_fmi_boot.py",
-            "dablib_fmi_fmu_src/dablib_fmi_act_slave.py"} <= names
+            "dablib_fmi_fmu_src/dablib_fmi_act_slave.py",
+            "dablib_fmi_fmu_src/dablib_fmi_shim_common.h",  # both shims include it
+            "dablib_fmi_fmu_src/dablib_fmi_shim3.c",
+            "dablib_fmi_fmu_src/fmi3/dablib_fmi_act_slave3.py"} <= names
     py = _make_venv(tmp_path / "venv")
     proc = subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", str(wheel)],
                           capture_output=True, text=True, timeout=600)
@@ -505,16 +517,6 @@ def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
 _ODD = "Kollege Messungen ä %20"  # a space, a '%' and an 'ä'
 
 
-def _native_host(tmp_path: Path) -> Path:
-    cc = shutil.which(os.environ.get("CC", "cc"))
-    if cc is None:
-        pytest.skip("no C compiler for the native test host")
-    host = tmp_path / "fmi2_host"
-    subprocess.run([cc, "-O1", "-o", str(host), str(ROOT / "tests/data/fmi2_host.c"), "-ldl"],
-                   check=True)
-    return host
-
-
 def _core_act_default_F(fmu: Path, n: int) -> list[float]:
     """F [t/h] of the core's Act (noise on, no fault) held at ACT.fmu's input start values."""
     from fmpy import read_model_description
@@ -533,6 +535,15 @@ def _core_act_default_F(fmu: Path, n: int) -> list[float]:
     return out
 
 
+def _colleague_cases() -> tuple[dict, dict]:
+    """The colleague's runs, 20 s of 1 s steps: the core's references and the host specs of
+    ACT (PARAMS, time-varying inputs) and DGen (f13 incipient)."""
+    refs = {"ACT": _act_reference(20), "DGen": _dgen_reference(20)}
+    specs = {"ACT": _act_spec(20), "DGen": {"params": {"fault": 13, "mode": 4}, "dt": 1.0,
+                                            "inputs": [], "steps": 20}}
+    return refs, specs
+
+
 @pytest.mark.slow
 def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
     venv_bin = colleague_python.parent
@@ -546,9 +557,7 @@ def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
     probe = subprocess.run([str(colleague_python), "-c", "import dablib_fmi"], cwd=folder,
                            env=base, capture_output=True, text=True)
     assert "No module named 'dablib_fmi'" in probe.stderr  # no install, no checkout
-    refs = {"ACT": _act_reference(20), "DGen": _dgen_reference(20)}
-    specs = {"ACT": _act_spec(20), "DGen": {"params": {"fault": 13, "mode": 4}, "dt": 1.0,
-                                            "inputs": [], "steps": 20}}
+    refs, specs = _colleague_cases()
     times = {}
     for name in ("ACT", "DGen"):
         for k in range(2):
@@ -571,7 +580,7 @@ def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
         print(f"fmpy {name} run {k + 1}: instantiate {t['instantiate']:.3f} s, initialise "
               f"{t['initialise']:.3f} s, first step {t['first_step']:.3f} s, total {total:.3f} s")
     # the native C host, with nothing but PATH and HOME set
-    host = _native_host(tmp_path)
+    host = native_host(tmp_path)
     unpacked = folder / "ACT native ä %"
     with zipfile.ZipFile(folder / "ACT.fmu") as zf:
         zf.extractall(unpacked)
