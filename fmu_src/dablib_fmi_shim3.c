@@ -11,7 +11,8 @@
  * 1. Status: pythonfmu3 passes a status on only from fmi3DoStep; every other call returns
  *    fmi3OK unless Python raised (fmi3Fatal).  The Python slave logs its errors with status
  *    fmi3Error; the shim watches the log of fmi3ExitInitializationMode, fmi3EnterInitialization
- *    Mode and the fmi3Set* calls and returns the worst status logged, so a refused parameter
+ *    Mode, the fmi3Set* calls and the FMU state calls (fmi3GetFMUState, fmi3SetFMUState,
+ *    fmi3DeserializeFMUState) and returns the worst status logged, so a refused parameter
  *    gives fmi3Error at fmi3ExitInitializationMode, as the FMI 2.0 FMUs do.
  * 2. fmi3GetVersion, which the wrapper does not export, returns "3.0".
  * 3. Shutdown order (the defect pythonfmu 0.7.0 has too): at process exit the wrapper's static
@@ -268,6 +269,36 @@ SETTER(fmi3SetFloat64, fmi3Float64)
 SETTER(fmi3SetInt32, fmi3Int32)
 SETTER(fmi3SetBoolean, fmi3Boolean)
 
+/* the FMU state calls: a state the Python slave refuses (another FMU's, garbage, a wrong
+ * version; fmi/logic.py) is logged with status fmi3Error, which pythonfmu3 does not return */
+typedef void *fmi3FMUState;
+
+EXPORT fmi3Status fmi3GetFMUState(fmi3Instance inst, fmi3FMUState *state) {
+    fmi3Status (*f)(fmi3Instance, fmi3FMUState *) =
+        (fmi3Status(*)(fmi3Instance, fmi3FMUState *))sym("fmi3GetFMUState");
+    if (f == NULL) return fmi3Fatal;
+    Rec *r = find(inst);
+    WATCH(r, f(inst, state));
+}
+
+EXPORT fmi3Status fmi3SetFMUState(fmi3Instance inst, fmi3FMUState state) {
+    fmi3Status (*f)(fmi3Instance, fmi3FMUState) =
+        (fmi3Status(*)(fmi3Instance, fmi3FMUState))sym("fmi3SetFMUState");
+    if (f == NULL) return fmi3Fatal;
+    Rec *r = find(inst);
+    WATCH(r, f(inst, state));
+}
+
+EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance inst, const uint8_t bytes[], size_t size,
+                                          fmi3FMUState *state) {
+    fmi3Status (*f)(fmi3Instance, const uint8_t[], size_t, fmi3FMUState *) =
+        (fmi3Status(*)(fmi3Instance, const uint8_t[], size_t, fmi3FMUState *))sym(
+            "fmi3DeserializeFMUState");
+    if (f == NULL) return fmi3Fatal;
+    Rec *r = find(inst);
+    WATCH(r, f(inst, bytes, size, state));
+}
+
 /* the fmi3 functions forwarded unchanged: an exported symbol that jumps through its slot */
 #define TRAMPOLINE(name)                                                                   \
     __attribute__((used)) void *slot_##name = NULL;                                       \
@@ -275,7 +306,6 @@ SETTER(fmi3SetBoolean, fmi3Boolean)
             "    jmp *slot_" #name "(%rip)\n.size " #name ", .-" #name "\n");
 TRAMPOLINE(fmi3ActivateModelPartition)
 TRAMPOLINE(fmi3CompletedIntegratorStep)
-TRAMPOLINE(fmi3DeserializeFMUState)
 TRAMPOLINE(fmi3DoStep)
 TRAMPOLINE(fmi3EnterConfigurationMode)
 TRAMPOLINE(fmi3EnterContinuousTimeMode)
@@ -292,7 +322,6 @@ TRAMPOLINE(fmi3GetContinuousStateDerivatives)
 TRAMPOLINE(fmi3GetContinuousStates)
 TRAMPOLINE(fmi3GetDirectionalDerivative)
 TRAMPOLINE(fmi3GetEventIndicators)
-TRAMPOLINE(fmi3GetFMUState)
 TRAMPOLINE(fmi3GetFloat32)
 TRAMPOLINE(fmi3GetFloat64)
 TRAMPOLINE(fmi3GetInt16)
@@ -321,7 +350,6 @@ TRAMPOLINE(fmi3SetBinary)
 TRAMPOLINE(fmi3SetClock)
 TRAMPOLINE(fmi3SetContinuousStates)
 TRAMPOLINE(fmi3SetDebugLogging)
-TRAMPOLINE(fmi3SetFMUState)
 TRAMPOLINE(fmi3SetFloat32)
 TRAMPOLINE(fmi3SetInt16)
 TRAMPOLINE(fmi3SetInt64)
@@ -345,7 +373,6 @@ static const struct {
 } forwarded[] = {
     {"fmi3ActivateModelPartition", &slot_fmi3ActivateModelPartition},
     {"fmi3CompletedIntegratorStep", &slot_fmi3CompletedIntegratorStep},
-    {"fmi3DeserializeFMUState", &slot_fmi3DeserializeFMUState},
     {"fmi3DoStep", &slot_fmi3DoStep},
     {"fmi3EnterConfigurationMode", &slot_fmi3EnterConfigurationMode},
     {"fmi3EnterContinuousTimeMode", &slot_fmi3EnterContinuousTimeMode},
@@ -362,7 +389,6 @@ static const struct {
     {"fmi3GetContinuousStates", &slot_fmi3GetContinuousStates},
     {"fmi3GetDirectionalDerivative", &slot_fmi3GetDirectionalDerivative},
     {"fmi3GetEventIndicators", &slot_fmi3GetEventIndicators},
-    {"fmi3GetFMUState", &slot_fmi3GetFMUState},
     {"fmi3GetFloat32", &slot_fmi3GetFloat32},
     {"fmi3GetFloat64", &slot_fmi3GetFloat64},
     {"fmi3GetInt16", &slot_fmi3GetInt16},
@@ -391,7 +417,6 @@ static const struct {
     {"fmi3SetClock", &slot_fmi3SetClock},
     {"fmi3SetContinuousStates", &slot_fmi3SetContinuousStates},
     {"fmi3SetDebugLogging", &slot_fmi3SetDebugLogging},
-    {"fmi3SetFMUState", &slot_fmi3SetFMUState},
     {"fmi3SetFloat32", &slot_fmi3SetFloat32},
     {"fmi3SetInt16", &slot_fmi3SetInt16},
     {"fmi3SetInt64", &slot_fmi3SetInt64},

@@ -229,8 +229,16 @@ def test_fmi3_setter_errors_return_fmi3error(fmi3_dist, tmp_path):
             s.setInt32([vr["solver"]], [5])
         with pytest.raises(FMICallException, match="fmi3SetFloat64 failed with status 3"):
             s.setFloat64([vr["Fv"]], [1.0])
+        # refused by the slave, returned as fmi3Error by shim3 (pythonfmu3 would say fmi3OK)
+        with pytest.raises(FMICallException,
+                           match="fmi3DeserializeFMUState failed with status 3"):
+            s.deserializeFMUState(b"not a state")
         text = b" ".join(logged).decode()
         assert "parameter solver is fixed" in text and "Fv is an output" in text
+        # the messages name the FMI 3.0 functions (FMI 3.0 §3.2.1, §2.2.4), never fmi2*
+        assert "(use fmi3Reset)" in text
+        assert "fmi3DeserializeFMUState refused: not a serialised FMU state" in text
+        assert "fmi2" not in text
     finally:
         s.freeInstance()
         shutil.rmtree(unzip, ignore_errors=True)

@@ -47,7 +47,7 @@ from ..version import __version__
 from .variables import BUILD_INFO, FMUS, Var
 
 __all__ = ["SlaveLogic", "DGenLogic", "INTERPRETED_SLOWDOWN", "MAX_STEPS", "REFUSED",
-           "STATE_FORMAT", "accessors", "guarded"]
+           "STATE_FORMAT", "FMI2_CALLS", "FMI3_CALLS", "accessors", "guarded"]
 
 #: Log category of a refused call (state unchanged); the native shim reports it as
 #: fmi2Error with the category logStatusError and keeps the instance usable.
@@ -55,6 +55,11 @@ REFUSED = "dablibRefused"
 #: Most solver steps in one fmi2DoStep: far above any real communication step (62 days at
 #: 0.0025 s); a larger one (1e20 s) would reach the numba kernel as a type error.
 MAX_STEPS = 2**31 - 1
+#: The FMI 2.0 / FMI 3.0 functions named in log messages (SlaveLogic.CALLS).
+FMI2_CALLS = {"reset": "fmi2Reset", "do_step": "fmi2DoStep", "set_state": "fmi2SetFMUstate",
+              "deserialize": "fmi2DeSerializeFMUstate"}
+FMI3_CALLS = {"reset": "fmi3Reset", "do_step": "fmi3DoStep", "set_state": "fmi3SetFMUState",
+              "deserialize": "fmi3DeserializeFMUState"}
 #: Format tag of the serialised FMU states (fmi2SerializeFMUstate).
 STATE_FORMAT = "dablib-fmi FMU state 1"
 #: The top-level name of this copy of the package (``_dablib_fmi_<digest>`` inside an FMU).
@@ -130,6 +135,8 @@ class SlaveLogic:
     STATUS: ClassVar[Any] = None
     #: the modelDescription.xml attribute that names this build (FMI 3.0: instantiationToken)
     GUID_ATTRIBUTE: ClassVar[str] = "guid"
+    #: the FMI functions that log messages name, in this FMU's FMI version (:data:`FMI3_CALLS`)
+    CALLS: ClassVar[dict[str, str]] = FMI2_CALLS
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -176,7 +183,7 @@ class SlaveLogic:
         def set_value(value) -> None:
             if fixed and self._running:
                 self._fail(f"parameter {v.name} is fixed: it cannot be changed after "
-                           "initialisation (use fmi2Reset)")
+                           f"initialisation (use {self.CALLS['reset']})")
                 return
             value = conv(value)
             if fixed and not _in_range(v, value):
@@ -317,7 +324,8 @@ class SlaveLogic:
         """fmi2DoStep: advance by ``step_size`` [s] (a multiple of the parameter step_size)."""
         clock = self._clock()
         if clock is None:
-            self._fail(self._error or "fmi2DoStep before a successful initialisation")
+            self._fail(self._error
+                       or f"{self.CALLS['do_step']} before a successful initialisation")
             return False
         h, now = clock
         # A refused step changes nothing and the next valid step proceeds: it is logged with
@@ -328,7 +336,7 @@ class SlaveLogic:
             if n > MAX_STEPS:
                 raise ValueError(f"communication step size = {step_size!r} s is too long: at "
                                  f"most {MAX_STEPS} steps of step_size = {h!r} s "
-                                 f"({MAX_STEPS * h:.6g} s) per fmi2DoStep")
+                                 f"({MAX_STEPS * h:.6g} s) per {self.CALLS['do_step']}")
         except ValueError as exc:
             self.log(f"{self.model}: {exc}", self.STATUS.error, REFUSED)
             return False
@@ -382,7 +390,7 @@ class SlaveLogic:
         why = doc.get("refused") if isinstance(doc, dict) else None
         why = why or self._state_mismatch(doc)
         if why:
-            self.log(f"{self.model}: fmi2SetFMUstate refused: {why}", self.STATUS.error,
+            self.log(f"{self.model}: {self.CALLS['set_state']} refused: {why}", self.STATUS.error,
                      REFUSED)
             return
         state = doc["state"]
@@ -438,7 +446,7 @@ class SlaveLogic:
             if why is None:
                 return doc  # a state of this FMU, or left to fmi2SetFMUstate to check
             if len(live) == 1:
-                live[0].log(f"{live[0].model}: fmi2DeSerializeFMUstate refused: {why}",
+                live[0].log(f"{live[0].model}: {cls.CALLS['deserialize']} refused: {why}",
                             cls.STATUS.error, REFUSED)
             return {"refused": why}
         except Exception as exc:  # noqa: BLE001 - must not raise into the native wrapper

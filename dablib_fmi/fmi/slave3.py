@@ -29,7 +29,7 @@ from pythonfmu3 import Boolean, Float64, Fmi3Slave, Int32
 from pythonfmu3.enums import Fmi3Causality, Fmi3Status, Fmi3Variability
 from pythonfmu3.fmi3slave import Fmi3StepResult
 
-from .logic import DGenLogic, SlaveLogic, accessors
+from .logic import FMI3_CALLS, DGenLogic, SlaveLogic, accessors
 from .variables import TIME_DESCRIPTION
 
 __all__ = ["Fmu3Slave", "DGen3Slave"]
@@ -46,6 +46,7 @@ class Fmu3Slave(SlaveLogic, Fmi3Slave):
     CAUSALITY = Fmi3Causality
     VARIABILITY = Fmi3Variability
     STATUS = Fmi3Status
+    CALLS = FMI3_CALLS
     GUID_ATTRIBUTE = "instantiationToken"
 
     def __init__(self, **kwargs: Any) -> None:
