@@ -2,8 +2,9 @@
 
 :class:`FmuSlave` is :class:`~dablib_fmi.fmi.logic.SlaveLogic` (every model, parameter-check,
 state and error-handling method, shared with the FMI 3.0 slaves) on pythonfmu's
-``Fmi2Slave``, with pythonfmu's variable classes and the fmi2 get/set callbacks.  The slaves
-in ``fmu_src/`` are one-line subclasses; the plant FMUs' slave is :mod:`dablib_fmi.fmi.plant`.
+``Fmi2Slave``, with pythonfmu's variable classes and the fmi2 get/set callbacks.  The slave
+modules in ``fmu_src/`` bind a subclass per instantiation (``dablib_fmi_boot.bind_slave``, no
+class statement); the plant FMUs' slave is :mod:`dablib_fmi.fmi.plant`.
 
 Inside an FMU this module is part of the FMU's own dablib_fmi copy, imported under the
 private name ``_dablib_fmi_<digest>`` (fmu_src/dablib_fmi_boot.py, interface.md §2.1).
