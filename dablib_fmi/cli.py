@@ -33,12 +33,16 @@ def _dgen(args: argparse.Namespace) -> int:
     sc = scenario(args.fault, args.mode)  # refuses invalid pairs before any work
     t_stop = sc.horizon if args.t_stop is None else parse_t_stop(args.t_stop)
     out = check_output_file(args.out, "--out")  # writable, before the simulation
+    fmu = None
     if args.engine == "fmu":
-        fmu = args.fmu
-        if fmu is None and Path("dist/DGen.fmu").exists():
-            fmu = "dist/DGen.fmu"  # what `dablib-fmi build` made here
-        elif fmu is not None and not Path(fmu).exists():
-            raise ValueError(f"--fmu: file {fmu!r} does not exist")
+        from .fmi.host import check_fmu, default_fmu
+
+        # only an FMU the user named, or the one dablib-fmi builds in its user cache
+        # (fmi.host.fmu_cache_dir): never a file that happens to lie in the working directory
+        fmu = args.fmu if args.fmu is not None else default_fmu("DGen")
+        check_fmu(fmu, "DGen", "--fmu")  # one line naming the file if it is not DGen.fmu
+    elif args.fmu is not None:
+        raise ValueError("--fmu goes with --engine fmu")
     compile_notice()  # on a terminal, when the kernel is not cached yet
     bar = run_bar(t_stop, sc.name)  # on a terminal: simulated seconds
     try:
@@ -121,8 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--step-size", type=number("--step-size"), default=0.0025,
                    help="solver step [s], 1e-5..1, must divide 1 s (default 0.0025)")
     d.add_argument("--fmu", default=None,
-                   help="DGen.fmu for --engine fmu (default: dist/DGen.fmu if present, else "
-                        "one built from the installed sources into ~/.cache/dablib-fmi/fmu)")
+                   help="DGen.fmu for --engine fmu (default: one built from the installed "
+                        "sources into ~/.cache/dablib-fmi/fmu; never one of the working "
+                        "directory unless named here)")
     d.add_argument("--out", required=True, help="output file (.csv or .parquet)")
     d.set_defaults(func=_dgen)
 

@@ -13,7 +13,9 @@ per process and FMU build:
    (FMI 3.0 FMUs: fmi3Error) line naming the package and the command that installs it;
 2. copies the bundled package, once per machine, into the user cache
    ``$XDG_CACHE_HOME/dablib-fmi/models/<digest>/`` (default ``~/.cache``), under a file lock
-   (``fcntl``) so that concurrent first uses do not race, and checks the copy's digest.  Hosts
+   (``fcntl``) so that concurrent first uses do not race, and checks the copy's digest, also
+   at the first use in every later process (:func:`_verified`: a copy changed since is made
+   afresh).  Hosts
    unpack an FMU into a new temporary folder each time; the fixed folder keeps numba's kernel
    cache (and Python's byte code) valid from the second instantiation on;
 3. imports the copy under its private name ``_dablib_fmi_<digest>``: every import inside the
@@ -129,11 +131,11 @@ def _materialize(src: str, digest: str) -> str:
     root = cache_root()
     target = os.path.join(root, digest)
     marker = os.path.join(target, _COMPLETE)
-    if os.path.exists(marker):
+    if os.path.exists(marker) and _verified(target, digest):
         return os.path.join(target, name)
     os.makedirs(root, exist_ok=True)
     with _Lock(os.path.join(root, f"{digest}.lock")):
-        if os.path.exists(marker):  # another process finished the copy meanwhile
+        if os.path.exists(marker) and _verified(target, digest):  # another process made it
             return os.path.join(target, name)
         tmp = os.path.join(root, f".{digest}.{os.getpid()}.tmp")
         shutil.rmtree(tmp, ignore_errors=True)
@@ -149,6 +151,22 @@ def _materialize(src: str, digest: str) -> str:
         shutil.rmtree(target, ignore_errors=True)  # a copy left half-done by a killed process
         os.replace(tmp, target)
     return os.path.join(target, name)
+
+
+def _verified(target: str, digest: str) -> bool:
+    """Whether the user-cache copy ``target`` still holds exactly the sources of ``digest``.
+
+    Checked at the first use in each process (:func:`load_bundle` imports a copy once per
+    process): an edited, added, removed or replaced ``.py`` file there makes the copy be
+    made afresh from the FMU, so the FMU never runs other code than it carries (issue 19,
+    class 6).  Cost: one read and SHA-256 of the bundle (~0.2 MB), a few ms
+    (benchmarks/bench_fmu.py, ``verify``).  Python's byte code in ``__pycache__`` is Python's
+    own cache, checked by it against each source's time stamp and size.
+    """
+    try:
+        return bundle_digest(os.path.join(target, BUNDLE_PREFIX + digest)) == digest
+    except OSError:
+        return False
 
 
 def load_bundle(resources: str) -> ModuleType:

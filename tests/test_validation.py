@@ -65,7 +65,7 @@ def test_nonfinite_inputs(bad):
     eng = Engine("Act")
     with pytest.raises(ValueError, match="input P1 must be finite"):
         eng.set_inputs(P1=bad)
-    with pytest.raises(ValueError, match="input f must be 19 finite fault values"):
+    with pytest.raises(ValueError, match=r"input f\[1\] must be finite"):
         eng.set_inputs(f=[bad] + [0.0] * 18)
 
 

@@ -2,15 +2,20 @@
 
 :func:`run_dgen_fmu` drives DGen.fmu with FMPy's FMI 2.0 co-simulation API, one 1 s
 communication step per output row, and returns the same structured array as
-``dablib_fmi.sim.blocks.dgen(...).data`` (bit for bit).  :func:`default_fmu` finds or builds
-an FMU; :class:`FmuSession` runs one instance.
+``dablib_fmi.sim.blocks.dgen(...).data`` (bit for bit).  :func:`default_fmu` builds an FMU
+in a folder dablib-fmi owns (the user cache, :func:`fmu_cache_dir`: the one home of that
+path; an FMU in the working directory is never used unless named); :func:`check_fmu` checks
+that a file is an FMU this host can run, before anything is extracted (one line naming the
+file otherwise); :class:`FmuSession` runs one instance.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import stat
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -24,26 +29,75 @@ from ..sim.engine import SOLVERS, check_step
 from ..sim.scenarios import MODES, scenario
 from .build import build_all
 
-__all__ = ["FmuError", "FmuSession", "default_fmu", "fmu_info", "run_dgen_fmu"]
+__all__ = ["FmuError", "FmuSession", "check_fmu", "default_fmu", "fmu_cache_dir", "fmu_info",
+           "run_dgen_fmu"]
 
 
 class FmuError(RuntimeError):
     """An FMI call failed; the message holds the FMU's log."""
 
 
-def default_fmu(name: str) -> Path:
-    """The FMU ``name`` (e.g. ``"DGen"``) built from the installed dablib_fmi sources.
-
-    Built on first use into ``$DABLIB_FMI_FMU_DIR`` or ``~/.cache/dablib-fmi/fmu/<digest>/``
-    (the digest of the installed sources, so a changed package builds afresh).
-    """
+def fmu_cache_dir() -> Path:
+    """The folder of the FMUs dablib-fmi builds for itself: ``$DABLIB_FMI_FMU_DIR/<digest>``
+    or ``~/.cache/dablib-fmi/fmu/<digest>`` (the model digest of the installed sources, so a
+    changed package builds afresh).  The one home of that path (issue 19, class 6)."""
     base = os.environ.get("DABLIB_FMI_FMU_DIR") or os.path.join(
         os.path.expanduser("~"), ".cache", "dablib-fmi", "fmu")
-    folder = Path(base) / model_digest()
+    return Path(base) / model_digest()
+
+
+def default_fmu(name: str) -> Path:
+    """The FMU ``name`` (e.g. ``"DGen"``) built from the installed dablib_fmi sources into
+    :func:`fmu_cache_dir` on first use.  Never a file of the working directory: the FMU
+    engine runs only an FMU the user named (``--fmu``) or this one."""
+    folder = fmu_cache_dir()
     path = folder / f"{name}.fmu"
-    if not path.exists():
+    if not path.is_file():
         build_all(folder, (name,))
     return path
+
+
+def check_fmu(path: str | os.PathLike, model: str | None = None, what: str = "--fmu"):
+    """The model description of the FMI 2.0 co-simulation FMU at ``path`` (``model``: its
+    model identifier must be that), after checking, without extracting anything, that this
+    host can run it: a regular file (a FIFO or device is refused without being opened), a
+    zip archive with a readable ``modelDescription.xml`` and the shared library for this
+    platform.  Raises ``ValueError`` with one line naming ``what`` and the file otherwise.
+    """
+    from fmpy import platform, read_model_description, sharedLibraryExtension
+
+    where = f"{what} {str(path)!r}"
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise ValueError(f"{where}: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(f"{where} is not a regular file (an FMU is a zip archive)")
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        raise ValueError(f"{where} is not an FMU: not a zip archive ({exc})") from None
+    if "modelDescription.xml" not in names:
+        raise ValueError(f"{where} is not an FMU: the archive has no modelDescription.xml")
+    try:
+        md = read_model_description(str(path))
+    except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds for a bad XML
+        text = " ".join(str(exc).split())[:300]
+        raise ValueError(f"{where} is not a valid FMU: its modelDescription.xml cannot be "
+                         f"read ({type(exc).__name__}: {text})") from None
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        kind = "co-simulation" if md.coSimulation is not None else "model-exchange only"
+        raise ValueError(f"{where} is an FMI {md.fmiVersion} {kind} FMU; this host runs FMI "
+                         "2.0 co-simulation FMUs (build them with `dablib-fmi build`)")
+    ident = md.coSimulation.modelIdentifier
+    if model is not None and ident != model:
+        raise ValueError(f"{where} is {ident}.fmu, not {model}.fmu")
+    binary = f"binaries/{platform}/{ident}{sharedLibraryExtension}"
+    if binary not in names:
+        raise ValueError(f"{where} is not runnable here: it carries no {binary} for this "
+                         "platform; rebuild it with `dablib-fmi build`")
+    return md
 
 
 class FmuSession:
@@ -63,7 +117,21 @@ class FmuSession:
         self.log: list[str] = []
 
     def __enter__(self):
-        from fmpy import extract, read_model_description
+        md = check_fmu(self.path, what="FMU")  # ValueError naming the file; nothing extracted
+        lifecycle.sweep_stale_fmu_dirs()  # folders left by killed processes (SIGKILL)
+        self._dir = tempfile.mkdtemp(prefix=lifecycle.fmu_tmp_prefix())
+        lifecycle.register_temp(self._dir)  # removed even if a pool worker is terminated
+        self._instantiated = False
+        try:
+            self._open(md)
+        except BaseException:
+            self._cleanup()  # nothing of a failed session stays in $TMPDIR
+            raise
+        return self
+
+    def _open(self, md) -> None:
+        """Extract, load and instantiate the FMU (FmuError or ValueError if it fails)."""
+        from fmpy import extract
         from fmpy.fmi2 import (
             FMU2Slave,
             calloc,
@@ -74,17 +142,11 @@ class FmuSession:
             free,
         )
 
-        if not self.path.is_file():
-            raise FileNotFoundError(f"FMU not found: {self.path}")
-        md = read_model_description(str(self.path))
-        lifecycle.sweep_stale_fmu_dirs()  # folders left by killed processes (SIGKILL)
-        self._dir = tempfile.mkdtemp(prefix=lifecycle.fmu_tmp_prefix())
-        lifecycle.register_temp(self._dir)  # removed even if a pool worker is terminated
         try:
             extract(str(self.path), self._dir)
-        except BaseException:
-            self._cleanup()
-            raise
+        except Exception as exc:  # noqa: BLE001 - a damaged archive member
+            raise ValueError(f"FMU {str(self.path)!r} cannot be extracted: "
+                             f"{type(exc).__name__}: {exc}") from None
 
         def logger(env, name, status, category, message) -> None:
             # the shim passes finished text with every '%' doubled for printf-style loggers
@@ -100,18 +162,21 @@ class FmuSession:
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._cb = cb
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
-                             modelIdentifier=md.coSimulation.modelIdentifier,
-                             instanceName=self.instance_name)
-        self._instantiated = False
+        try:
+            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+                                 modelIdentifier=md.coSimulation.modelIdentifier,
+                                 instanceName=self.instance_name)
+        except Exception as exc:  # noqa: BLE001 - the shared library does not load here
+            text = " ".join(str(exc).split())[:300]
+            raise ValueError(f"FMU {str(self.path)!r}: its shared library does not load here "
+                             f"({type(exc).__name__}: {text}); rebuild it with `dablib-fmi "
+                             "build`") from None
         try:
             self.fmu.instantiate(callbacks=cb)
         except Exception as exc:
-            self._cleanup()
             raise FmuError(self._message("fmi2Instantiate", exc)) from None
         self._instantiated = True
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        return self
 
     def _message(self, what: str, exc: BaseException) -> str:
         return f"{self.path.name}: {what} failed ({exc})" + "".join(
@@ -163,6 +228,7 @@ def run_dgen_fmu(fault: int | str | None, mode: int | str, t_stop: float | None 
     per = check_step(step_size, 1.0, "DGen's 1 s sample time")
     check_memory(round(t_stop) + 1, len(DGEN_COLUMNS))
     path = Path(fmu_path) if fmu_path is not None else default_fmu("DGen")
+    check_fmu(path, "DGen", "fmu_path")  # one line naming the file, before any work
     n_rows = round(t_stop) + 1
     data = np.empty(n_rows, dtype=np.dtype([(c, np.float64) for c in DGEN_COLUMNS]))
     outs = DGEN_COLUMNS[1:]
@@ -193,9 +259,7 @@ def run_dgen_fmu(fault: int | str | None, mode: int | str, t_stop: float | None 
 
 def fmu_info(path: str | os.PathLike) -> dict:
     """Path, SHA-256, GUID, FMI version and generation tool of an FMU."""
-    from fmpy import read_model_description
-
-    md = read_model_description(str(path))
+    md = check_fmu(path)
     return {"path": str(Path(path).resolve()), "sha256": sha256_file(Path(path)),
             "guid": md.guid, "fmi_version": md.fmiVersion,
             "model_identifier": md.coSimulation.modelIdentifier,

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import gc
 import json
+import math
 import os
 import re
 import weakref
@@ -39,8 +40,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..model import COLD_START_S, kernel_cache_cold
+from ..model import kernel as K
 from ..model._jit import JIT, NUMBA_ERROR
 from ..model.faults import N_FAULTS, FaultSchedule
+from ..model.noise import GEN_STATE_MAX, GEN_STATE_MIN
 from ..sim.engine import Engine, check_step
 from ..sim.scenarios import MODES, scenario
 from ..version import __version__
@@ -57,9 +60,11 @@ REFUSED = "dablibRefused"
 MAX_STEPS = 2**31 - 1
 #: The FMI 2.0 / FMI 3.0 functions named in log messages (SlaveLogic.CALLS).
 FMI2_CALLS = {"reset": "fmi2Reset", "do_step": "fmi2DoStep", "set_state": "fmi2SetFMUstate",
-              "deserialize": "fmi2DeSerializeFMUstate"}
+              "deserialize": "fmi2DeSerializeFMUstate", "terminate": "fmi2Terminate",
+              "exit_init": "fmi2ExitInitializationMode"}
 FMI3_CALLS = {"reset": "fmi3Reset", "do_step": "fmi3DoStep", "set_state": "fmi3SetFMUState",
-              "deserialize": "fmi3DeserializeFMUState"}
+              "deserialize": "fmi3DeserializeFMUState", "terminate": "fmi3Terminate",
+              "exit_init": "fmi3ExitInitializationMode"}
 #: Format tag of the serialised FMU states (fmi2SerializeFMUstate).
 STATE_FORMAT = "dablib-fmi FMU state 1"
 #: The top-level name of this copy of the package (``_dablib_fmi_<digest>`` inside an FMU).
@@ -108,7 +113,7 @@ def accessors(kind: type, conv: type) -> tuple:
     ``get_real, set_real = accessors(Real, float)``; they never raise (SlaveLogic._get/_set)."""
 
     def get(self, vrs: list[int]) -> list:
-        return [conv(x) for x in self._get(kind, vrs)]
+        return self._get(kind, vrs, conv)
 
     def put(self, vrs: list[int], values: list) -> None:
         self._set(kind, vrs, values)
@@ -145,6 +150,7 @@ class SlaveLogic:
         self._error: str | None = None
         self._engine: Engine | None = None
         self._running = False
+        self._terminated = False
         self._v: dict[str, Any] = {v.name: v.start for v in self.spec.variables}
         for v in self.spec.variables:
             if v.start is None:
@@ -186,6 +192,13 @@ class SlaveLogic:
                            f"initialisation (use {self.CALLS['reset']})")
                 return
             value = conv(value)
+            if v.causality == "input" and v.type == "Real" and not math.isfinite(value):
+                # refused where it is known, naming the input (FMI 2.0 §2.1.3: the value
+                # is not taken, the instance stays usable)
+                self.log(f"{self.model}: input {v.name} = {value!r} refused: it must be a "
+                         f"finite number ({v.description}); the previous value "
+                         f"{self._v[v.name]!r} is kept", self.STATUS.error, REFUSED)
+                return
             if fixed and not _in_range(v, value):
                 # the modelDescription's min/max (dablib_fmi.fmi.variables, from
                 # dablib_fmi.parsers) are the slave's set check: refuse, keep the old value
@@ -319,18 +332,41 @@ class SlaveLogic:
             self.log(f"{self.model}: {_interpreted_reason()}", self.STATUS.warning)
         self._start()
 
+    @guarded(None)
+    def terminate(self) -> None:
+        """fmi2Terminate / fmi3Terminate: the simulation has ended; later steps are refused
+        until Reset (FMI 3.0 §4.2.5; the FMI 2.0 shim refuses them too)."""
+        self._terminated = True
+
+    def _refuse(self, message: str) -> bool:
+        """Log a refused call (category :data:`REFUSED`: fmi2Error/fmi3Error, the instance
+        unchanged and usable); returns False."""
+        self.log(f"{self.model}: {message}", self.STATUS.error, REFUSED)
+        return False
+
     @guarded(False)
     def do_step(self, current_time: float, step_size: float) -> bool:
         """fmi2DoStep: advance by ``step_size`` [s] (a multiple of the parameter step_size)."""
-        clock = self._clock()
-        if clock is None:
-            self._fail(self._error
-                       or f"{self.CALLS['do_step']} before a successful initialisation")
-            return False
-        h, now = clock
         # A refused step changes nothing and the next valid step proceeds: it is logged with
         # the category REFUSED, which the native shim returns as fmi2Error without putting
         # the instance in error (the shim keeps the FMI error state, fmu_src/dablib_fmi_shim.c).
+        call = self.CALLS["do_step"]
+        if self._terminated:
+            return self._refuse(f"{call} after {self.CALLS['terminate']}: the simulation has "
+                                f"ended (call {self.CALLS['reset']} to start again)")
+        clock = self._clock()
+        if clock is None:
+            if self._error:
+                self._fail(self._error)
+                return False
+            # refused, not an error: a later initialisation proceeds (as FMI 2.0's shim does)
+            return self._refuse(f"{call} before a successful initialisation (call "
+                                f"{self.CALLS['exit_init']} first)")
+        h, now = clock
+        for name, value in (("currentCommunicationPoint", current_time),
+                            ("communicationStepSize", step_size)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                return self._refuse(f"{call}: {name} = {value!r} s must be a finite number")
         try:
             n = check_step(h, step_size, "communication step size")
             if n > MAX_STEPS:
@@ -338,18 +374,16 @@ class SlaveLogic:
                                  f"most {MAX_STEPS} steps of step_size = {h!r} s "
                                  f"({MAX_STEPS * h:.6g} s) per {self.CALLS['do_step']}")
         except ValueError as exc:
-            self.log(f"{self.model}: {exc}", self.STATUS.error, REFUSED)
-            return False
+            return self._refuse(str(exc))
         if abs(current_time - now) > 1e-9 * max(1.0, abs(current_time)):
-            self.log(f"{self.model}: communication point {current_time!r} s does not match the "
-                     f"FMU time {now!r} s", self.STATUS.error, REFUSED)
-            return False
+            return self._refuse(f"communication point {current_time!r} s does not match the "
+                                f"FMU time {now!r} s")
         self._advance(n)
         return True
 
     # ---- variable access: never raises (pythonfmu's own raises on a bad value reference) ----
-    @guarded(lambda kind, vrs: [0] * len(vrs))
-    def _get(self, kind: type, vrs: list[int]) -> list:
+    @guarded(lambda kind, vrs, conv=None: [0] * len(vrs))
+    def _get(self, kind: type, vrs: list[int], conv=None) -> list:
         out = []
         for vr in vrs:
             var = self.vars.get(vr)
@@ -357,7 +391,7 @@ class SlaveLogic:
                 self._fail(f"no {kind.__name__} variable has value reference {vr}")
                 out.append(0)
             else:
-                out.append(var.getter())
+                out.append(var.getter() if conv is None else conv(var.getter()))
         return out
 
     @guarded(None)
@@ -460,26 +494,64 @@ class SlaveLogic:
         return [i for i in list(_INSTANCES) if type(i) is cls]
 
     def _state_mismatch(self, doc: Any) -> str | None:
-        """Why ``doc`` (a decoded serialised state) is not a state of this FMU; None if it is."""
+        """Why ``doc`` (a decoded serialised state) is not a state of this FMU; None if it is.
+
+        Every field is checked (issue 19, class 5): the header, then each variable value's type
+        and range (what its setter accepts), the status fields, and each simulation array's
+        length, element type, finiteness and the ranges the kernel relies on
+        (:meth:`_simulation_mismatch`).  A forged state therefore never reaches a getter or the
+        kernel.  Never raises.
+        """
+        try:
+            return self._header_mismatch(doc) or self._values_mismatch(doc["state"])
+        except Exception as exc:  # noqa: BLE001 - a malformed document is refused, not raised
+            return f"a malformed state ({type(exc).__name__}: {exc})"
+
+    def _header_mismatch(self, doc: Any) -> str | None:
         if not isinstance(doc, dict) or doc.get("format") != STATE_FORMAT:
             tag = doc.get("format") if isinstance(doc, dict) else None
             return f"format tag {tag!r}, expected {STATE_FORMAT!r}"
+        if set(doc) != _STATE_FIELDS:
+            return f"the state has the fields {sorted(doc)}, expected {sorted(_STATE_FIELDS)}"
         for key, mine in (("model", self.model), ("guid", self._guid),
                           ("version", __version__)):
             if doc.get(key) != mine:
                 return (f"a state of {key} {doc.get(key)!r}, this FMU has {key} {mine!r}"
                         + (" (another FMU's state)" if key != "version" else ""))
-        state = doc.get("state")
+        return None
+
+    def _values_mismatch(self, state: Any) -> str | None:
         if not isinstance(state, dict) or not isinstance(state.get("values"), dict):
             return "the state has no variable values"
-        if set(state["values"]) != set(self._v):
+        values = state["values"]
+        if set(values) != set(self._v):
             return "the state's variables are not this FMU's variables"
-        return self._shape_mismatch(state)
+        for v in self.spec.variables:
+            why = _value_mismatch(v, values[v.name])
+            if why:
+                return f"variable {v.name}: {why}"
+        if not (state.get("error") is None or type(state.get("error")) is str):
+            return f"the error status {state.get('error')!r} is not a text or null"
+        if type(state.get("running")) is not bool:
+            return f"the running flag {state.get('running')!r} is not true or false"
+        extra = set(state) - {"values", "error", "running"}
+        if extra and extra != self._SIMULATION_FIELDS:
+            return (f"the simulation part has the fields {sorted(extra)}, expected "
+                    f"{sorted(self._SIMULATION_FIELDS)} or none")
+        return self._simulation_mismatch(state) if extra else None
 
-    def _shape_mismatch(self, state: dict) -> str | None:
-        """Why the simulation part of ``state`` has wrong array shapes; None if it fits."""
-        if "engine" not in state:
-            return None
+    #: The fields of :meth:`_simulation_state` (all present after initialisation, else none).
+    _SIMULATION_FIELDS: ClassVar[frozenset] = frozenset({"engine"})
+
+    def _simulation_mismatch(self, state: dict) -> str | None:
+        """Why the engine part of ``state`` does not fit this FMU's Engine; None if it does.
+
+        The five arrays of :meth:`Engine.get_state` (xc, ds, ist, u, f) with this block's
+        lengths; floats finite; ``ist`` integers: the step counter k in 0 .. 2^53, each noise
+        generator state in the generator's cycle (a state outside it never yields an accepted
+        pair: the kernel would loop forever), the source-table cursor 0 (FMU engines read no
+        table).
+        """
         arrays = state["engine"]
         want = _ENGINE_SHAPES.get(self.spec.block)
         if want is None:
@@ -488,18 +560,61 @@ class SlaveLogic:
         if not isinstance(arrays, list) or len(arrays) != len(want):
             return f"the engine state has not {len(want)} arrays"
         for i, (a, shape) in enumerate(zip(arrays, want)):
-            got = np.shape(np.asarray(a, dtype=np.float64))
-            if got != shape:
-                return f"engine state array {i} has the shape {got}, expected {shape}"
-        if self.spec.block == "DGen":
-            held = _ENGINE_SHAPES.get("DGen:held")
-            if held is None:
-                held = _ENGINE_SHAPES["DGen:held"] = np.shape(
-                    _reference_engine("DGen").outputs())
-            got = np.shape(np.asarray(state.get("held"), dtype=np.float64))
-            if got != held:
-                return f"DGen's held sample has the shape {got}, expected {held}"
+            why = _array_mismatch(a, shape[0], integer=i == _IST)
+            if why:
+                return f"engine state array {i} ({_ENGINE_ARRAYS[i]}): {why}"
+        ist = arrays[_IST]
+        if not 0 <= ist[K.I_STEP] <= _MAX_STEP_COUNT:
+            return f"the step counter k = {ist[K.I_STEP]} is outside 0..2^53"
+        for c in range(K.N_CH):
+            g = ist[K.GEN + c]
+            if not GEN_STATE_MIN <= g <= GEN_STATE_MAX:
+                return (f"noise generator state {c} = {g} is outside "
+                        f"{GEN_STATE_MIN}..{GEN_STATE_MAX}")
+        if ist[K.CURSOR] != 0:
+            return f"the source-table cursor {ist[K.CURSOR]} is not 0"
         return None
+
+
+def _value_mismatch(v: Var, value: Any) -> str | None:
+    """Why ``value`` cannot be the value of variable ``v`` in a state; None if it can: the
+    variable's type (Real: a float or int, Integer: an int in the 32-bit range, Boolean: a
+    bool), a parameter within its declared [min, max], any other Real finite."""
+    if v.type == "Boolean":
+        return None if type(value) is bool else f"{value!r} is not a Boolean"
+    if v.type == "Integer":
+        if type(value) is not int or not -(2**31) <= value < 2**31:
+            return f"{value!r} is not a 32-bit Integer"
+    elif type(value) not in (float, int):
+        return f"{value!r} is not a Real"
+    if v.causality == "parameter":
+        return None if _in_range(v, value) else f"{value!r} is outside {_range_text(v)}"
+    if v.type == "Real" and not math.isfinite(value):
+        return f"{value!r} is not finite"
+    return None
+
+
+def _array_mismatch(a: Any, length: int, *, integer: bool = False) -> str | None:
+    """Why ``a`` is not a list of ``length`` finite floats (``integer``: 64-bit integers)."""
+    if not isinstance(a, list) or len(a) != length:
+        n = len(a) if isinstance(a, list) else type(a).__name__
+        return f"{n} values, expected a list of {length}"
+    for j, x in enumerate(a):
+        if integer:
+            if type(x) is not int or not -(2**63) <= x < 2**63:
+                return f"element {j} = {x!r} is not a 64-bit integer"
+        elif type(x) not in (float, int) or not math.isfinite(x):
+            return f"element {j} = {x!r} is not a finite number"
+    return None
+
+
+#: The fields of a serialised state's header (SlaveLogic._get_fmu_state).
+_STATE_FIELDS = frozenset({"format", "model", "guid", "version", "state"})
+#: Engine.get_state's arrays, by position; the index of the integer one.
+_ENGINE_ARRAYS = ("xc", "ds", "ist", "u", "f")
+_IST = 2
+#: The largest step counter a state may hold: integers up to 2^53 are exact as floats.
+_MAX_STEP_COUNT = 2**53
 
 
 _ENGINE_SHAPES: dict[str, tuple] = {}
@@ -571,6 +686,16 @@ class DGenLogic:
         if state:
             state["held"] = self._held.tolist()
         return state
+
+    _SIMULATION_FIELDS = frozenset({"engine", "held"})
+
+    def _simulation_mismatch(self, state: dict) -> str | None:
+        """SlaveLogic's engine check, and the held sample: N_OUT finite floats."""
+        why = super()._simulation_mismatch(state)
+        if why is None:
+            why = _array_mismatch(state["held"], K.N_OUT)
+            why = why and f"DGen's held sample: {why}"
+        return why
 
     def _restore_simulation(self, state: dict) -> None:
         super()._restore_simulation(state)

@@ -14,10 +14,12 @@ breaks the flow/pressure algebraic loop (the role of Example IV's Memory block).
 
 from __future__ import annotations
 
+import math
 from operator import attrgetter
 from typing import Any
 
 from ..model.faults import N_FAULTS, FaultSchedule
+from ..model.noise import GEN_STATE_MAX, GEN_STATE_MIN
 from ..sim.engine import check_step
 from ..sim.example4 import PController, Tank, pipes
 from ..sim.process import ProcTran, fsel, proc_bv, proc_f7, proc_f16, proc_f18
@@ -188,6 +190,27 @@ class PlantSlave(FmuSlave):
     def _simulation_state(self) -> dict:
         """The plant model's state; empty before initialisation."""
         return {} if self._model is None else {"model": self._model.state()}
+
+    _SIMULATION_FIELDS = frozenset({"model"})
+
+    def _simulation_mismatch(self, state: dict) -> str | None:
+        """Why ``state["model"]`` is not a state of this plant model: [k, then each attribute
+        of :attr:`PlantModel.STATE`]; k an integer 0 .. 2^53, floats finite, a noise
+        generator state (``int``) in the generator's cycle."""
+        s = state["model"]
+        kinds = MODELS[self.model].STATE
+        if not isinstance(s, list) or len(s) != 1 + len(kinds):
+            return f"the plant model state is not a list of {1 + len(kinds)} values"
+        if type(s[0]) is not int or not 0 <= s[0] <= 2**53:
+            return f"the step counter k = {s[0]!r} is not an integer in 0..2^53"
+        for (name, kind), value in zip(kinds, s[1:]):
+            if kind is int and not (type(value) is int
+                                    and GEN_STATE_MIN <= value <= GEN_STATE_MAX):
+                return (f"{name} = {value!r} is not a noise generator state "
+                        f"{GEN_STATE_MIN}..{GEN_STATE_MAX}")
+            if kind is float and not (type(value) in (float, int) and math.isfinite(value)):
+                return f"{name} = {value!r} is not a finite number"
+        return None
 
     def _restore_simulation(self, state: dict) -> None:
         """Rebuild the plant model from :meth:`_simulation_state`."""

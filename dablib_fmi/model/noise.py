@@ -14,6 +14,8 @@ from ._jit import njit
 
 __all__ = [
     "NOISE_GAIN",
+    "GEN_STATE_MIN",
+    "GEN_STATE_MAX",
     "SINE_AMPLITUDE",
     "SINE_OMEGA",
     "seed_state",
@@ -35,6 +37,10 @@ SINE_AMPLITUDE = 0.0025
 SINE_OMEGA = 2.0 * math.pi * 50.0
 
 _MODULUS = 2147483647
+#: The generator's states: 1 .. 2^31 - 2 (its full cycle, blocks.md §3.3; :func:`seed_state`
+#: clamps into it).  0 and 2^31 - 1 are fixed points, from which no pair is ever accepted.
+GEN_STATE_MIN = 1
+GEN_STATE_MAX = _MODULUS - 1
 _UNIT = 4.6566128752457969e-10  # the double nearest 1/(2^31 - 1)
 
 

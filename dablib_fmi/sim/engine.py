@@ -237,8 +237,13 @@ class Engine:
                 self.u_held[j] = v
         if f is not None:
             fa = np.asarray(f, dtype=np.float64)
-            if fa.shape != (N_FAULTS,) or not np.all(np.isfinite(fa)):
-                raise ValueError("input f must be 19 finite fault values f[1]..f[19]")
+            if fa.shape != (N_FAULTS,):
+                raise ValueError(f"input f must be {N_FAULTS} fault values f[1]..f[{N_FAULTS}], "
+                                 f"got shape {fa.shape}")
+            bad = np.flatnonzero(~np.isfinite(fa))
+            if bad.size:
+                raise ValueError(f"input f[{bad[0] + 1}] must be finite, got "
+                                 f"{float(fa[bad[0]])!r}")
             self.f_ext[:] = fa
 
     def do_step(self, n_steps: int) -> None:

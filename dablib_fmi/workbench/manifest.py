@@ -413,8 +413,10 @@ def _direct_sink(prog) -> Callable | None:
 
 
 def _prepare_fmu(cfg: GenConfig, *, local: bool) -> tuple[GenConfig, dict]:
-    """Locate DGen.fmu (``--fmu``, else ./dist/DGen.fmu, else one built from the installed
-    sources on first use), check that it runs; returns the config with the path and its facts."""
+    """Locate DGen.fmu (``--fmu``, else one built from the installed sources on first use in
+    the user cache, :func:`dablib_fmi.fmi.host.default_fmu`; never a file of the working
+    directory that was not named), check that it runs; returns the config with the path and
+    its facts."""
     try:
         import fmpy  # noqa: F401
 
@@ -424,29 +426,20 @@ def _prepare_fmu(cfg: GenConfig, *, local: bool) -> tuple[GenConfig, dict]:
                          "pip install -e '.[fmu]', or use --engine core") from None
     if cfg.fmu_path:
         path = Path(cfg.fmu_path)
-        if not path.is_file():
-            raise ValueError(f"--fmu {str(path)!r} does not exist; build it with "
-                             "'dablib-fmi build' (writes dist/DGen.fmu) or use --engine core")
-    elif Path("dist/DGen.fmu").is_file():
-        path = Path("dist/DGen.fmu")  # what `dablib-fmi build` made here (as `dablib-fmi dgen`)
     else:
         try:
             path = host.default_fmu("DGen")
         except Exception as exc:  # noqa: BLE001 - any build failure means: not available
             raise ValueError(
-                f"DGen.fmu is not built and could not be built here ({exc}); run "
-                "'dablib-fmi build' and pass --fmu dist/DGen.fmu, or use --engine core"
+                f"DGen.fmu is not built and could not be built here ({exc}); build it with "
+                "'dablib-fmi build' and pass --fmu PATH, or use --engine core"
             ) from None
-    try:
-        info = host.fmu_info(path)
-    except Exception as exc:  # noqa: BLE001
-        raise ValueError(f"{str(path)!r} is not a readable FMU: {exc}") from None
-    if info["model_identifier"] != "DGen":
-        raise ValueError(f"{str(path)!r} is {info['model_identifier']}.fmu, not DGen.fmu")
+    host.check_fmu(path, "DGen", "--fmu")  # one line naming the file if it is not DGen.fmu
+    info = host.fmu_info(path)
     if local:
         try:  # a 1 s run: the FMU loads, accepts this package and warms the kernel cache
             host.run_dgen_fmu(0, "abrupt-small", 1.0, solver=cfg.solver,
-                                    step_size=cfg.step_size, fmu_path=path)
+                              step_size=cfg.step_size, fmu_path=path)
         except host.FmuError as exc:
             raise ValueError(f"DGen.fmu {str(path)!r} does not run: {exc}; rebuild it "
                              "('dablib-fmi build') or use --engine core") from None
