@@ -162,12 +162,14 @@ class FmuSession:
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._cb = cb
+        cwd = os.getcwd()
         try:
             self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
                                  modelIdentifier=md.coSimulation.modelIdentifier,
                                  instanceName=self.instance_name)
         except Exception as exc:  # noqa: BLE001 - the shared library does not load here
-            text = " ".join(str(exc).split())[:300]
+            os.chdir(cwd)  # fmpy changed into the library's folder and stays there on failure
+            text = " ".join(str(exc).replace(self._dir + os.sep, "").split())[:300]
             raise ValueError(f"FMU {str(self.path)!r}: its shared library does not load here "
                              f"({type(exc).__name__}: {text}); rebuild it with `dablib-fmi "
                              "build`") from None

@@ -530,14 +530,17 @@ class SlaveLogic:
             why = _value_mismatch(v, values[v.name])
             if why:
                 return f"variable {v.name}: {why}"
-        if not (state.get("error") is None or type(state.get("error")) is str):
-            return f"the error status {state.get('error')!r} is not a text or null"
+        if "error" not in state or not (state["error"] is None or type(state["error"]) is str):
+            return f"the error status {state.get('error', '(none)')!r} is not a text or null"
         if type(state.get("running")) is not bool:
             return f"the running flag {state.get('running')!r} is not true or false"
         extra = set(state) - {"values", "error", "running"}
         if extra and extra != self._SIMULATION_FIELDS:
             return (f"the simulation part has the fields {sorted(extra)}, expected "
                     f"{sorted(self._SIMULATION_FIELDS)} or none")
+        if state["running"] != bool(extra):  # initialised <=> a simulation to restore
+            return (f"the running flag is {state['running']} but the state "
+                    f"{'has' if extra else 'has no'} simulation part")
         return self._simulation_mismatch(state) if extra else None
 
     #: The fields of :meth:`_simulation_state` (all present after initialisation, else none).
