@@ -41,7 +41,7 @@ import numpy as np
 
 from ..model import COLD_START_S, kernel_cache_cold
 from ..model import kernel as K
-from ..model._jit import JIT, NUMBA_ERROR
+from ..model._jit import JIT, NUMBA_ERROR, cache_warning
 from ..model.faults import N_FAULTS, FaultSchedule
 from ..model.noise import GEN_STATE_MAX, GEN_STATE_MIN
 from ..sim.engine import Engine, check_step
@@ -170,6 +170,8 @@ class SlaveLogic:
             # fmi2OK it would be debug logging, shown only with loggingOn (§2.1.5)
             self.log(f"{self.model}: compiling the model kernel, first use on this machine, "
                      f"~{COLD_START_S} s", self.STATUS.warning)
+        if self.uses_kernel and cache_warning():  # an unwritable kernel cache folder
+            self.log(f"{self.model}: {cache_warning()}", self.STATUS.warning)
 
     # ---- variables ----
     def _variable(self, v: Var, getter, setter):

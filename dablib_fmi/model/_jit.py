@@ -5,6 +5,20 @@ Every kernel of dablib-fmi is plain Python written in the subset that numba's
 the kernels are compiled with ``cache=True`` and *without* fastmath, so that the
 compiled and the interpreted path give identical bits; otherwise the decorator is
 the identity and the same source runs in the interpreter (slowly).
+
+Two fallbacks keep a working install working (issue 21 item 4, issue 18 item 6):
+
+* The fast compile (:class:`Kernel`: subroutines linked as IR, one optimisation per entry
+  point) and the package-wide cache key use numba internals (a private cache locator
+  class, its list of locators, the JIT code library's private attributes, the compiler's
+  pass machinery).  If a numba release lacks any of them, :data:`FALLBACK` says which, and
+  :func:`njit` is stock ``numba.njit`` caching into the same digest-named folder
+  (:func:`cache_folder`, ``-stock`` appended): the same bits, a slower first compile.
+* A kernel cache folder that cannot be written (read-only, another owner, a file in the
+  way) is replaced, for this process, by a new private temporary folder seeded with what
+  the unwritable one holds (a warm read-only cache stays warm), with one RuntimeWarning
+  naming the folder and ``NUMBA_CACHE_DIR`` (:func:`cache_warning`).  Without any writable
+  folder the kernels compile uncached.
 """
 
 from __future__ import annotations
@@ -12,7 +26,8 @@ from __future__ import annotations
 import os
 import struct
 
-__all__ = ["JIT", "njit", "f2i", "i2f", "cache_folder", "kernel_cache_cold", "COLD_START_S"]
+__all__ = ["JIT", "njit", "f2i", "i2f", "cache_folder", "cache_warning", "kernel_cache_cold",
+           "COLD_START_S", "FALLBACK"]
 
 JIT = os.environ.get("DABLIB_FMI_JIT", "1") != "0"
 #: Why numba could not be imported (None if it was, or if DABLIB_FMI_JIT=0 switched it off).
@@ -61,18 +76,100 @@ def _cache_key() -> str:
     return h.hexdigest()[:20]
 
 
-def cache_folder() -> str | None:
-    """The folder numba caches the kernels in: ``$NUMBA_CACHE_DIR/<cache key>`` (default
-    ``$XDG_CACHE_HOME`` or ``~/.cache``, then ``dablib-fmi/numba/<cache key>``); a bundled copy
-    of the package (an FMU's) caches apart, since its machine code names its own modules.
-    None when nothing is compiled (no numba)."""
+def configured_cache_folder() -> str | None:
+    """The folder the kernels are cached in by configuration: ``$NUMBA_CACHE_DIR/<cache key>``
+    (default ``$XDG_CACHE_HOME`` or ``~/.cache``, then ``dablib-fmi/numba/<cache key>``); a
+    bundled copy of the package (an FMU's) caches apart, since its machine code names its own
+    modules; ``-stock`` appended under :data:`FALLBACK`.  None when nothing is compiled."""
     if not JIT:
         return None
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
         "dablib-fmi", "numba")
     sub = _DIGEST if _PKG_NAME == "dablib_fmi" else f"{_PKG_NAME}-{_DIGEST}"
-    return os.path.join(base, sub)
+    return os.path.join(base, sub + ("-stock" if FALLBACK else ""))
+
+
+#: configured folder -> (the folder used, whether it is writable); decided once per process.
+_USABLE: dict[str, tuple[str, bool]] = {}
+_WARNING: list[str] = []
+
+
+def cache_folder() -> str | None:
+    """The folder numba caches the kernels in: :func:`configured_cache_folder`, or, if that
+    cannot be written, a private temporary folder of this process (:func:`cache_warning`).
+    None when nothing is compiled (no numba)."""
+    want = configured_cache_folder()
+    if want is None:
+        return None
+    if want not in _USABLE:
+        _USABLE[want] = _usable(want)
+    return _USABLE[want][0]
+
+
+def _cacheable() -> bool:
+    """Whether compiled kernels can be cached at all (some folder is writable)."""
+    return cache_folder() is not None and _USABLE[configured_cache_folder()][1]
+
+
+def _writable(folder: str) -> bool:
+    """Whether numba can write into ``folder``: a file can be made there, or (if it does
+    not exist yet) in its nearest existing parent, which must be a folder (nothing is
+    created here)."""
+    import tempfile
+
+    probe = folder
+    while not os.path.lexists(probe):
+        parent = os.path.dirname(probe)
+        if parent == probe:
+            return False
+        probe = parent
+    if not os.path.isdir(probe):
+        return False  # a file in the way
+    if probe != folder:
+        return os.access(probe, os.W_OK | os.X_OK)
+    try:
+        tempfile.TemporaryFile(dir=folder).close()
+        return True
+    except OSError:
+        return False
+
+
+def _usable(want: str) -> tuple[str, bool]:
+    """(folder, cacheable) for the configured folder ``want``: itself if writable, else a
+    new temporary folder seeded with its content (one warning), else ``want`` uncached."""
+    import atexit
+    import shutil
+    import tempfile
+    import warnings
+
+    if _writable(want):
+        return want, True
+    try:
+        tmp = tempfile.mkdtemp(prefix="dablib-fmi-numba-")
+    except OSError as exc:
+        why = (f"no temporary folder either ({exc.strerror or exc}): the kernels compile "
+               "again in every process, uncached")
+        tmp = None
+    else:
+        atexit.register(shutil.rmtree, tmp, True)
+        if os.path.isdir(want):
+            try:  # a warm read-only cache stays warm: numba's files are keyed by content
+                shutil.copytree(want, tmp, dirs_exist_ok=True)
+            except (OSError, shutil.Error):
+                pass
+        why = (f"using the temporary cache {tmp} for this process (the kernels compile "
+               "again in each new process)")
+    _WARNING.append(f"dablib-fmi: the kernel cache folder {want} cannot be written; {why}; "
+                    "set NUMBA_CACHE_DIR to a writable folder")
+    warnings.warn_explicit(_WARNING[-1], RuntimeWarning, "dablib-fmi", 0)
+    return (tmp, True) if tmp else (want, False)
+
+
+def cache_warning() -> str | None:
+    """The warning of :func:`cache_folder` if the configured folder could not be written in
+    this process, else None."""
+    return _WARNING[-1] if _WARNING else None
 
 
 #: CPU seconds of the kernel's first use on an empty cache (``dablib-fmi dgen --t-stop 10``
@@ -92,10 +189,60 @@ def kernel_cache_cold() -> bool:
     if folder is None:
         return False
     tag = f"py{sys.version_info.major}{sys.version_info.minor}"
-    return not glob.glob(os.path.join(glob.escape(folder), f"kernel.*.{tag}.nbi"))
+    # stock numba (FALLBACK) puts the index files one folder down, per source folder
+    pattern = os.path.join("*", "") if FALLBACK else ""
+    return not glob.glob(os.path.join(glob.escape(folder), pattern + f"kernel.*.{tag}.nbi"))
 
 
+def _private_api() -> str | None:
+    """None if numba has every internal name :class:`Kernel` and the package cache locator
+    use, else the first one missing (then :func:`njit` is stock ``numba.njit``)."""
+    import importlib
+    import inspect
+
+    needed = {
+        "numba.core.caching": ("_SourceFileBackedLocatorMixin", "_CacheLocator",
+                               "FunctionCache._impl_class._locator_classes"),
+        "numba.core.compiler": ("CompilerBase", "DefaultPassBuilder.define_nopython_pipeline"),
+        "numba.core.compiler_machinery": ("register_pass", "LoweringPass"),
+        "numba.core.codegen": ("JITCodeLibrary._raise_if_finalized",
+                               "JITCodeLibrary._get_module_for_linking",
+                               "JITCodeLibrary._finalize_dynamic_globals",
+                               "JITCodeLibrary.finalize"),
+        "numba.core.typed_passes": ("AnnotateTypes",),
+        "numba.extending": ("overload",),
+    }
+    for module, names in needed.items():
+        try:
+            mod = importlib.import_module(module)
+        except ImportError:
+            return module
+        for dotted in names:
+            obj = mod
+            for part in dotted.split("."):
+                obj = getattr(obj, part, None)
+                if obj is None:
+                    return f"{module}.{dotted}"
+    params = inspect.signature(importlib.import_module("numba.extending").overload).parameters
+    for name in ("jit_options", "strict", "prefer_literal"):
+        if name not in params:
+            return f"numba.extending.overload({name}=...)"
+    from numba.core import caching
+
+    if not isinstance(caching.FunctionCache._impl_class._locator_classes, list):
+        return "numba.core.caching.FunctionCache._impl_class._locator_classes (a list)"
+    return None
+
+
+#: Why :func:`njit` is stock ``numba.njit`` (the numba internal that is missing), or None.
+FALLBACK: str | None = None
 if JIT:
+    FALLBACK = _private_api()
+    if FALLBACK is not None:
+        FALLBACK = (f"numba {numba.__version__} lacks {FALLBACK}: compiling with stock "
+                    "numba.njit (the same results, a slower first compile)")
+
+if JIT and FALLBACK is None:
     from numba.core import caching as _caching
 
     _DIGEST = _cache_key()
@@ -243,7 +390,10 @@ if JIT:
         def dispatcher(self):
             """The ``numba.njit`` dispatcher for calls from Python (created on first use)."""
             if self._dispatcher is None:
-                self._dispatcher = numba.njit(**self._options)(self.py_func)
+                options = self._options
+                if options.get("cache") and not _cacheable():
+                    options = dict(options, cache=False)  # no writable folder at all
+                self._dispatcher = numba.njit(**options)(self.py_func)
             return self._dispatcher
 
         def __call__(self, *args, **kwargs):
@@ -277,6 +427,38 @@ if JIT:
         if args:
             raise TypeError("njit: no signatures (compiled per argument type on use)")
         return lambda f: Kernel(f, kwargs, specialise)
+
+elif JIT:  # FALLBACK: stock numba.njit, cached in the digest-named folder
+    _DIGEST = _cache_key()
+
+    def njit(*args, specialise: bool = False, **kwargs):
+        """Stock ``numba.njit`` with ``cache=True`` and strict IEEE semantics (:data:`FALLBACK`):
+        each function gets its own dispatcher; the cache goes to :func:`cache_folder` (numba's
+        ``config.CACHE_DIR``, set while the dispatcher is made).  ``specialise`` is ignored."""
+        kwargs.setdefault("cache", True)
+        kwargs["fastmath"] = False
+        kwargs.setdefault("error_model", "numpy")
+
+        def decorate(fn):
+            options = kwargs
+            if not options["cache"] or not _cacheable():
+                return numba.njit(**dict(options, cache=False))(fn)
+            from numba.core import config
+
+            before = config.CACHE_DIR
+            config.CACHE_DIR = cache_folder()
+            try:
+                return numba.njit(**options)(fn)
+            finally:
+                config.CACHE_DIR = before
+
+        if args and callable(args[0]) and len(args) == 1:
+            return decorate(args[0])
+        if args:
+            raise TypeError("njit: no signatures (compiled per argument type on use)")
+        return decorate
+
+if JIT:
 
     def _bitcast(source, result):
         """An intrinsic that reinterprets the 64 bits of a ``source`` value (numba type, e.g.
