@@ -106,7 +106,7 @@ cold = _jit.kernel_cache_cold()
 from dablib_fmi import dgen
 d = dgen(13, "incipient", float(sys.argv[3])).data
 print(json.dumps({"fallback": _jit.FALLBACK, "folder": _jit.cache_folder(), "cold": cold,
-                  "kernel": type(_jit.njit(lambda x: x)).__name__,
+                  "kernel": type(_jit.njit(cache=False)(lambda x: x)).__name__,
                   "data": {c: d[c].tolist() for c in d.dtype.names}}))
 """
 

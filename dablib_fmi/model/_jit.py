@@ -441,7 +441,9 @@ elif JIT:  # FALLBACK: stock numba.njit, cached in the digest-named folder
 
         def decorate(fn):
             options = kwargs
-            if not options["cache"] or not _cacheable():
+            src = os.path.abspath(getattr(fn.__code__, "co_filename", ""))
+            if not (options["cache"] and src.startswith(_PKG_DIR + os.sep) and _cacheable()):
+                # as the package locator: only this package's functions are cached
                 return numba.njit(**dict(options, cache=False))(fn)
             from numba.core import config
 
