@@ -18,8 +18,13 @@ Prints (all measured in this run):
   mappings, and ``--instances-cycles`` instantiate/initialise/step/free cycles on one
   extracted FMU; both after a warm-up of 50 cycles (first imports, caches, the kept instance).
 
+* the cost of verifying the user-cache copy of the FMU's bundled sources at the first use in
+  a process (issue 19, class 6: ``dablib_fmi_boot._verified``, one read and SHA-256 of the
+  copy), median of repeated calls on the warm file cache, against the first instance's time.
+
     python benchmarks/bench_fmu.py --only-memory [--cycles 400] [--instance-cycles 2000]
     python benchmarks/bench_fmu.py --only-drift (the drift figures alone)
+    python benchmarks/bench_fmu.py --only-verify (the verification cost alone)
 """
 
 from __future__ import annotations
@@ -187,8 +192,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only-drift", action="store_true", help="only the memory drift figures")
     ap.add_argument("--only-memory", action="store_true",
                     help="instantiate times, memory per instance and drift (no scenario)")
+    ap.add_argument("--only-verify", action="store_true",
+                    help="the cost of verifying the cached sources at first use")
     args = ap.parse_args(argv)
     fmu = _fmu(args.fmu)
+    if args.only_verify:
+        print_verify(fmu)
+        return 0
     if args.only_drift or args.only_memory:
         if args.only_memory:
             print_memory(fmu, args.instances)
@@ -209,8 +219,38 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  FMU/core time ratio:             {t_fmu / t_core:8.3f}")
     print(f"  outputs bit-identical:           {same}")
     print_memory(fmu, args.instances)
+    print_verify(fmu)
     print_drift(fmu, args.cycles, args.instance_cycles)
     return 0
+
+
+def print_verify(fmu: Path, repeats: int = 200) -> None:
+    """Print the time of the per-process check of the user-cache copy of the FMU's sources
+    (``dablib_fmi_boot._verified``) and the first instance's time in a fresh process."""
+    import zipfile
+
+    p = probe(fmu, 1)  # a fresh process: materialises (or verifies) the copy
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu_src"))
+    try:
+        import dablib_fmi_boot as boot
+    finally:
+        sys.path.pop(0)
+    digest = json.loads(zipfile.ZipFile(fmu).read("resources/dablib_fmi_build.json"))["digest"]
+    target = str(Path(boot.cache_root()) / digest)
+    pkg = Path(target) / f"{boot.BUNDLE_PREFIX}{digest}"
+    files = [f for f in pkg.rglob("*.py") if "__pycache__" not in f.parts]
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        assert boot._verified(target, digest)
+        times.append(time.perf_counter() - t)
+    med = float(np.median(times))
+    print(f"verification of the cached sources ({len(files)} files, "
+          f"{sum(f.stat().st_size for f in files) / 1024:.0f} KiB), once per process:")
+    print(f"  median of {repeats} calls (warm file cache): {med * 1e3:.2f} ms "
+          f"(min {min(times) * 1e3:.2f}, max {max(times) * 1e3:.2f} ms)")
+    print(f"  first instance to the end of its first 1 s step: {p['times'][0]:.3f} s; "
+          f"the check is {100 * med / p['times'][0]:.2f} % of it")
 
 
 def print_memory(fmu: Path, instances: int) -> None:
