@@ -55,8 +55,7 @@ def fmu_available() -> str | None:
 
         from dablib_fmi.fmi.host import default_fmu
 
-        if not Path("dist/DGen.fmu").is_file():
-            default_fmu("DGen")
+        default_fmu("DGen")  # what `benchmark --engine fmu` runs (never ./dist unless named)
     except Exception as exc:  # noqa: BLE001
         return str(exc)
     return None
