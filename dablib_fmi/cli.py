@@ -35,11 +35,25 @@ def _dgen(args: argparse.Namespace) -> int:
     out = check_output_file(args.out, "--out")  # writable, before the simulation
     fmu = None
     if args.engine == "fmu":
-        from .fmi.host import check_fmu, default_fmu
+        try:
+            import fmpy  # noqa: F401
 
+            from .fmi.host import check_fmu, default_fmu
+        except ImportError as exc:
+            raise ValueError(f"--engine fmu needs FMPy and pythonfmu ({exc}); install them "
+                             "with pip install -e '.[fmu]', or use --engine core") from None
         # only an FMU the user named, or the one dablib-fmi builds in its user cache
         # (fmi.host.fmu_cache_dir): never a file that happens to lie in the working directory
-        fmu = args.fmu if args.fmu is not None else default_fmu("DGen")
+        if args.fmu is None:
+            try:
+                fmu = default_fmu("DGen")
+            except Exception as exc:  # noqa: BLE001 - any build failure means: not available
+                why = " ".join(str(exc).split())[:300]  # one line
+                raise ValueError(f"DGen.fmu could not be built here ({why}); build it with "
+                                 "`dablib-fmi build` and pass --fmu PATH, or use --engine "
+                                 "core") from None
+        else:
+            fmu = args.fmu
         check_fmu(fmu, "DGen", "--fmu")  # one line naming the file if it is not DGen.fmu
     elif args.fmu is not None:
         raise ValueError("--fmu goes with --engine fmu")

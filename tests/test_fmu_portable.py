@@ -385,7 +385,7 @@ def _blob(fmus, name: str) -> bytes:
     ("other GUID", "a state of guid '{00000000-0000-0000-0000-000000000000}'"),
     ("other version", "a state of version '0.0.1', this FMU has version"),
     ("other tag", "format tag 'something else'"),
-    ("shape", "engine state array 0 has the shape"),
+    ("shape", "engine state array 0 (xc): 5 values, expected a list of 6"),
 ])
 def test_deserialize_refuses_states_of_others(fmus, case, message):
     target = "ExtAct" if case == "ACT into ExtAct" else "ACT"

@@ -430,8 +430,9 @@ def _prepare_fmu(cfg: GenConfig, *, local: bool) -> tuple[GenConfig, dict]:
         try:
             path = host.default_fmu("DGen")
         except Exception as exc:  # noqa: BLE001 - any build failure means: not available
+            why = " ".join(str(exc).split())[:300]  # one line
             raise ValueError(
-                f"DGen.fmu is not built and could not be built here ({exc}); build it with "
+                f"DGen.fmu is not built and could not be built here ({why}); build it with "
                 "'dablib-fmi build' and pass --fmu PATH, or use --engine core"
             ) from None
     host.check_fmu(path, "DGen", "--fmu")  # one line naming the file if it is not DGen.fmu
