@@ -7,8 +7,11 @@
  *
  * 1. Status: the Python slave cannot return fmi2Error through pythonfmu (only OK, Discard
  *    from a failed step, or Fatal from an exception).  The slave therefore logs its errors
- *    with status fmi2Error; the shim watches the log of each call and returns the worst
- *    status logged (so bad parameters give fmi2Error at fmi2ExitInitializationMode).
+ *    with status fmi2Error; the shim returns fmi2Error from a call during which an error was
+ *    logged (so bad parameters give fmi2Error at fmi2ExitInitializationMode).  A message
+ *    logged with status fmi2Warning (the compile notice, "numba is missing") is a notice: it
+ *    reaches the host's logger, but the call's status stays what the call achieved (fmi2OK):
+ *    hosts such as Reference-FMUs' fmusim stop on any status worse than fmi2OK.
  * 2. Logging: errors and warnings always reach the host's logger (pythonfmu drops all
  *    messages unless logging is on); '%' in messages is escaped for printf-style loggers;
  *    a Python exception becomes one line, a missing module names the pip command.
@@ -19,22 +22,19 @@
  *    t = ...: <first error>; call fmi2Reset" until fmi2Reset or a successful fmi2SetFMUstate.
  *    fmi2DoStep is refused before initialisation and after fmi2Terminate.  After a Python
  *    exception (fmi2Fatal) pythonfmu has already released its instance: the shim refuses
- *    everything but fmi2FreeInstance and does not free it a second time.
- * 4. libpython: a native (non-Python) host has no Python; the wrapper needs libpython's
- *    symbols in the global scope.  Found, in this order (no path of the build machine): a
- *    Python already in the process; $DABLIB_FMI_LIBPYTHON; a libpython loaded privately in
- *    the process; the `python3` on PATH, asked for its libpython, home and (for a venv) its
- *    sys.path.  PYTHONHOME is set to match unless the host set it (an embedded interpreter
- *    otherwise takes the standard library of whichever python3 comes first on PATH).
+ *    everything but fmi2FreeInstance and does not free it a second time.  An instance the
+ *    host frees twice (or never had) is ignored, not freed again; a GUID that is not this
+ *    FMU's is refused at fmi2Instantiate (pythonfmu never compares it).
+ * 4. libpython: a native (non-Python) host has no Python; the wrapper needs it.  Found by the
+ *    code both shims share (dablib_fmi_shim_common.h, 1.), before pythonfmu is loaded.
  * 5. Resource location: pythonfmu only replaces "%20" and strips "file://", so a folder with
  *    '%' or a non-ASCII letter gave it a path that does not exist, and its loader then called
  *    a NULL class (the segfault in fmi2Instantiate).  The shim decodes the file URI itself
- *    (RFC 3986 / RFC 8089 percent-decoding) and passes a plain path; a path that pythonfmu or
- *    an embedded interpreter in the C locale would still mangle (a literal "%20", a byte
- *    outside ASCII such as a UTF-8 letter) is passed as /proc/self/fd/N of the open folder.
- * 6. One wrapper per process: pythonfmu's library has STB_GNU_UNIQUE symbols, so dlclose
- *    never unmaps it, and every FMU unpacked to a new folder left one more copy mapped.  The
- *    shim reuses a copy already loaded in the process when its GNU build-id is the same.
+ *    (dablib_fmi_shim_common.h, 2.) and passes a path pythonfmu cannot mangle.
+ * 6. One wrapper per process: on Linux pythonfmu's library has STB_GNU_UNIQUE symbols, so
+ *    dlclose never unmaps it, and every FMU unpacked to a new folder left one more copy
+ *    mapped.  The shim reuses a copy already loaded in the process when its GNU build-id is
+ *    the same (plat_open_wrapper).
  * 7. Shutdown order: at process exit pythonfmu destroys its static PyState (an exit handler)
  *    before its library destructor assigns to it again, a use-after-free that corrupts the
  *    heap (in a native host, whose embedded interpreter is finalised there, the process then
@@ -49,26 +49,13 @@
  *    them; fmi2Instantiate with the same GUID and resource location takes one back.  They are
  *    released when the host unloads the FMU.
  */
-#define _GNU_SOURCE
-#include <dlfcn.h>
-#include <elf.h>
-#include <errno.h>
-#include <fcntl.h>
-#include <link.h>
+#include "dablib_fmi_shim_common.h" /* 4. and 5. above; the platform part */
+
 #include <math.h>
 #include <pthread.h>
-#include <spawn.h>
 #include <stdarg.h>
 #include <stddef.h>
-#include <stdint.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-#include <sys/stat.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
-#define INNER_NAME "libpythonfmu-export.so"
 #define REFUSED_CATEGORY "dablibRefused" /* the slave's category for a refused call */
 
 typedef void *fmi2Component;
@@ -97,9 +84,6 @@ typedef struct {
     fmi2ComponentEnvironment componentEnvironment;
 } fmi2CallbackFunctions;
 
-#define EXPORT __attribute__((visibility("default")))
-
-#include "dablib_fmi_shim_common.h" /* 4. and 5. below */
 
 /* ---- the inner (stock pythonfmu) library ---- */
 typedef fmi2Component (*Instantiate_t)(fmi2String, fmi2Type, fmi2String, fmi2String,
@@ -142,9 +126,9 @@ static pthread_once_t in_once = PTHREAD_ONCE_INIT;
 
 #define BIND(name)                                                                     \
     do {                                                                               \
-        *(void **)(&in.name) = dlsym(in.lib, "fmi2" #name);                           \
+        *(void **)(&in.name) = plat_sym(in.lib, "fmi2" #name);                           \
         if (!in.name) {                                                                \
-            snprintf(in.error, sizeof in.error, "%s has no fmi2" #name, INNER_NAME);   \
+            snprintf(in.error, sizeof in.error, "%s has no fmi2" #name, PLAT_WRAPPER);   \
             return;                                                                    \
         }                                                                              \
     } while (0)
@@ -154,97 +138,16 @@ static void release_python_state(void)
     if (in.finalizePython) in.finalizePython();
 }
 
-/* ---- one copy of the wrapper per process (6. above) ---- */
-static size_t build_id_of_phdrs(const ElfW(Phdr) *ph, size_t nph, uintptr_t base,
-                                const unsigned char *file, size_t flen, unsigned char *out)
-{
-    for (size_t i = 0; i < nph; ++i) {
-        if (ph[i].p_type != PT_NOTE) continue;
-        const unsigned char *p, *end;
-        if (file) {
-            if (ph[i].p_offset + ph[i].p_filesz > flen) continue;
-            p = file + ph[i].p_offset;
-        } else {
-            p = (const unsigned char *)(base + ph[i].p_vaddr);
-        }
-        end = p + ph[i].p_filesz;
-        while (p + sizeof(ElfW(Nhdr)) <= end) {
-            const ElfW(Nhdr) *nh = (const ElfW(Nhdr) *)p;
-            const unsigned char *name = p + sizeof *nh;
-            const unsigned char *desc = name + ((nh->n_namesz + 3) & ~3u);
-            if (desc + nh->n_descsz > end) break;
-            if (nh->n_type == NT_GNU_BUILD_ID && nh->n_namesz == 4 &&
-                memcmp(name, "GNU", 4) == 0 && nh->n_descsz <= 64) {
-                memcpy(out, desc, nh->n_descsz);
-                return nh->n_descsz;
-            }
-            p = desc + ((nh->n_descsz + 3) & ~3u);
-        }
-    }
-    return 0;
-}
-
-static size_t build_id_of_file(const char *path, unsigned char *out)
-{
-    FILE *fh = fopen(path, "rb");
-    if (!fh) return 0;
-    static unsigned char buf[65536]; /* headers and notes are at the start of the file */
-    size_t n = fread(buf, 1, sizeof buf, fh);
-    fclose(fh);
-    const ElfW(Ehdr) *eh = (const ElfW(Ehdr) *)buf;
-    if (n < sizeof *eh || memcmp(eh->e_ident, ELFMAG, SELFMAG) != 0 ||
-        eh->e_phoff + (size_t)eh->e_phnum * sizeof(ElfW(Phdr)) > n)
-        return 0;
-    return build_id_of_phdrs((const ElfW(Phdr) *)(buf + eh->e_phoff), eh->e_phnum, 0, buf, n,
-                             out);
-}
-
-struct same_inner { unsigned char id[64]; size_t len; char name[4096]; };
-static int find_same_inner(struct dl_phdr_info *info, size_t size, void *data)
-{
-    (void)size;
-    struct same_inner *w = data;
-    size_t ln = strlen(info->dlpi_name), lb = strlen("/" INNER_NAME);
-    if (ln < lb || strcmp(info->dlpi_name + ln - lb, "/" INNER_NAME) != 0) return 0;
-    unsigned char id[64];
-    size_t len = build_id_of_phdrs(info->dlpi_phdr, info->dlpi_phnum, info->dlpi_addr, NULL, 0,
-                                   id);
-    if (len == w->len && memcmp(id, w->id, len) == 0) {
-        snprintf(w->name, sizeof w->name, "%s", info->dlpi_name);
-        return 1;
-    }
-    return 0;
-}
-
 static void load_inner(void)
 {
-    Dl_info info;
-    char path[4096];
     find_libpython();
     if (libpy.error[0]) {
         snprintf(in.error, sizeof in.error, "%s", libpy.error);
         return;
     }
-    if (!dladdr((void *)&load_inner, &info) || !info.dli_fname) {
-        snprintf(in.error, sizeof in.error, "cannot locate the FMU's binary folder");
-        return;
-    }
-    snprintf(path, sizeof path, "%s", info.dli_fname);
-    char *slash = strrchr(path, '/');
-    if (slash) slash[1] = '\0'; else path[0] = '\0';
-    strncat(path, INNER_NAME, sizeof path - strlen(path) - 1);
-    struct same_inner w = {{0}, 0, {0}};
-    w.len = build_id_of_file(path, w.id);
     int reused = 0;
-    if (w.len && dl_iterate_phdr(find_same_inner, &w) && w.name[0]) {
-        in.lib = dlopen(w.name, RTLD_NOW | RTLD_NOLOAD);
-        reused = in.lib != NULL;
-    }
-    if (!in.lib) in.lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!in.lib) {
-        snprintf(in.error, sizeof in.error, "cannot load %s (%s)", path, dlerror());
-        return;
-    }
+    in.lib = plat_open_wrapper(PLAT_WRAPPER, &reused, in.error, sizeof in.error);
+    if (!in.lib) return;
     BIND(Instantiate); BIND(FreeInstance); BIND(SetDebugLogging); BIND(SetupExperiment);
     BIND(EnterInitializationMode); BIND(ExitInitializationMode); BIND(Terminate); BIND(Reset);
     BIND(GetReal); BIND(GetInteger); BIND(GetBoolean); BIND(GetString);
@@ -252,9 +155,9 @@ static void load_inner(void)
     BIND(GetFMUstate); BIND(SetFMUstate); BIND(FreeFMUstate); BIND(SerializedFMUstateSize);
     BIND(SerializeFMUstate); BIND(DeSerializeFMUstate); BIND(DoStep);
     BIND(GetRealStatus); BIND(GetBooleanStatus);
-    *(void **)(&in.finalizePython) = dlsym(in.lib, "finalizePythonInterpreter");
-    if (!reused && in.finalizePython) { /* see 7. above */
-        dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+    *(void **)(&in.finalizePython) = plat_sym(in.lib, "finalizePythonInterpreter");
+    if (PLAT_CALL_PYTHON_AT_UNLOAD && !reused && in.finalizePython) { /* see 7. above */
+        plat_pin_self();
         atexit(release_python_state);
     }
 }
@@ -267,7 +170,7 @@ typedef struct {
     fmi2CallbackFunctions mine; /* given to the inner wrapper: our logger */
     char *name;
     int logging;       /* the host asked for debug logging */
-    int resources_fd;  /* an open resources folder passed as /proc/self/fd/N, or -1 */
+    plat_res res;      /* what the resources path for the wrapper holds open */
     fmi2Status worst;  /* worst status the inner wrapper logged during the current call */
     int refused;       /* the slave refused the current call (state unchanged) */
     char *call_error;  /* first non-refusal error message of the current call */
@@ -277,12 +180,46 @@ typedef struct {
     double error_t;
     int dead;          /* the inner wrapper failed fatally: never call it again */
     char *key;         /* GUID and fmuResourceLocation it was instantiated with */
+    int live;          /* handed to the host and not yet freed by it */
 } Shim;
 
 /* Freed instances kept for the next fmi2Instantiate of the same FMU (8. below). */
 #define POOL_SIZE 4
 static Shim *pool[POOL_SIZE];
 static pthread_mutex_t pool_lock = PTHREAD_MUTEX_INITIALIZER;
+
+/* The instances the host holds: a call with any other pointer (one it freed already, twice
+ * freed, never had) is refused without touching it (3. above). */
+#define MAX_LIVE 4096
+static Shim *live[MAX_LIVE];
+static size_t n_live;
+
+static int set_live(Shim *s, int on)
+{
+    int ok = 0;
+    pthread_mutex_lock(&pool_lock);
+    size_t i = 0;
+    while (i < n_live && live[i] != s) ++i;
+    if (on && i == n_live && n_live < MAX_LIVE) {
+        live[n_live++] = s;
+        ok = 1;
+    } else if (!on && i < n_live) {
+        live[i] = live[--n_live];
+        ok = 1;
+    }
+    pthread_mutex_unlock(&pool_lock);
+    return ok;
+}
+
+static int is_live(const Shim *s)
+{
+    pthread_mutex_lock(&pool_lock);
+    size_t i = 0;
+    while (i < n_live && live[i] != s) ++i;
+    int found = i < n_live;
+    pthread_mutex_unlock(&pool_lock);
+    return found;
+}
 
 static void forward(const fmi2CallbackFunctions *cb, fmi2String name, fmi2Status status,
                     fmi2String category, const char *message)
@@ -317,13 +254,25 @@ static char *explain_fatal(const char *message)
     memcpy(mod, m, len);
     mod[len] = '\0';
     const char *pip = strcmp(mod, "dablib_fmi") == 0 ? "dablib-fmi" : mod;
-    const char *py = libpy.python3[0] ? libpy.python3 : "python3";
-    size_t n = strlen(mod) + strlen(pip) + strlen(py) + strlen(libpy.python) + 256;
+    char cmd[4400];
+    pip_command(cmd, sizeof cmd, pip);
+    size_t n = strlen(mod) + strlen(cmd) + strlen(libpy.python) + strlen(libpy.note) + 256;
     char *out = malloc(n);
     if (out)
         snprintf(out, n, "the host's Python lacks the package %s (No module named '%s'): "
-                 "install it with `%s -m pip install %s` (Python used: %s)", pip, mod, py, pip,
-                 libpy.python[0] ? libpy.python : "unknown");
+                 "install it with `%s` (Python used: %s)%s%s", pip, mod, cmd,
+                 libpy.python[0] ? libpy.python : "unknown", libpy.note[0] ? "; " : "",
+                 libpy.note);
+    return out;
+}
+
+/* a message that names a pip command: with the note on a python on PATH not used */
+static char *with_note(const char *message)
+{
+    if (!libpy.note[0] || !strstr(message, "pip install")) return NULL;
+    size_t n = strlen(message) + strlen(libpy.note) + 8;
+    char *out = malloc(n);
+    if (out) snprintf(out, n, "%s; %s", message, libpy.note);
     return out;
 }
 
@@ -339,8 +288,10 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
         category = "logStatusError";
         s->refused = 1;
     }
-    if (status > s->worst && status != fmi2Pending) s->worst = status;
+    /* an error decides the call's status; a warning is a notice (1. above) */
+    if (status >= fmi2Error && status != fmi2Pending && status > s->worst) s->worst = status;
     char *better = status == fmi2Fatal ? explain_fatal(message) : NULL;
+    if (!better) better = with_note(message);
     if (better) message = better;
     if (!refusal && status >= fmi2Error && status != fmi2Pending && !s->call_error)
         s->call_error = strdup(message);
@@ -400,7 +351,7 @@ static fmi2Status finish(Shim *s, fmi2Status status)
     return status;
 }
 
-#define SHIM(c) Shim *s = (Shim *)(c); if (!s) return fmi2Error;                         \
+#define SHIM(c) Shim *s = (Shim *)(c); if (!s || !is_live(s)) return fmi2Error;         \
     if (s->dead || s->error) return refuse_in_error(s);                                  \
     begin(s)
 #define FWD(call) return finish(s, in.call)
@@ -410,7 +361,7 @@ EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
 
 static void free_shim(Shim *s)
 {
-    if (s->resources_fd >= 0) close(s->resources_fd);
+    plat_res_close(&s->res);
     free(s->key);
     free(s->call_error);
     free(s->error);
@@ -459,19 +410,28 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
         s->phase = INSTANTIATED;
         s->start = s->t = 0.0;
         if (loggingOn && libpy.python[0]) forward(&s->host, name, fmi2OK, "logAll", libpy.python);
+        set_live(s, 1);
         return s;
     }
     char why[8800];
-    int fd;
-    char *path = wrapper_path(resources, 1, "fmuResourceLocation", &fd, why, sizeof why);
+    plat_res res;
+    char *folder;
+    char *path = wrapper_path(resources, 1, "fmuResourceLocation", &res, &folder, why,
+                              sizeof why);
+    if (path && !check_token(folder, "guid", guid, "GUID", why, sizeof why)) {
+        free(path);
+        path = NULL;
+        plat_res_close(&res);
+    }
+    free(folder);
     if (!path) {
         forward(&tmp.host, name, fmi2Error, "logStatusError", why);
         free(key);
         return NULL;
     }
     s = calloc(1, sizeof *s);
-    if (!s) { if (fd >= 0) close(fd); free(path); free(key); return NULL; }
-    s->resources_fd = fd;
+    if (!s) { plat_res_close(&res); free(path); free(key); return NULL; }
+    s->res = res;
     s->key = key;
     if (cb) s->host = *cb;
     s->name = strdup(name);
@@ -487,13 +447,14 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
         free_shim(s);
         return NULL;
     }
+    set_live(s, 1);
     return s;
 }
 
 EXPORT void fmi2FreeInstance(fmi2Component c)
 {
     Shim *s = (Shim *)c;
-    if (!s) return;
+    if (!s || !set_live(s, 0)) return; /* freed already, or never ours: 3. above */
     if (s->dead) { /* a dead one was already released by pythonfmu */
         free_shim(s);
         return;
@@ -523,12 +484,13 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
 __attribute__((destructor)) static void drain_pool(void)
 {
     int (*running)(void);
-    *(void **)(&running) = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    *(void **)(&running) = in.lib ? plat_py_sym("Py_IsInitialized") : NULL;
     for (int i = 0; i < POOL_SIZE; ++i) {
         Shim *s = pool[i];
         pool[i] = NULL;
         if (!s) continue;
-        if (running && running() && in.FreeInstance) in.FreeInstance(s->inner);
+        if (PLAT_CALL_PYTHON_AT_UNLOAD && running && running() && in.FreeInstance)
+            in.FreeInstance(s->inner);
         free_shim(s);
     }
 }
@@ -538,7 +500,7 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
 {
     (void)n; (void)categories;
     Shim *s = (Shim *)c;
-    if (!s) return fmi2Error;
+    if (!s || !is_live(s)) return fmi2Error;
     s->logging = on;
     return fmi2OK;
 }
@@ -594,7 +556,7 @@ EXPORT fmi2Status fmi2Terminate(fmi2Component c)
 EXPORT fmi2Status fmi2Reset(fmi2Component c)
 {
     Shim *s = (Shim *)c;
-    if (!s) return fmi2Error;
+    if (!s || !is_live(s)) return fmi2Error;
     if (s->dead) return refuse_in_error(s);
     begin(s);
     fmi2Status st = finish(s, in.Reset(s->inner));
@@ -627,7 +589,7 @@ EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st)
 EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st)
 {
     Shim *s = (Shim *)c;
-    if (!s) return fmi2Error;
+    if (!s || !is_live(s)) return fmi2Error;
     if (s->dead) return refuse_in_error(s);
     begin(s);
     fmi2Status r = finish(s, in.SetFMUstate(s->inner, st));
@@ -643,7 +605,7 @@ EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st)
 EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st)
 {
     Shim *s = (Shim *)c;
-    if (!s) return fmi2Error;
+    if (!s || !is_live(s)) return fmi2Error;
     if (s->dead) return refuse_in_error(s);
     begin(s);
     FWD(FreeFMUstate(s->inner, st));
@@ -703,7 +665,7 @@ EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, 
 static fmi2Status unsupported(fmi2Component c, const char *what)
 {
     Shim *s = (Shim *)c;
-    if (s) shim_log(s, fmi2Error, what);
+    if (s && is_live(s)) shim_log(s, fmi2Error, what);
     return fmi2Error;
 }
 

@@ -60,6 +60,8 @@ FMU_NAMES = tuple(FMUS)
 SHIM_SOURCE = "dablib_fmi_shim.c"
 #: The C code both shims include (libpython discovery, the resource path).
 SHIM_HEADER = "dablib_fmi_shim_common.h"
+#: Its platform parts (POSIX, Win32): every header a shim may include.
+SHIM_HEADERS = (SHIM_HEADER, "dablib_fmi_shim_posix.h", "dablib_fmi_shim_win32.h")
 BOOT_SOURCE = "dablib_fmi_boot.py"
 
 
@@ -369,8 +371,9 @@ def _source_uuid(spec: FmuSpec, flavour: Flavour, members: dict[str, bytes]) -> 
     """GUID / instantiationToken from the FMU's sources: identical sources, identical id."""
     h = hashlib.sha256()
     h.update(flavour.model_description(spec, "{GUID}"))
-    for name in (flavour.shim, SHIM_HEADER):
-        h.update((FMU_SRC / name).read_bytes())
+    for name in (flavour.shim, *SHIM_HEADERS):
+        path = FMU_SRC / name
+        h.update(path.read_bytes() if path.exists() else b"")
     for name in sorted(members):
         if name.startswith(("resources/", "documentation/")):
             h.update(name.encode() + b"\0" + members[name])

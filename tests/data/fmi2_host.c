@@ -16,6 +16,9 @@
  * fmi2Reset followed by a new initialisation.  Each action prints "ACTION -> STATUS [y]"
  * (after "init -> STATUS" of fmi2ExitInitializationMode); the exit code is then 0.
  * FMI2_HOST_LOGGING=1 instantiates with loggingOn; FMI2_HOST_URI overrides the URI.
+ * The GUID passed is that of DIR/modelDescription.xml unless FMI2_HOST_GUID overrides it.
+ * HOST_STRICT=1 fails on any status other than fmi2OK, as Reference-FMUs' fmusim does
+ * (otherwise fmi2Warning passes); HOST_FREE_TWICE=1 calls fmi2FreeInstance twice at the end.
  */
 #include <dlfcn.h>
 #include <stdarg.h>
@@ -45,7 +48,8 @@ static void logger(void *env, const char *name, int status, const char *cat, con
 }
 
 #define LOAD(var, name) *(void **)(&var) = dlsym(lib, name); if (!var) { printf("no %s\n", name); return 2; }
-#define CHECK(call) do { int st_ = (call); if (st_ > 1) { printf("%s -> status %d\n", #call, st_); return 10 + st_; } } while (0)
+static int worst_ok = 1; /* the worst status that passes: fmi2Warning, or fmi2OK (strict) */
+#define CHECK(call) do { int st_ = (call); if (st_ > worst_ok) { printf("%s -> status %d\n", #call, st_); return 10 + st_; } } while (0)
 
 static void file_uri(char *out, size_t n, const char *dir)
 {
@@ -58,6 +62,27 @@ static void file_uri(char *out, size_t n, const char *dir)
         else o += (size_t)snprintf(out + o, n - o, "%%%02X", *p);
     }
     out[o] = '\0';
+}
+
+/* the attribute ATTR="..." of DIR/modelDescription.xml ("" if not found) */
+static void read_attr(const char *dir, const char *attr, char *out, size_t n)
+{
+    char path[8300], buf[65536], key[64];
+    out[0] = '\0';
+    snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
+    snprintf(key, sizeof key, " %s=\"", attr);
+    FILE *fh = fopen(path, "rb");
+    if (!fh) return;
+    size_t got = fread(buf, 1, sizeof buf - 1, fh);
+    fclose(fh);
+    buf[got] = '\0';
+    const char *p = strstr(buf, key);
+    if (!p) return;
+    p += strlen(key);
+    size_t len = strcspn(p, "\"");
+    if (len >= n) return;
+    memcpy(out, p, len);
+    out[len] = '\0';
 }
 
 int main(int argc, char **argv)
@@ -82,7 +107,12 @@ int main(int argc, char **argv)
     LOAD(seti, "fmi2SetInteger"); LOAD(freei, "fmi2FreeInstance"); LOAD(reset, "fmi2Reset");
     Callbacks cb = {logger, calloc, free, NULL, NULL};
     const char *logging = getenv("FMI2_HOST_LOGGING");
-    Comp c = inst("native", 1, "", uri, &cb, 0, logging && *logging == '1');
+    char guid[256];
+    read_attr(argv[1], "guid", guid, sizeof guid);
+    if (getenv("FMI2_HOST_GUID")) snprintf(guid, sizeof guid, "%s", getenv("FMI2_HOST_GUID"));
+    const char *strict = getenv("HOST_STRICT");
+    if (strict && *strict == '1') worst_ok = 0;
+    Comp c = inst("native", 1, guid, uri, &cb, 0, logging && *logging == '1');
     if (!c) { printf("fmi2Instantiate failed\n"); return 14; }
     CHECK(setup(c, 0, 0.0, 0.0, 0, 0.0));
     CHECK(enter(c));
@@ -130,6 +160,8 @@ int main(int argc, char **argv)
     }
     CHECK(term(c));
     freei(c);
+    const char *twice = getenv("HOST_FREE_TWICE");
+    if (twice && *twice == '1') { freei(c); printf("freed twice\n"); fflush(stdout); }
     dlclose(lib);
     return 0;
 }

@@ -11,7 +11,9 @@
  * steps of 1 s and prints the Float64 output VR_OUT after each as "k value" (%.17g).  Log
  * messages are printed as "log status=S: message".  Exit code: 0 on success, 10 + the
  * fmi3Status of the first failing call, 14 if fmi3InstantiateCoSimulation returned NULL.
- * FMI3_HOST_LOGGING=1 instantiates with loggingOn.
+ * FMI3_HOST_LOGGING=1 instantiates with loggingOn; FMI3_HOST_TOKEN overrides the token.
+ * HOST_STRICT=1 fails on any status other than fmi3OK, as Reference-FMUs' fmusim does
+ * (otherwise fmi3Warning passes); HOST_FREE_TWICE=1 calls fmi3FreeInstance twice at the end.
  */
 #include <dlfcn.h>
 #include <stdbool.h>
@@ -31,7 +33,8 @@ static void logger(void *env, int status, const char *category, const char *mess
 }
 
 #define LOAD(var, name) *(void **)(&var) = dlsym(lib, name); if (!var) { printf("no %s\n", name); return 2; }
-#define CHECK(call) do { int st_ = (call); if (st_ > 1) { printf("%s -> status %d\n", #call, st_); return 10 + st_; } } while (0)
+static int worst_ok = 1; /* the worst status that passes: fmi3Warning, or fmi3OK (strict) */
+#define CHECK(call) do { int st_ = (call); if (st_ > worst_ok) { printf("%s -> status %d\n", #call, st_); return 10 + st_; } } while (0)
 
 /* the instantiationToken="..." of DIR/modelDescription.xml ("" if not found) */
 static void read_token(const char *dir, char *out, size_t n)
@@ -61,6 +64,9 @@ int main(int argc, char **argv)
     snprintf(path, sizeof path, "%s/binaries/x86_64-linux/%s.so", dir, argv[2]);
     snprintf(resources, sizeof resources, "%s/resources/", dir);
     read_token(dir, token, sizeof token);
+    if (getenv("FMI3_HOST_TOKEN")) snprintf(token, sizeof token, "%s", getenv("FMI3_HOST_TOKEN"));
+    const char *strict = getenv("HOST_STRICT");
+    if (strict && *strict == '1') worst_ok = 0;
     void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!lib) { printf("dlopen: %s\n", dlerror()); return 2; }
     Inst (*inst)(const char *, const char *, const char *, bool, bool, bool, bool,
@@ -95,6 +101,8 @@ int main(int argc, char **argv)
     }
     CHECK(term(c));
     freei(c);
+    const char *twice = getenv("HOST_FREE_TWICE");
+    if (twice && *twice == '1') { freei(c); printf("freed twice\n"); fflush(stdout); }
     dlclose(lib);
     return 0;
 }
