@@ -9,8 +9,13 @@ slave of ``fmu_src/`` with pythonfmu and then rewrites the FMU:
   and a GUID derived from the sources (identical sources give the same GUID);
 * binaries/linux64/<id>.so is the native shim ``fmu_src/dablib_fmi_shim.c`` (compiled here
   with the C compiler ``$CC`` or ``cc``; it includes ``dablib_fmi_shim_common.h``, the code it
-  shares with the FMI 3.0 shim) in front of pythonfmu's wrapper, which gives fmi2Error
-  for refused parameters and always passes errors to the host's logger;
+  shares with the FMI 3.0 shim, on its POSIX part) in front of pythonfmu's wrapper, which
+  gives fmi2Error for refused parameters and always passes errors to the host's logger;
+* binaries/win64/<id>.dll is the same shim for Windows (its Win32 part), cross-compiled with
+  mingw-w64 (``$CC_WIN64``, default ``x86_64-w64-mingw32-gcc``) in front of pythonfmu's
+  win64 wrapper, shipped beside it as ``pythonfmu-export.dll``.  Without that compiler the
+  FMUs are Linux-only: the build says so in one line and in ``dablib_fmi_build.json``
+  (``"platforms"``, ``"windows"``);
 * resources/ carries the dablib_fmi sources the slaves need (:data:`BUNDLE`: the model, the
   simulation and the FMI slave runtime, not the workbench) as the package folder
   ``_dablib_fmi_<digest>/``, the loader ``dablib_fmi_boot.py`` that imports it under that
@@ -53,7 +58,8 @@ from .ssp_faults import FAULT_FMUS, write_fault_sets
 from .variables import BUILD_INFO, DISPLAY_UNITS, FMUS, UNITS, FmuSpec
 
 __all__ = ["BUNDLE", "FMI2", "FMU_NAMES", "FMU_SRC", "REQUIREMENTS", "Flavour", "build_all",
-           "build_fmu", "bundle_digest", "bundle_files", "compile_shim", "model_description",
+           "build_fmu", "bundle_digest", "bundle_files", "compile_shim", "compile_shim_windows",
+           "model_description", "windows_compiler",
            "main", "stage_resources", "write_fmu"]
 
 FMU_NAMES = tuple(FMUS)
@@ -87,6 +93,12 @@ BUNDLE = ("__init__.py", "version.py", "parsers.py", "model/", "sim/", "fmi/__in
 REQUIREMENTS = "numpy>=1.24\nnumba>=0.59\n"
 _PKG_DIR = Path(__file__).resolve().parents[1]
 INNER_LIB = "libpythonfmu-export.so"
+#: The pythonfmu wrapper's name beside the Windows shim.
+INNER_DLL = "pythonfmu-export.dll"
+#: The mingw-w64 C compiler for the Windows shims (``$CC_WIN64`` overrides it).
+CC_WIN64 = "x86_64-w64-mingw32-gcc"
+#: The Windows binaries folder beside each Linux one (FMI 2.0, FMI 3.0).
+WINDOWS_PLATFORM = {"linux64": "win64", "x86_64-linux": "x86_64-windows"}
 #: DefaultExperiment of every FMU [s].
 DEFAULT_EXPERIMENT = {"startTime": "0", "stopTime": "1500", "stepSize": "1"}
 _LOG_STATUSES = ("Warning", "Discard", "Error", "Fatal")
@@ -297,6 +309,49 @@ def compile_shim(work: Path, source: str = SHIM_SOURCE) -> Path:
     return out
 
 
+def windows_compiler() -> str | None:
+    """The mingw-w64 compiler for the Windows shims (``$CC_WIN64`` or
+    ``x86_64-w64-mingw32-gcc``), or None if there is none."""
+    return shutil.which(os.environ.get("CC_WIN64") or CC_WIN64)
+
+
+def compile_shim_windows(work: Path, source: str = SHIM_SOURCE) -> Path | None:
+    """The shim ``fmu_src/<source>`` cross-compiled for Windows x86-64 into ``work`` (once per
+    folder), or None without a mingw-w64 compiler.  winpthreads and libgcc are linked
+    statically: the DLL needs only KERNEL32, ADVAPI32 and msvcrt."""
+    out = work / (Path(source).stem + ".dll")
+    if out.exists():
+        return out
+    cc = windows_compiler()
+    if cc is None:
+        return None
+    src = FMU_SRC / source
+    cmd = [cc, "-shared", "-O2", "-Wall", "-Wextra", "-s", "-o", str(out), src.name,
+           "-static", "-static-libgcc", "-lpthread", "-lpsapi"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=src.parent)
+    if proc.returncode != 0:
+        raise RuntimeError(f"cross-compiling {src.name} for Windows with {cc} failed:\n"
+                           f"{proc.stderr}")
+    return out
+
+
+_SAID_LINUX_ONLY = False
+
+
+def _windows_info(dll: Path | None) -> dict:
+    """What ``dablib_fmi_build.json`` records about the platforms (and says once per process
+    when the FMUs are Linux-only)."""
+    global _SAID_LINUX_ONLY
+    if dll is not None:
+        return {"platforms": ["linux", "windows"]}
+    why = (f"no mingw-w64 compiler ({os.environ.get('CC_WIN64') or CC_WIN64} not found; set "
+           "CC_WIN64): Linux-only FMUs")
+    if not _SAID_LINUX_ONLY:
+        print(f"dablib-fmi build: {why}", file=sys.stderr)
+        _SAID_LINUX_ONLY = True
+    return {"platforms": ["linux"], "windows": f"not built: {why}"}
+
+
 def _registered2(xml: bytes) -> list[tuple]:
     """(name, value reference, causality) of the variables in pythonfmu's modelDescription."""
     return [(sv.get("name"), sv.get("valueReference"), sv.get("causality"))
@@ -321,12 +376,17 @@ class Flavour:
     def version(self) -> str:
         return str(importlib.import_module(self.library).__version__)
 
+    @property
+    def windows(self) -> str:
+        """The binaries/ folder of the Windows shim beside :attr:`platform`."""
+        return WINDOWS_PLATFORM[self.platform]
+
 
 FMI2 = Flavour("2", "pythonfmu", FMU_SRC, "", "linux64", SHIM_SOURCE, model_description,
                _registered2)
 
 
-def stage_resources(spec: FmuSpec, stage: Path, **info: str) -> list[Path]:
+def stage_resources(spec: FmuSpec, stage: Path, **info) -> list[Path]:
     """Write what resources/ of an FMU carries beside the slave into ``stage``: the bundled
     package ``_dablib_fmi_<digest>/`` (:func:`bundle_files`), ``dablib_fmi_build.json`` (model,
     version, digest, model digest and ``info``) and ``requirements.txt``; returns them with
@@ -350,10 +410,11 @@ def stage_resources(spec: FmuSpec, stage: Path, **info: str) -> list[Path]:
     return [meta, req, FMU_SRC / BOOT_SOURCE, bundle]
 
 
-def _library_build(spec: FmuSpec, flavour: Flavour, work: Path,
-                   project_files: list[Path]) -> dict[str, bytes]:
+def _library_build(spec: FmuSpec, flavour: Flavour, work: Path, project_files: list[Path],
+                   windows: bool = False) -> dict[str, bytes]:
     """Run the library's builder on the slave (restoring sys.path); the FMU's files, without
-    the binaries of other platforms (nothing here tests them; docs/fmu.md)."""
+    the binaries of other platforms than Linux (and Windows with ``windows``; nothing here
+    tests the others: docs/fmu.md)."""
     builder = importlib.import_module(flavour.library).FmuBuilder
     script = flavour.slaves / f"{spec.module}{flavour.suffix}.py"
     saved = list(sys.path)
@@ -364,7 +425,8 @@ def _library_build(spec: FmuSpec, flavour: Flavour, work: Path,
         sys.path[:] = saved
     with zipfile.ZipFile(raw) as zf:
         return {n: zf.read(n) for n in zf.namelist() if not n.endswith("/") and (
-            not n.startswith("binaries/") or n.startswith(f"binaries/{flavour.platform}/"))}
+            not n.startswith("binaries/") or n.startswith(f"binaries/{flavour.platform}/")
+            or (windows and n.startswith(f"binaries/{flavour.windows}/")))}
 
 
 def _source_uuid(spec: FmuSpec, flavour: Flavour, members: dict[str, bytes]) -> str:
@@ -384,9 +446,10 @@ def _source_uuid(spec: FmuSpec, flavour: Flavour, members: dict[str, bytes]) -> 
 def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
               validate: bool = True, flavour: Flavour = FMI2) -> Path:
     """Build one FMU into ``out_dir`` (see the module docstring); returns its path."""
+    dll = compile_shim_windows(work, flavour.shim)
     project = stage_resources(spec, work / f"{spec.name}-fmi{flavour.fmi}-info",
-                              **{flavour.library: flavour.version()})
-    members = _library_build(spec, flavour, work, project)
+                              **{flavour.library: flavour.version()}, **_windows_info(dll))
+    members = _library_build(spec, flavour, work, project, windows=dll is not None)
     got = flavour.registered(members.pop("modelDescription.xml"))
     want = [(v.name, str(i), v.causality) for i, v in enumerate(spec.variables)]
     want += [(n, str(len(want) + i), c) for i, (n, c) in enumerate(flavour.extra)]
@@ -398,6 +461,12 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
         raise RuntimeError(f"{flavour.library} produced no {so}")
     members[f"binaries/{flavour.platform}/{INNER_LIB}"] = members.pop(so)
     members[so] = shim.read_bytes()  # the shim in front, the library's wrapper beside it
+    if dll is not None:
+        win = f"binaries/{flavour.windows}/{spec.name}.dll"
+        if win not in members:
+            raise RuntimeError(f"{flavour.library} produced no {win}")
+        members[f"binaries/{flavour.windows}/{INNER_DLL}"] = members.pop(win)
+        members[win] = dll.read_bytes()
     members["documentation/index.html"] = _doc_html(spec, flavour).encode("utf-8")
     members["modelDescription.xml"] = flavour.model_description(
         spec, _source_uuid(spec, flavour, members))
