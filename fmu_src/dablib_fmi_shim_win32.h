@@ -50,12 +50,19 @@ typedef HMODULE lib_t;
 static char plat_err[1024];
 static lib_t plat_pylib; /* the python3X.dll in use (for plat_py_sym) */
 
+/* UTF-8 (as FMI asks) -> UTF-16; a string that is not UTF-8 is taken in the ANSI code page,
+ * which some Windows hosts pass */
 static wchar_t *plat_wide(const char *s)
 {
-    int n = MultiByteToWideChar(CP_UTF8, 0, s, -1, NULL, 0);
+    UINT cp = CP_UTF8;
+    int n = MultiByteToWideChar(cp, MB_ERR_INVALID_CHARS, s, -1, NULL, 0);
+    if (n <= 0) {
+        cp = CP_ACP;
+        n = MultiByteToWideChar(cp, 0, s, -1, NULL, 0);
+    }
     if (n <= 0) return NULL;
     wchar_t *w = malloc((size_t)n * sizeof *w);
-    if (w) MultiByteToWideChar(CP_UTF8, 0, s, -1, w, n);
+    if (w) MultiByteToWideChar(cp, cp == CP_UTF8 ? MB_ERR_INVALID_CHARS : 0, s, -1, w, n);
     return w;
 }
 
@@ -472,6 +479,13 @@ static int plat_ascii(const unsigned char *s)
 static char *plat_resource_path(char *path, plat_res *res, char *why, size_t nwhy)
 {
     (void)res; (void)why; (void)nwhy;
+    wchar_t *wp = plat_wide(path); /* the wrappers take UTF-8 */
+    char *utf8 = wp ? plat_narrow(wp) : NULL;
+    free(wp);
+    if (utf8) {
+        free(path);
+        path = utf8;
+    }
     for (char *p = path; *p; ++p)
         if (*p == '/') *p = '\\';
     if (!(strstr(path, "%20") || strstr(path, "file:") || !plat_ascii((unsigned char *)path)))
