@@ -7,8 +7,9 @@
  *    find_libpython() finds it, in this order (no path of the build machine):
  *      a. a Python already in the process (Windows: a python3X.dll already loaded);
  *      b. $DABLIB_FMI_LIBPYTHON;
- *      c. the python3 (Windows: python.exe) first on PATH, asked, within PYTHON_TIMEOUT_S,
- *         for its version, libpython, home and (for a venv) its sys.path;
+ *      c. the python3 (Windows: python.exe) first on PATH, asked, within 20 s
+ *         ($DABLIB_FMI_PYTHON_TIMEOUT), for its version, libpython, home and (for a venv) its
+ *         sys.path;
  *      d. Windows only: the Pythons registered per PEP 514.
  *    Whatever the route, the Python must be >= 3.10 (checked before pythonfmu is given it:
  *    pythonfmu3 segfaulted and pythonfmu printed a SyntaxError under 3.9), and the embedded
@@ -72,6 +73,15 @@ static char *percent_decode(const char *p)
 
 #define PY_MIN_MINOR 10          /* CPython >= 3.10 */
 #define PYTHON_TIMEOUT_S 20.0    /* the python3 on PATH must answer within this [s] */
+
+/* the time bound of the query [s]: $DABLIB_FMI_PYTHON_TIMEOUT if it is a number in (0, 600] */
+static double python_timeout(void)
+{
+    const char *v = getenv("DABLIB_FMI_PYTHON_TIMEOUT");
+    char *end = NULL;
+    double t = v && *v ? strtod(v, &end) : 0.0;
+    return end && *end == '\0' && t > 0.0 && t <= 600.0 ? t : PYTHON_TIMEOUT_S;
+}
 
 /* how libpython was found (for the debug log), or why not; the python it came from */
 static struct {
@@ -151,7 +161,7 @@ static int ask_python(struct answer *a, char *why, size_t nwhy)
     static char buf[40000];
     char exe[4096];
     memset(a, 0, sizeof *a);
-    if (!plat_run_python(PY_ASK, buf, sizeof buf, PYTHON_TIMEOUT_S, exe, sizeof exe, why, nwhy))
+    if (!plat_run_python(PY_ASK, buf, sizeof buf, python_timeout(), exe, sizeof exe, why, nwhy))
         return 0;
     char *line[5] = {0}, *p = buf;
     for (int i = 0; i < 5 && p; ++i) {
