@@ -141,8 +141,12 @@ def test_fmi3_shim_holds_no_path_of_the_build_machine(fmi3_dist):
     with zipfile.ZipFile(fmi3_dist / "ACT.fmu") as zf:
         data = zf.read("binaries/x86_64-linux/ACT.so")
         binaries = sorted(n for n in zf.namelist() if n.startswith("binaries/"))
+    from dablib_fmi.fmi.build import windows_compiler
+
+    windows = ["binaries/x86_64-windows/ACT.dll", "binaries/x86_64-windows/pythonfmu-export.dll"]
     assert binaries == ["binaries/x86_64-linux/ACT.so",
-                        "binaries/x86_64-linux/libpythonfmu-export.so"]
+                        "binaries/x86_64-linux/libpythonfmu-export.so",
+                        *(windows if windows_compiler() else [])]
     strings = {s.decode() for s in re.findall(rb"[\x20-\x7e]{4,}", data)}
     paths = sorted(s for s in strings if s.startswith("/") and "/" in s[1:])
     assert paths == ["/dev/null", "/proc/self/fd/%d"], paths  # python3 -c stderr, 4. of shim3

@@ -114,9 +114,16 @@ def test_shim_binary_holds_no_path_of_the_build_machine(act):
     assert [p for p in paths if p.startswith("/") and p not in allowed] == []
     for needle in (str(ROOT), sys.base_prefix, sys.prefix, _libpython(), "/root", "/home"):
         assert needle.encode() not in data
-    with zipfile.ZipFile(act) as zf:  # item 8: no untested Windows binary
-        assert [n for n in zf.namelist() if n.startswith("binaries/")] == [
-            "binaries/linux64/ACT.so", "binaries/linux64/libpythonfmu-export.so"]
+    from dablib_fmi.fmi.build import windows_compiler
+
+    windows = ["binaries/win64/ACT.dll", "binaries/win64/pythonfmu-export.dll"]
+    with zipfile.ZipFile(act) as zf:  # Windows binaries only from the mingw-w64 build (issue 18)
+        assert sorted(n for n in zf.namelist() if n.startswith("binaries/")) == [
+            "binaries/linux64/ACT.so", "binaries/linux64/libpythonfmu-export.so",
+            *(windows if windows_compiler() else [])]
+        dll = zf.read(windows[0]) if windows_compiler() else b""
+    for needle in (str(ROOT), sys.base_prefix, sys.prefix, _libpython(), "/root", "/home"):
+        assert needle.encode() not in dll
 
 
 def test_libpython_from_the_variable_with_another_python3_first_on_path(host, plain, vr,

@@ -229,8 +229,9 @@ def model_description(spec: FmuSpec, guid: str) -> bytes:
     return finish_xml(root)
 
 
-def _doc_html(spec: FmuSpec, flavour: Flavour) -> str:
-    """documentation/index.html of one FMU."""
+def _doc_html(spec: FmuSpec, flavour: Flavour, windows: bool = False) -> str:
+    """documentation/index.html of one FMU (``windows``: it carries the Windows binaries)."""
+    platforms = "Linux x86-64 and Windows x86-64" if windows else "Linux x86-64"
     e = html.escape
     fmi = f"fmi{flavour.fmi}"
     rows = []
@@ -279,7 +280,7 @@ dablib-fmi install and no source checkout are needed. On first use the sources a
 once into <code>~/.cache/dablib-fmi/models/</code> (<code>$XDG_CACHE_HOME</code> if set), so
 that numba's compiled kernels are reused from the second instantiation on. Native (C/C++)
 hosts load libpython themselves (see docs/fmu.md of dablib-fmi; <code>DABLIB_FMI_LIBPYTHON</code>
-overrides it). Linux x86-64. Parameter errors are reported at {fmi}ExitInitializationMode with
+overrides it). {platforms}. Parameter errors are reported at {fmi}ExitInitializationMode with
 {fmi}Error and a log message.</p>
 <h2>Example</h2>
 <pre>{e(example)}</pre>
@@ -467,7 +468,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
             raise RuntimeError(f"{flavour.library} produced no {win}")
         members[f"binaries/{flavour.windows}/{INNER_DLL}"] = members.pop(win)
         members[win] = dll.read_bytes()
-    members["documentation/index.html"] = _doc_html(spec, flavour).encode("utf-8")
+    members["documentation/index.html"] = _doc_html(spec, flavour, dll is not None).encode("utf-8")
     members["modelDescription.xml"] = flavour.model_description(
         spec, _source_uuid(spec, flavour, members))
     return write_fmu(out_dir / f"{spec.name}.fmu", members, validate=validate)
