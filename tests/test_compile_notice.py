@@ -82,13 +82,14 @@ with FmuSession(sys.argv[1], "cold") as s:  # fmpy's default: loggingOn = fmi2Fa
 
 def test_fmu_shows_the_notice_with_logging_off(fmus, tmp_path):
     """Through ACT.fmu (its shim), debug logging off, a cold cache: the host's logger gets the
-    notice as fmi2Warning (1) and the call that delivers it, the first after fmi2Instantiate,
-    returns fmi2Warning (FMI 2.0 §2.1.3).  Nothing is compiled (no initialisation)."""
+    notice as fmi2Warning (1), and the call that delivers it, the first after fmi2Instantiate,
+    returns fmi2OK: a notice is a log message, the status is what the call achieved (FMI 2.0
+    §2.1.3; issue 18 item 1: fmusim stopped on the Warning).  Nothing is compiled."""
     pytest.importorskip("numba")
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cold"), DABLIB_FMI_JIT="1")
     out = subprocess.run([sys.executable, "-c", _FMU_CHILD, str(fmus["ACT"])], env=env,
                          capture_output=True, text=True, check=True, timeout=300)
     got = json.loads(out.stdout.strip().splitlines()[-1])
-    assert got["status"] == 1
+    assert got["status"] == 0
     notes = [line for line in got["log"] if NOTICE in line]
     assert len(notes) == 1 and re.fullmatch(rf"\[1\] ACT: {NOTICE}, ~\d+ s", notes[0]), got

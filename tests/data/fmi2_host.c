@@ -20,7 +20,7 @@
  * HOST_STRICT=1 fails on any status other than fmi2OK, as Reference-FMUs' fmusim does
  * (otherwise fmi2Warning passes); HOST_FREE_TWICE=1 calls fmi2FreeInstance twice at the end.
  */
-#include <dlfcn.h>
+#include "host_platform.h" /* dlopen or LoadLibraryExW */
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -53,12 +53,14 @@ static int worst_ok = 1; /* the worst status that passes: fmi2Warning, or fmi2OK
 
 static void file_uri(char *out, size_t n, const char *dir)
 {
-    static const char keep[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789/._~-";
-    size_t o = (size_t)snprintf(out, n, "file://");
+    static const char keep[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789/._~-"
+                               HOST_URI_KEEP;
+    size_t o = (size_t)snprintf(out, n, HOST_URI_PREFIX);
     char path[8300], abs[8192];
     snprintf(path, sizeof path, "%s/resources", realpath(dir, abs) ? abs : dir);
     for (const unsigned char *p = (const unsigned char *)path; *p && o + 4 < n; ++p) {
-        if (strchr(keep, *p)) out[o++] = (char)*p;
+        if (*p == '\\') out[o++] = '/';
+        else if (strchr(keep, *p)) out[o++] = (char)*p;
         else o += (size_t)snprintf(out + o, n - o, "%%%02X", *p);
     }
     out[o] = '\0';
@@ -88,8 +90,9 @@ static void read_attr(const char *dir, const char *attr, char *out, size_t n)
 int main(int argc, char **argv)
 {
     if (argc < 5) { fprintf(stderr, "usage: %s DIR ID N VR_OUT [VR_INT VALUE]\n", argv[0]); return 2; }
+    argv = host_argv(argc, argv);
     char path[8192], uri[30000];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", argv[1], argv[2]);
+    snprintf(path, sizeof path, "%s/binaries/" HOST_BIN2 "/%s" HOST_EXT, argv[1], argv[2]);
     file_uri(uri, sizeof uri, argv[1]);
     if (getenv("FMI2_HOST_URI")) snprintf(uri, sizeof uri, "%s", getenv("FMI2_HOST_URI"));
     void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);

@@ -15,7 +15,7 @@
  * HOST_STRICT=1 fails on any status other than fmi3OK, as Reference-FMUs' fmusim does
  * (otherwise fmi3Warning passes); HOST_FREE_TWICE=1 calls fmi3FreeInstance twice at the end.
  */
-#include <dlfcn.h>
+#include "host_platform.h" /* dlopen or LoadLibraryExW */
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -59,9 +59,10 @@ static void read_token(const char *dir, char *out, size_t n)
 int main(int argc, char **argv)
 {
     if (argc < 5) { fprintf(stderr, "usage: %s DIR ID N VR_OUT [VR_INT32 VALUE]\n", argv[0]); return 2; }
+    argv = host_argv(argc, argv);
     char path[8300], abs[8192], resources[8300], token[256];
     const char *dir = realpath(argv[1], abs) ? abs : argv[1];
-    snprintf(path, sizeof path, "%s/binaries/x86_64-linux/%s.so", dir, argv[2]);
+    snprintf(path, sizeof path, "%s/binaries/" HOST_BIN3 "/%s" HOST_EXT, dir, argv[2]);
     snprintf(resources, sizeof resources, "%s/resources/", dir);
     read_token(dir, token, sizeof token);
     if (getenv("FMI3_HOST_TOKEN")) snprintf(token, sizeof token, "%s", getenv("FMI3_HOST_TOKEN"));
