@@ -482,6 +482,8 @@ def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
     assert {"dablib_fmi_fmu_src/dablib_fmi_shim.c", "dablib_fmi_fmu_src/dablib_fmi_boot.py",
             "dablib_fmi_fmu_src/dablib_fmi_act_slave.py",
             "dablib_fmi_fmu_src/dablib_fmi_shim_common.h",  # both shims include it
+            "dablib_fmi_fmu_src/dablib_fmi_shim_posix.h",  # and it one of its platform parts
+            "dablib_fmi_fmu_src/dablib_fmi_shim_win32.h",
             "dablib_fmi_fmu_src/dablib_fmi_shim3.c",
             "dablib_fmi_fmu_src/fmi3/dablib_fmi_act_slave3.py"} <= names
     py = _make_venv(tmp_path / "venv")
