@@ -10,11 +10,37 @@ Quick use::
     res["X_meas"]                          # numpy array, one value per second
 """
 
-from .model.faults import FaultSchedule
-from .sim.blocks import Inputs, act, cordgen, dgen, extact, procact
-from .sim.engine import Engine, Result
-from .sim.scenarios import MODES, all_scenarios, scenario, valid_modes
+from importlib import import_module as _import_module
+
 from .version import __version__
+
+#: The public names and their modules, imported on first use (PEP 562): ``import dablib_fmi``
+#: and the command line start without numpy and numba, so that Ctrl-C at once after starting
+#: ``dablib-fmi`` is an orderly exit 130 (issue 19, class 8), and ``--help`` stays fast.
+_LAZY = {
+    "FaultSchedule": ".model.faults",
+    "Inputs": ".sim.blocks", "act": ".sim.blocks", "cordgen": ".sim.blocks",
+    "dgen": ".sim.blocks", "extact": ".sim.blocks", "procact": ".sim.blocks",
+    "Engine": ".sim.engine", "Result": ".sim.engine",
+    "MODES": ".sim.scenarios", "all_scenarios": ".sim.scenarios",
+    "scenario": ".sim.scenarios", "valid_modes": ".sim.scenarios",
+}
+_SUBPACKAGES = ("model", "sim", "fmi", "workbench")
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(_import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    if name in _SUBPACKAGES:
+        return _import_module(f".{name}", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "Engine",

@@ -19,7 +19,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .parsers import number, parse_t_stop, seed
+from . import lifecycle  # standard library only: the CLI starts without numpy
 
 __all__ = ["main"]
 
@@ -27,6 +27,7 @@ __all__ = ["main"]
 def _dgen(args: argparse.Namespace) -> int:
     from .feedback import compile_notice, run_bar
     from .io import check_output_file, write_table
+    from .parsers import parse_t_stop
     from .sim.blocks import dgen
     from .sim.scenarios import scenario
 
@@ -103,6 +104,8 @@ def _ssp(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
+    from .parsers import arg, number, parse_time, seed
+
     p = argparse.ArgumentParser(prog="dablib-fmi", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
 
@@ -143,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--fault", required=True, help="1..19, f1..f19 or none")
     s.add_argument("--mode", required=True,
                    help="abrupt-small, abrupt-medium, abrupt-large or incipient")
-    s.add_argument("--start", type=number("--start"), default=None,
+    s.add_argument("--start", type=arg(lambda text: parse_time(text, "--start")), default=None,
                    help="fault start From [s] (default DGen's 900 s)")
     s.add_argument("--fmus", default="dist", help="folder with the built FMUs (default dist/)")
     s.add_argument("--out", required=True, help="the .ssp file to write")
@@ -157,27 +160,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dablib-fmi`` console script; returns the exit code."""
-    from . import lifecycle
-
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    lifecycle.install_sigterm()
-    try:
+    command = "?"
+    try:  # Ctrl-C at any moment, also while the modules are still being imported: exit 130
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command = args.command
+        lifecycle.install_sigterm()
         return args.func(args)
     except lifecycle.Terminated:
-        print(f"dablib-fmi {args.command}: terminated (SIGTERM); no partial output was kept",
+        print(f"dablib-fmi {command}: terminated (SIGTERM); no partial output was kept",
               file=sys.stderr)
         return lifecycle.EXIT_TERMINATED
     except ValueError as exc:
-        print(f"dablib-fmi {args.command}: error: {exc}", file=sys.stderr)
+        print(f"dablib-fmi {command}: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # read-only or full file system, ...: one line, path and reason
         where = f"{str(exc.filename)!r}: " if exc.filename is not None else ""
-        print(f"dablib-fmi {args.command}: error: {where}{exc.strerror or exc}",
+        print(f"dablib-fmi {command}: error: {where}{exc.strerror or exc}",
               file=sys.stderr)
         return 2
     except RuntimeError as exc:  # e.g. an FMU that failed (its log is in the message)
-        print(f"dablib-fmi {args.command}: failed: {exc}", file=sys.stderr)
+        print(f"dablib-fmi {command}: failed: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("dablib-fmi: interrupted; no partial output was kept", file=sys.stderr)

@@ -6,10 +6,13 @@ so an interrupted or failed run never leaves a partial file behind.
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import hashlib
 import json
 import math
 import os
+import stat
 import tempfile
 import zipfile
 from collections.abc import Iterator
@@ -20,7 +23,82 @@ import numpy as np
 
 __all__ = ["atomic_path", "check_output_file", "check_output_dir", "write_csv", "read_csv",
            "write_table", "sha256_file", "json_safe", "write_json", "write_zip",
-           "read_json_document"]
+           "read_json_document", "open_regular", "read_regular", "child_path", "load_json_text",
+           "nonempty_path"]
+
+
+_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+          (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"))
+
+
+def open_regular(path: str | os.PathLike, what: str, *, follow: bool = True):
+    """Open ``path`` for reading (binary) if it is a regular file; ValueError naming ``what``
+    and the path otherwise (missing, a FIFO, a device, a directory, unreadable).
+
+    The one check of every file dablib-fmi reads back.  The file is opened with
+    ``O_NONBLOCK`` (a FIFO without a writer cannot block) and checked with ``fstat`` on the
+    open descriptor (no race between check and open); ``follow=False`` adds ``O_NOFOLLOW``
+    (a symbolic link is refused: files inside a data set).
+    """
+    flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
+    if not follow:
+        flags |= os.O_NOFOLLOW
+    shown = str(path)
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:
+        raise ValueError(f"{what} {shown!r} does not exist") from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP and not follow:
+            raise ValueError(f"{what} {shown!r} is a symbolic link; refused (a data set's "
+                             "files are regular files)") from None
+        raise ValueError(f"{what} {shown!r} cannot be opened: {exc.strerror or exc}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = next((k for test, k in _KINDS if test(mode)), "not a regular file")
+            raise ValueError(f"{what} {shown!r} is {kind}, not a regular file; refused")
+        fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) & ~os.O_NONBLOCK)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def read_regular(path: str | os.PathLike, what: str, *, follow: bool = True) -> bytes:
+    """The bytes of the regular file ``path`` (:func:`open_regular`); an OSError while
+    reading is a ValueError naming ``what``."""
+    with open_regular(path, what, follow=follow) as fh:
+        try:
+            return fh.read()
+        except OSError as exc:
+            raise ValueError(f"{what} {str(path)!r} cannot be read: {exc.strerror or exc}"
+                             ) from None
+
+
+def nonempty_path(path: str | os.PathLike, name: str) -> Path:
+    """``Path(path)``, refusing an empty or blank text (``Path("")`` would be the current
+    directory) with a ValueError naming ``name``."""
+    if not str(os.fspath(path)).strip():
+        raise ValueError(f"{name} is empty; give a path")
+    return Path(path)
+
+
+def child_path(base: str | os.PathLike, name: str, suffix: str, what: str, *,
+               maximum: int | None = None) -> Path:
+    """``base/<name><suffix>`` for a name that came from a file (a run id, a scenario name):
+    ``name`` must pass :func:`dablib_fmi.parsers.parse_name` and the path must stay inside
+    ``base`` once resolved; ValueError naming ``what`` otherwise."""
+    from .parsers import RUN_ID_MAX, parse_name
+
+    parse_name(what, name, "name", maximum or RUN_ID_MAX)
+    base = Path(base)
+    p = base / f"{name}{suffix}"
+    root = base.resolve()
+    if p.resolve().parent != root:
+        raise ValueError(f"{what}: {str(p)!r} leads outside {str(root)!r}; refused")
+    return p
 
 
 def _about(exc: OSError, target: Path, tmp: str | None = None) -> OSError:
@@ -83,7 +161,7 @@ def check_output_file(path: str | os.PathLike, name: str = "--out",
     Its suffix is one of ``suffixes``, it is not a directory, and its directory exists and
     takes a new file (probed by creating one).  ValueError naming ``name`` otherwise.
     """
-    p = Path(path)
+    p = nonempty_path(path, name)
     if suffixes and p.suffix.lower() not in suffixes:
         raise ValueError(f"{name} must end in {' or '.join(suffixes)}, got {str(path)!r}")
     if p.is_dir():
@@ -100,7 +178,7 @@ def check_output_file(path: str | os.PathLike, name: str = "--out",
 def check_output_dir(path: str | os.PathLike, name: str = "--out") -> Path:
     """Check, before anything is written, that the directory ``path`` can be used: it is a
     directory (or does not exist yet and its parent is one) and takes a new file."""
-    p = Path(path)
+    p = nonempty_path(path, name)
     if p.exists() and not p.is_dir():
         raise ValueError(f"{name} {str(p)!r} exists and is not a directory")
     folder = p if p.exists() else p.parent
@@ -122,7 +200,9 @@ def write_csv(path: str | os.PathLike, data: np.ndarray) -> None:
 
 def read_csv(path: str | os.PathLike) -> np.ndarray:
     """Read a CSV written by :func:`write_csv` back into a structured float array (exact)."""
-    with open(path) as fh:
+    import io as _io
+
+    with _io.TextIOWrapper(open_regular(path, "CSV file")) as fh:
         names = fh.readline().strip().split(",")
         rows = [tuple(float(v) for v in line.split(",")) for line in fh if line.strip()]
     return np.array(rows, dtype=[(n, np.float64) for n in names])
@@ -154,7 +234,7 @@ def write_table(
 def sha256_file(path: str | os.PathLike) -> str:
     """Hex SHA-256 of the file ``path`` (read in 1 MiB blocks)."""
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
+    with open_regular(path, "file") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
@@ -197,17 +277,39 @@ def write_zip(path: str | os.PathLike, members: dict[str, bytes], *,
             zf.writestr(zi, members[name])
 
 
+def _no_constant(name: str):
+    raise ValueError(f"holds {name}, which is not a number in JSON (write finite numbers)")
+
+
+def load_json_text(data: bytes | str, what: str):
+    """Parse strict JSON: ``NaN``/``Infinity`` and integers of more than 100 digits are
+    refused; every failure is a one-line ValueError naming ``what``."""
+    from .parsers import INT_DIGITS_MAX
+
+    def big_int(text: str) -> int:
+        if len(text.lstrip("-")) > INT_DIGITS_MAX:
+            raise ValueError(f"holds an integer of {len(text.lstrip('-'))} digits (at most "
+                             f"{INT_DIGITS_MAX})")
+        return int(text)
+
+    try:
+        text = data.decode("utf-8-sig") if isinstance(data, bytes) else data
+        return json.loads(text, parse_constant=_no_constant, parse_int=big_int)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise ValueError(f"{what} is not readable JSON: {' '.join(str(exc).split())}"
+                         ) from None
+    except ValueError as exc:
+        raise ValueError(f"{what} {exc}") from None
+
+
 def read_json_document(path: str | os.PathLike, format_id: str, what: str, *,
                        missing_hint: str = "") -> dict:
     """Read a dablib-fmi JSON document whose ``format`` is ``format_id`` (a manifest, an answer
     key); ValueError naming the file and ``what`` it should be otherwise."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"{what} {str(path)!r} does not exist{missing_hint}") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{what} {str(path)!r} is not readable JSON: {exc}") from None
+    if not os.path.lexists(path):
+        raise ValueError(f"{what} {str(path)!r} does not exist{missing_hint}")
+    doc = load_json_text(read_regular(path, what), f"{what} {str(path)!r}")
     if not isinstance(doc, dict) or doc.get("format") != format_id:
         raise ValueError(f"{str(path)!r} is not a dablib-fmi {what}")
     return doc

@@ -34,6 +34,7 @@ from pathlib import Path
 __all__ = ["Terminated", "LockedError", "install_sigterm", "terminating", "init_worker",
            "register_temp", "unregister_temp", "fmu_tmp_prefix", "sweep_stale_fmu_dirs",
            "part_prefix", "sweep_stale_parts", "pid_alive", "dir_lock", "check_unlocked",
+           "file_lock", "check_file_unlocked",
            "LOCK_NAME", "EXIT_TERMINATED"]
 
 EXIT_TERMINATED = 128 + signal.SIGTERM  # 143
@@ -216,33 +217,58 @@ def sweep_stale_parts(folder: str | os.PathLike, name: str | None = None) -> lis
 
 # ---- exclusive lock of an output directory ----
 
-def _locked_error(fd: int, folder: Path, what: str) -> LockedError:
+def _locked_error(fd: int, folder: Path, what: str, path: Path | None = None) -> LockedError:
     holder = os.pread(fd, 512, 0).decode("utf-8", "replace").split()
     info = dict(kv.split("=", 1) for kv in holder if "=" in kv)
     who = (f"process {info.get('pid', '?')} on host {info.get('host', '?')} since "
            f"{info.get('since', '?')}" if info else "another process")
     return LockedError(f"{what} {str(folder)!r} is in use by {who} (lock file "
-                       f"{str(folder / LOCK_NAME)!r}); wait until it has finished, or stop it")
+                       f"{str(path or folder / LOCK_NAME)!r}); wait until it has finished, or "
+                       "stop it")
 
 
 def check_unlocked(folder: str | os.PathLike, what: str = "--out") -> None:
     """LockedError naming the holder if another process holds ``folder``'s lock now (a
     first check, before reading the folder; creates nothing)."""
+    check_file_unlocked(Path(folder) / LOCK_NAME, what, Path(folder))
+
+
+def _open_lock(path: Path, flags: int, what: str, owner: Path) -> int | None:
+    """Open a lock file without blocking or following a link; None if it does not exist;
+    ValueError if it is not a regular file (a FIFO there would block every writer)."""
+    import stat
+
+    try:
+        fd = os.open(path, flags | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise ValueError(f"{what} {str(owner)!r}: cannot open the lock file {str(path)!r} "
+                         f"({exc.strerror}; a symbolic link?)") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise ValueError(f"{what} {str(owner)!r}: the lock file {str(path)!r} is not a "
+                         "regular file (a FIFO or a device?); remove it")
+    return fd
+
+
+def check_file_unlocked(path: str | os.PathLike, what: str, owner: str | os.PathLike) -> None:
+    """LockedError naming the holder if another process holds the lock file ``path`` of
+    ``owner`` (a directory, an answer key) now; creates nothing."""
     import fcntl
 
-    folder = Path(folder)
+    path, owner = Path(path), Path(owner)
     with _held_lock:
-        if str(folder.resolve()) in _held:
+        if str(path.resolve()) in _held:
             return  # this process holds it
-    try:
-        fd = os.open(folder / LOCK_NAME, os.O_RDONLY | os.O_NOFOLLOW)
-    except OSError:
+    fd = _open_lock(path, os.O_RDONLY, what, owner)
+    if fd is None:
         return  # no lock file: nobody holds it
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         fcntl.flock(fd, fcntl.LOCK_UN)
     except BlockingIOError:
-        raise _locked_error(fd, folder, what) from None
+        raise _locked_error(fd, owner, what, path) from None
     except OSError:
         pass
     finally:
@@ -260,10 +286,19 @@ def dir_lock(folder: str | os.PathLike, what: str = "--out") -> Iterator[Path]:
     ``folder`` must exist.  Raises :class:`LockedError` naming the holder (pid, host, since)
     if another process holds it.
     """
+    with file_lock(Path(folder) / LOCK_NAME, what, Path(folder)) as path:
+        yield path
+
+
+@contextlib.contextmanager
+def file_lock(path: str | os.PathLike, what: str, owner: str | os.PathLike) -> Iterator[Path]:
+    """Hold an exclusive ``flock`` on the lock file ``path`` that guards ``owner`` (a
+    directory, an answer key); re-entrant in this process.  LockedError naming the holder if
+    another process holds it; ValueError if ``path`` is not a regular file."""
     import fcntl
 
-    folder = Path(folder)
-    key = str(folder.resolve())
+    path, folder = Path(path), Path(owner)
+    key = str(path.resolve())
     with _held_lock:
         if key in _held:
             _held[key][1] += 1
@@ -272,27 +307,24 @@ def dir_lock(folder: str | os.PathLike, what: str = "--out") -> Iterator[Path]:
             reentered = False
     if reentered:
         try:
-            yield folder / LOCK_NAME
+            yield path
         finally:
             with _held_lock:
                 _held[key][1] -= 1
         return
-    path = folder / LOCK_NAME
     for _attempt in range(50):
-        try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-        except OSError as exc:
-            raise ValueError(f"{what} {str(folder)!r}: cannot create the lock file "
-                             f"{LOCK_NAME} ({exc.strerror})") from None
+        fd = _open_lock(path, os.O_RDWR | os.O_CREAT, what, folder)
+        if fd is None:  # pragma: no cover - O_CREAT
+            continue
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            err = _locked_error(fd, folder, what)
+            err = _locked_error(fd, folder, what, path)
             os.close(fd)
             raise err from None
         except OSError as exc:
             os.close(fd)
-            raise ValueError(f"{what} {str(folder)!r}: cannot lock {LOCK_NAME} "
+            raise ValueError(f"{what} {str(folder)!r}: cannot lock {str(path)!r} "
                              f"({exc.strerror})") from None
         try:  # the holder unlinks the file on release: make sure ours is still the file
             same = os.fstat(fd).st_ino == os.stat(path, follow_symlinks=False).st_ino
@@ -302,8 +334,9 @@ def dir_lock(folder: str | os.PathLike, what: str = "--out") -> Iterator[Path]:
             break
         os.close(fd)
     else:  # pragma: no cover - 50 releases in a row between open and flock
-        raise ValueError(f"{what} {str(folder)!r}: cannot lock {LOCK_NAME} (it keeps being "
+        raise ValueError(f"{what} {str(folder)!r}: cannot lock {str(path)!r} (it keeps being "
                          "replaced)")
+    fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) & ~os.O_NONBLOCK)
     since = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     os.ftruncate(fd, 0)
     os.pwrite(fd, f"pid={os.getpid()} host={socket.gethostname()} since={since}\n".encode(), 0)

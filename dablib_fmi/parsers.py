@@ -22,6 +22,11 @@ Limits (stated here, documented in docs/validation.md):
   interval exactly.
 * memory of one result: rows x columns x 8 bytes <= :data:`MEMORY_LIMIT` (1 GiB), estimated
   before anything is simulated or written (:func:`check_memory`).
+* integers as text: at most :data:`INT_DIGITS_MAX` = 100 digits (Python's own limit of 4300
+  digits would give a message naming no parameter).
+* names that become file names (scenario names, run ids, :func:`parse_name`): 1 ... 64 (run
+  ids: 80) characters of ASCII letters, digits, ``.``, ``_``, ``-``, starting with a letter or
+  a digit, matched with ``fullmatch`` (no trailing newline, no ``/``, no ``..``).
 
 :func:`arg` turns a parser into an ``argparse`` type, whose error argparse prints after
 ``argument NAME:`` and exits with code 2.
@@ -43,6 +48,7 @@ __all__ = [
     "parse_int", "parse_float", "parse_seed", "parse_channel_seed", "parse_fault",
     "parse_mode", "parse_list", "parse_time", "parse_t_stop", "parse_step_size", "check_step",
     "parse_steps", "parse_direction", "parse_strength", "parse_scheduler", "check_memory",
+    "parse_name", "NAME_MAX", "RUN_ID_MAX", "INT_DIGITS_MAX",
     "arg", "number", "integer", "seed",
 ]
 
@@ -57,6 +63,11 @@ STEP_MIN = 1e-5
 STEP_MAX = 1.0
 #: Largest estimated memory of one simulation result [bytes] (1 GiB).
 MEMORY_LIMIT = 1 << 30
+#: Most digits of an integer given as text (longer text is refused by name, not by Python).
+INT_DIGITS_MAX = 100
+#: Longest scenario name and longest run id [characters] (:func:`parse_name`).
+NAME_MAX = 64
+RUN_ID_MAX = 80
 #: Failure modes in DGen's popup order (FType 1..4; blocks.md §13.3).
 MODES = ("abrupt-small", "abrupt-medium", "abrupt-large", "incipient")
 
@@ -64,6 +75,7 @@ _INT_TEXT = re.compile(r"[+-]?[0-9]+", re.ASCII)
 _REAL_TEXT = re.compile(
     r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)",
     re.ASCII | re.IGNORECASE)
+_NAME_TEXT = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*", re.ASCII)
 _FAULT_TEXT = re.compile(r"f?([0-9]{1,2})", re.ASCII)
 _SCHEDULER = re.compile(
     r"(?P<proto>tcp|tls|ws|wss|ucx)://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*"
@@ -80,7 +92,8 @@ def _as_int(value) -> int | None:
         return None
     if isinstance(value, (int, np.integer)):
         return int(value)
-    if isinstance(value, str) and _INT_TEXT.fullmatch(value.strip()):
+    if isinstance(value, str) and len(value.strip()) <= INT_DIGITS_MAX + 1 and \
+            _INT_TEXT.fullmatch(value.strip()):
         return int(value.strip())
     return None
 
@@ -91,6 +104,8 @@ def _as_real(value) -> float | None:
         return None
     if isinstance(value, str):
         text = value.strip()
+        if len(text) > 4 * INT_DIGITS_MAX:  # no real number needs 400 characters
+            return None
         return float(text) if _REAL_TEXT.fullmatch(text) else None
     if isinstance(value, (numbers.Real, np.integer, np.floating)):
         try:
@@ -100,12 +115,37 @@ def _as_real(value) -> float | None:
     return None
 
 
-def parse_int(name: str, text, minimum: int | None = None) -> int:
-    """An integer >= ``minimum``; ValueError naming ``name`` otherwise (bool refused)."""
-    what = "an integer" if minimum is None else f"an integer >= {minimum}"
+def _shown(value) -> str:
+    """``repr(value)``, shortened to 60 characters (a 5000-digit number stays one line)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int beyond Python's str limit (4300 digits)
+        return "an integer of more than 4300 digits"
+    return text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
+
+
+def parse_int(name: str, text, minimum: int | None = None, maximum: int | None = None) -> int:
+    """An integer in [``minimum``, ``maximum``]; ValueError naming ``name`` otherwise (bool
+    refused; text of more than :data:`INT_DIGITS_MAX` digits refused)."""
+    what = "an integer" + (f" >= {minimum}" if minimum is not None else "") + (
+        f" and <= {maximum}" if maximum is not None else "")
     value = _as_int(text)
-    if value is None or (minimum is not None and value < minimum):
-        raise ValueError(f"{name} must be {what}, got {text!r}")
+    if value is None or (minimum is not None and value < minimum) or (
+            maximum is not None and value > maximum):
+        raise ValueError(f"{name} must be {what}, got {_shown(text)}")
+    return value
+
+
+def parse_name(name: str, value, what: str = "name", maximum: int = NAME_MAX) -> str:
+    """A name that becomes a file name (a scenario name, a run id): 1 ... ``maximum``
+    characters of ASCII letters, digits, ``.``, ``_``, ``-``, starting with a letter or a digit,
+    matched as a whole (``fullmatch``: no trailing newline, no ``/``, no ``..`` component).
+
+    ``name`` says where the value comes from (``"scenario file: scenario 2: name"``).
+    """
+    if not (isinstance(value, str) and len(value) <= maximum and _NAME_TEXT.fullmatch(value)):
+        raise ValueError(f"{name} must be a {what} of 1-{maximum} characters: letters, digits, "
+                         f". _ - (starting with a letter or digit), got {_shown(value)}")
     return value
 
 
@@ -113,7 +153,7 @@ def parse_float(name: str, text) -> float:
     """A real number (NaN and inf pass; range checks are the caller's); bool refused."""
     value = _as_real(text)
     if value is None:
-        raise ValueError(f"{name} must be a number, got {text!r}")
+        raise ValueError(f"{name} must be a number, got {_shown(text)}")
     return value
 
 
@@ -122,7 +162,7 @@ def parse_seed(value, name: str = "noise_seed") -> int:
     v = _as_int(value)
     if v is None or not 0 <= v <= SEED_MAX:
         raise ValueError(f"{name} must be an integer in 0..{SEED_MAX} (0 ... 2^31-1), "
-                         f"got {value!r}")
+                         f"got {_shown(value)}")
     return v
 
 
@@ -131,7 +171,7 @@ def parse_channel_seed(value, name: str) -> int:
     (blocks.md §3.2, §3.3 step 1)."""
     v = _as_int(value)
     if v is None:
-        raise ValueError(f"{name} must be an integer (used modulo 2^32), got {value!r}")
+        raise ValueError(f"{name} must be an integer (used modulo 2^32), got {_shown(value)}")
     return v
 
 
@@ -211,9 +251,15 @@ def parse_t_stop(value, name: str = "t_stop", *, interval: float = 1.0,
     Rows are written at t = 0, interval, 2*interval, ...; a t_stop between two rows (2.5 s
     with 1 s rows) would not be the last row written, so it is refused.
     """
+    dt = _as_real(interval)
+    if dt is None or not (math.isfinite(dt) and STEP_MIN <= dt <= T_STOP_MAX):
+        raise ValueError(f"output_interval must be a finite number in [{STEP_MIN:g}, "
+                         f"{T_STOP_MAX:g}] s, got {interval!r}")
+    interval = dt
     t = parse_time(value, name, maximum=T_STOP_MAX, positive=positive)
     n = round(t / interval)
-    if abs(n * interval - t) > 1e-9 * max(interval, 1.0):  # rounding only (<= 2.2e-10 s)
+    # rounding only (<= 2.2e-10 s); a t_stop below one interval is not rounded to 0
+    if abs(n * interval - t) > 1e-9 * max(interval, 1.0) or (n == 0 and t > 0.0):
         lo, hi = math.floor(t / interval) * interval, math.ceil(t / interval) * interval
         raise ValueError(f"{name} = {value!r} s is not a whole number of output intervals "
                          f"({interval:g} s; rows are written at t = 0, {interval:g}, ...); "

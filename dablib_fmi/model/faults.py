@@ -76,7 +76,8 @@ class FaultSchedule:
     start : float
         Fault start time From [s], >= 0.
     end : float
-        Fault end time To [s] (the fault vanishes abruptly); ``inf`` = never.
+        Fault end time To [s] (the fault vanishes abruptly); ``inf`` = never.  It must be after
+        ``start`` when a fault is scheduled (ValueError otherwise).
     development_time : float
         Fault development time FDT [s]; 0 = abrupt, > 0 = linear rise (incipient).
     direction : int
@@ -104,6 +105,15 @@ class FaultSchedule:
             "development_time": parse_time(self.development_time, "fault_development_time"),
             "direction": parse_direction(self.direction),
         }
+        eff_end = _NEVER if norm["end"] >= _NEVER else norm["end"]  # FGen's To (as end_time)
+        if norm["fault"] != 0 and norm["start"] >= _NEVER:
+            raise ValueError(f"fault_start must be < 1e26 s (FGen's 'never'), got "
+                             f"{norm['start']:g} s for fault f{norm['fault']}")
+        if norm["fault"] != 0 and not eff_end > norm["start"]:
+            # FGen would never switch the fault on (blocks.md §11: y = 0 unless From <= t < To)
+            raise ValueError(f"fault_end ({norm['end']:g} s) must be after fault_start "
+                             f"({norm['start']:g} s) for fault f{norm['fault']}; a fault that "
+                             "ends before it starts never acts (use fault = 0 for no fault)")
         for key, value in norm.items():
             object.__setattr__(self, key, value)
 

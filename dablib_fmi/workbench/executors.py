@@ -6,6 +6,7 @@ the coordinating process (:func:`dablib_fmi.workbench.manifest.generate`) writes
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import threading
@@ -17,7 +18,8 @@ from ..version import __version__
 from .plans import GenConfig, RunSpec
 from .runs import execute, worker_info
 
-__all__ = ["run_pool", "run_dask", "check_scheduler_address"]
+__all__ = ["run_pool", "run_dask", "connect_dask", "check_scheduler_address",
+           "CONNECT_TIMEOUT_S", "HANDSHAKE_TIMEOUT_S", "CLIENT_TIMEOUT_S", "NO_WORKER_S"]
 
 _QUEUE = None  # progress queue of a pool worker (set by _init_pool_worker)
 
@@ -95,22 +97,81 @@ def run_pool(todo: list[RunSpec], cfg: GenConfig, n: int, commit, prog) -> None:
             drainer.join(timeout=1.0)
 
 
-def check_scheduler_address(address: str, timeout: float = 5.0) -> None:
-    """Parse ``--scheduler`` (:func:`dablib_fmi.parsers.parse_scheduler`) and check that
-    something listens there, before any file of the data set is written."""
-    import socket
+#: Time limits of a Dask scheduler [s] (docs/validation.md): the TCP connection, its Dask
+#: handshake, the client's connection and the first request (the worker list); a run with
+#: no worker for NO_WORKER_S is given up (the runs committed so far stay: it resumes).
+CONNECT_TIMEOUT_S = 5.0
+HANDSHAKE_TIMEOUT_S = 5.0
+CLIENT_TIMEOUT_S = 10.0
+NO_WORKER_S = 60.0
+#: Largest first message accepted from a scheduler [bytes] (Dask's handshake is ~200 bytes).
+_HANDSHAKE_MAX = 1 << 16
 
-    _, host, port = parse_scheduler(address)
+
+def _recv_exact(sock, n: int) -> bytes:
+    buf = b""
+    while len(buf) < n:
+        chunk = sock.recv(n - len(buf))
+        if not chunk:
+            raise EOFError(len(buf))
+        buf += chunk
+    return buf
+
+
+def check_scheduler_address(address: str, timeout: float | None = None) -> None:
+    """Parse ``--scheduler`` (:func:`dablib_fmi.parsers.parse_scheduler`) and check, before any
+    file of the data set is written, that a Dask scheduler answers there: the TCP connection
+    (:data:`CONNECT_TIMEOUT_S`) and the scheduler's handshake, which a Dask listener sends first
+    (:data:`HANDSHAKE_TIMEOUT_S`; at most 64 KiB, decoded by ``distributed.protocol``).  An HTTP
+    server, a silent listener or random bytes are refused in bounded time (ValueError)."""
+    import socket
+    import struct
+    import time
+
+    text, host, port = parse_scheduler(address)
     try:
         import distributed  # noqa: F401
     except ImportError:
         raise ValueError("--scheduler needs Dask distributed (pip install 'dask[distributed]')"
                          ) from None
     try:
-        socket.create_connection((host, port), timeout=timeout).close()
+        sock = socket.create_connection((host, port), timeout=timeout or CONNECT_TIMEOUT_S)
     except OSError as exc:
         raise ValueError(f"--scheduler: cannot connect to the Dask scheduler at {address}: "
                          f"{exc.strerror or exc}") from None
+    if not text.lower().startswith("tcp://"):
+        sock.close()  # tls/ws/ucx: the handshake is inside another protocol; Client decides
+        return
+    wait = timeout or HANDSHAKE_TIMEOUT_S
+    not_dask = f"--scheduler: {address} is not a Dask scheduler"
+    try:
+        deadline = time.monotonic() + wait
+        sock.settimeout(wait)
+        (n,) = struct.unpack("<Q", _recv_exact(sock, 8))
+        if not 8 <= n <= _HANDSHAKE_MAX:
+            raise ValueError(f"{not_dask} (its first message announces {n} bytes, a Dask "
+                             "handshake has a few hundred)")
+        sock.settimeout(max(0.01, deadline - time.monotonic()))
+        payload = _recv_exact(sock, n)
+        try:
+            from distributed.protocol import loads
+            from distributed.protocol.utils import unpack_frames
+
+            info = loads(unpack_frames(payload))
+        except Exception:  # noqa: BLE001 - whatever it is, it is not a Dask handshake
+            info = None
+        if not (isinstance(info, dict) and "pickle-protocol" in info):
+            raise ValueError(f"{not_dask} (its first message is not a Dask handshake)")
+    except TimeoutError:
+        raise ValueError(f"{not_dask}: it sent no Dask handshake within {wait:g} s (an HTTP "
+                         "server or another service?)") from None
+    except EOFError:
+        raise ValueError(f"{not_dask}: it closed the connection without a Dask handshake"
+                         ) from None
+    except OSError as exc:
+        raise ValueError(f"{not_dask}: {exc.strerror or exc}") from None
+    finally:
+        sock.close()
 
 
 def _lost(address: str, exc: BaseException) -> ConnectionError:
@@ -123,38 +184,76 @@ def _lost(address: str, exc: BaseException) -> ConnectionError:
         "same command to resume")
 
 
-def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog) -> None:
-    import uuid
-    from concurrent.futures import CancelledError
+_RESUME = ("the runs finished so far are committed in the data set's manifest.json; run the "
+           "same command to resume")
 
-    from distributed import Client, as_completed
-    from distributed.comm.core import CommClosedError
 
-    # a lost scheduler is reported once, by _lost; the client's reconnect tracebacks are not
-    quiet = [logging.getLogger(n) for n in ("distributed.client", "distributed.comm",
-                                              "distributed.core")]
-    levels = [lg.level for lg in quiet]
-    for lg in quiet:
+def _quiet_logs():
+    names = ("distributed.client", "distributed.comm", "distributed.core")
+    return [(lg, lg.level) for lg in map(logging.getLogger, names)]
+
+
+def connect_dask(address: str):
+    """A ``distributed.Client`` of the scheduler at ``address`` whose workers all run this
+    dablib-fmi and model digest; ValueError (nothing written yet) if it cannot connect within
+    :data:`CLIENT_TIMEOUT_S`, has no workers, or a worker differs."""
+    from distributed import Client
+
+    quiet = _quiet_logs()
+    for lg, _ in quiet:
         lg.setLevel(logging.CRITICAL)
     try:
-        client = Client(address, timeout="15s", set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        for lg, level in zip(quiet, levels):
+        client = Client(address, timeout=f"{CLIENT_TIMEOUT_S:g}s", set_as_default=False)
+    except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, a protocol error
+        raise ValueError(f"--scheduler: cannot connect to the Dask scheduler at {address}: "
+                         f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}") from None
+    finally:
+        for lg, level in quiet:
             lg.setLevel(level)
-        raise ValueError(f"cannot connect to the Dask scheduler at {address}: {exc}") from None
     try:
-        info = client.run(worker_info)
+        try:
+            info = client.run(worker_info, callback_timeout=CLIENT_TIMEOUT_S)
+        except Exception as exc:  # noqa: BLE001 - a timeout, a worker that cannot import us
+            raise ValueError(f"--scheduler: the Dask workers at {address} did not answer "
+                             f"within {CLIENT_TIMEOUT_S:g} s ({type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())[:200]})") from None
         if not info:
-            raise ValueError(f"the Dask scheduler at {address} has no workers; start some with "
-                             f"'dask worker {address}'")
+            raise ValueError(f"--scheduler: the Dask scheduler at {address} has no workers; "
+                             f"start some with 'dask worker {address}'")
         mine = (__version__, model_digest())
         bad = {w: i for w, i in info.items() if (i["version"], i["digest"]) != mine}
         if bad:
             w, i = next(iter(bad.items()))
             raise ValueError(
-                f"Dask worker {w} on {i['host']} has dablib-fmi {i['version']} (model "
-                f"{i['digest']}), this process {mine[0]} (model {mine[1]}); install the same "
-                "dablib-fmi on every worker")
+                f"--scheduler: Dask worker {w} on {i['host']} has dablib-fmi {i['version']} "
+                f"(model {i['digest']}), this process {mine[0]} (model {mine[1]}); install the "
+                "same dablib-fmi on every worker")
+    except BaseException:
+        client.close()
+        raise
+    return client
+
+
+def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog,
+             client=None) -> None:
+    """Run ``todo`` on the Dask cluster (``client`` from :func:`connect_dask`, closed here).
+
+    A worker that dies mid-task (KilledWorker), a run that fails on a worker, or
+    :data:`NO_WORKER_S` without any worker end the generation with one line (ValueError or
+    ConnectionError); what was committed stays and resumes."""
+    import uuid
+    from concurrent.futures import CancelledError
+
+    from distributed import KilledWorker, wait
+    from distributed.comm.core import CommClosedError
+
+    if client is None:
+        client = connect_dask(address)
+    # a lost scheduler is reported once, by _lost; the client's reconnect tracebacks are not
+    quiet = _quiet_logs()
+    for lg, _ in quiet:
+        lg.setLevel(logging.CRITICAL)
+    try:
         topic = None
         if prog.enabled:
             topic = f"dablib-fmi-progress-{uuid.uuid4().hex}"
@@ -165,21 +264,64 @@ def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog) ->
             fut = client.submit(_dask_task, spec, cfg, topic, key=f"dablib-fmi-{spec.run_id}-"
                                 f"{token}", pure=False, priority=int(spec.t_stop), retries=0)
             futs[fut.key] = (fut, spec)
+        pending = {f for f, _ in futs.values()}
+        no_worker_since = None
         try:
-            for fut in as_completed([f for f, _ in futs.values()], loop=client.loop):
+            while pending:
                 try:
-                    res = fut.result()
-                except (CancelledError, CommClosedError, TimeoutError) as exc:
-                    raise _lost(address, exc) from None
-                commit(futs[fut.key][1], res)
+                    finished, pending = wait(pending, timeout=2.0, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    finished = set()
+                if not finished:
+                    no_worker_since = _check_workers(client, address, no_worker_since)
+                    continue
+                for fut in finished:
+                    spec = futs[fut.key][1]
+                    try:
+                        res = fut.result()
+                    except (CancelledError, CommClosedError) as exc:
+                        raise _lost(address, exc) from None
+                    except KilledWorker as exc:
+                        raise ConnectionError(
+                            f"a Dask worker died while running {spec.run_id} (KilledWorker: "
+                            f"{' '.join(str(exc).split())[:200]}); {_RESUME}") from None
+                    except (ValueError, OSError):
+                        raise
+                    except Exception as exc:  # noqa: BLE001 - a failure on the worker
+                        raise ConnectionError(
+                            f"run {spec.run_id} failed on a Dask worker ({type(exc).__name__}:"
+                            f" {' '.join(str(exc).split())[:200]}); {_RESUME}") from None
+                    commit(spec, res)
         except BaseException as exc:
-            if not isinstance(exc, ConnectionError):  # with the scheduler gone, nothing to do
-                client.cancel([f for f, _ in futs.values()])
+            if not isinstance(exc, ConnectionError) or "KilledWorker" in str(exc):
+                with contextlib.suppress(Exception):
+                    client.cancel([f for f, _ in futs.values()])
             raise
         if topic:
             client.unsubscribe_topic(topic)
     finally:
-        client.close()
-        for lg, level in zip(quiet, levels):
+        with contextlib.suppress(Exception):
+            client.close(timeout=CLIENT_TIMEOUT_S)
+        for lg, level in quiet:
             lg.setLevel(level)
 
+
+
+def _check_workers(client, address: str, since: float | None) -> float | None:
+    """None while the cluster has workers; the time they went missing otherwise (ValueError
+    after :data:`NO_WORKER_S` without any)."""
+    import time
+
+    try:
+        n = len(client.nthreads(callback_timeout=CLIENT_TIMEOUT_S))
+    except Exception:  # noqa: BLE001 - the scheduler itself is gone: the futures say so
+        return since
+    if n:
+        return None
+    now = time.monotonic()
+    if since is None:
+        return now
+    if now - since >= NO_WORKER_S:
+        raise ConnectionError(f"the Dask scheduler at {address} has had no workers for "
+                              f"{NO_WORKER_S:g} s; {_RESUME}")
+    return since

@@ -31,21 +31,29 @@ import hashlib
 import json
 import math
 import os
-import re
 import secrets
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..digest import model_digest
-from ..io import check_output_file, json_safe, read_json_document, write_json
-from ..lifecycle import check_unlocked
+from ..io import (
+    check_output_file,
+    json_safe,
+    load_json_text,
+    nonempty_path,
+    read_json_document,
+    read_regular,
+    write_json,
+)
+from ..lifecycle import check_unlocked, file_lock
 from ..model.faults import FaultSchedule
 from ..parsers import (
     SEED_MAX,
     check_step,
     parse_direction,
     parse_fault,
+    parse_name,
     parse_seed,
     parse_strength,
     parse_t_stop,
@@ -63,7 +71,6 @@ __all__ = ["CustomScenario", "load_scenarios", "parse_scenarios",
            "custom_plan", "generate_hidden", "load_answer_key", "KEY_FORMAT"]
 
 KEY_FORMAT = "dablib-fmi/hidden-answer-key"
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 
 
 @dataclass(frozen=True)
@@ -126,6 +133,9 @@ def parse_scenarios(obj, source: str = "scenario file", *,
     """
     check(obj, SCENARIO_FILE_SCHEMA, source)
     defaults = obj.get("defaults", {})
+    if "scenario" in obj and "scenarios" in obj:
+        raise ValueError(f"{source}: has both 'scenario' and 'scenarios' lists; use one "
+                         "(TOML [[scenario]] tables, or a JSON \"scenario\" list)")
     items = obj.get("scenario", obj.get("scenarios"))
     if not items:
         raise ValueError(f"{source}: no scenarios; add [[scenario]] tables (JSON: a "
@@ -135,10 +145,7 @@ def parse_scenarios(obj, source: str = "scenario file", *,
     for i, raw in enumerate(items):
         where = f"{source}: scenario {i + 1}"
         d = {**defaults, **raw}
-        name = d.get("name")
-        if not isinstance(name, str) or not _NAME.match(name):
-            raise ValueError(f"{where}: name must be 1-64 characters of letters, digits, "
-                             f". _ - (starting with a letter or digit), got {name!r}")
+        name = parse_name(f"{where}: name", d.get("name"))  # it becomes a file name
         where = f"{source}: scenario {name!r}"
         if name in names:
             raise ValueError(f"{where}: duplicate name")
@@ -188,10 +195,10 @@ def load_scenarios(path: str | os.PathLike, *, step_size: float = 0.0025
                    ) -> list[CustomScenario]:
     """Read and validate a scenario file (``.toml`` or ``.json``)."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"--scenarios {str(path)!r} does not exist")
     suffix = path.suffix.lower()
-    text = path.read_bytes()
+    if suffix not in (".toml", ".json"):
+        raise ValueError(f"--scenarios must be a .toml or .json file, got {str(path)!r}")
+    text = read_regular(path, "--scenarios")  # a FIFO or a device is refused, not read
     if suffix == ".toml":
         try:
             import tomllib
@@ -204,14 +211,13 @@ def load_scenarios(path: str | os.PathLike, *, step_size: float = 0.0025
         try:
             obj = tomllib.loads(text.decode("utf-8"))
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ValueError(f"{path.name}: not valid TOML: {exc}") from None
-    elif suffix == ".json":
-        try:
-            obj = json.loads(text.decode("utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ValueError(f"{path.name}: not valid JSON: {exc}") from None
+            raise ValueError(f"{path.name}: not valid TOML: {' '.join(str(exc).split())}"
+                             ) from None
+        except (ValueError, RecursionError) as exc:  # e.g. an integer of > 4300 digits
+            raise ValueError(f"{path.name}: not valid TOML ({type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())[:200]})") from None
     else:
-        raise ValueError(f"--scenarios must be a .toml or .json file, got {str(path)!r}")
+        obj = load_json_text(text, path.name)
     return parse_scenarios(obj, path.name, step_size=step_size)
 
 
@@ -223,6 +229,9 @@ def load_scenarios(path: str | os.PathLike, *, step_size: float = 0.0025
 def custom_plan(scenarios: Sequence[CustomScenario], seeds: Sequence[int], *,
                 t_stop: float | None = None, labels: bool = True) -> list:
     """Run specs of custom scenarios: each with its own noise_seed, else each seed of ``seeds``."""
+    from .plans import check_plan_size
+
+    check_plan_size(len(scenarios), max(1, len(seeds)), "--runs")
     plan = []
     for sc in scenarios:
         ts = t_stop or sc.t_stop
@@ -254,7 +263,23 @@ def load_answer_key(path: str | os.PathLike) -> dict:
     """Read an answer key written by :func:`generate_hidden`, checked against
     :data:`dablib_fmi.workbench.schemas.ANSWER_KEY_SCHEMA` (ValueError naming the entry)."""
     key = read_json_document(path, KEY_FORMAT, "answer key")
-    return check(key, ANSWER_KEY_SCHEMA, f"answer key {str(Path(path))!r}")
+    what = f"answer key {str(Path(path))!r}"
+    check(key, ANSWER_KEY_SCHEMA, what)
+    names: set[str] = set()
+    for i, entry in enumerate(key["scenarios"]):
+        if entry["name"] in names:
+            raise ValueError(f"{what}: scenarios[{i}]: name {entry['name']!r} appears twice")
+        names.add(entry["name"])
+        for j, f in enumerate(entry["faults"]):  # the rules FaultSchedule states (end > start)
+            try:
+                FaultSchedule.from_record(f)
+            except ValueError as exc:
+                raise ValueError(f"{what}: scenarios[{i}].faults[{j}]: {exc}") from None
+        z = entry["zone"]
+        if not z["t_hor"] > z["t_on"]:
+            raise ValueError(f"{what}: scenarios[{i}].zone: t_hor ({z['t_hor']:g} s) must be "
+                             f"greater than t_on ({z['t_on']:g} s)")
+    return key
 
 
 def key_schedules(entry: dict) -> list[FaultSchedule]:
@@ -279,16 +304,25 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
     if solver not in SOLVERS:
         raise ValueError(f"--solver must be one of ode4, ode5, got {solver!r}")
     check_step(step_size, 1.0, "DGen's 1 s sample time")
-    out = Path(out)
+    out = nonempty_path(out, "--out")
+    if key is not None:
+        key = nonempty_path(key, "--key")
     check_unlocked(out)  # another writer at work: say so first
     scs = load_scenarios(scenario_file, step_size=step_size)
     key_path = _key_path(out, key)
     cfg = GenConfig(kind="hidden", step="hidden", engine="core", solver=solver,
                     step_size=step_size, formats=tuple(formats), subdir="data")
-    with locked_out_dir(out):  # one writer at a time: the key and the data go together
+    # one writer at a time: of the data directory and of the answer key (two sets sharing
+    # one --key would otherwise both read "no key yet" and one set's seeds would be lost)
+    with file_lock(_key_lock(key_path), "--key", key_path), locked_out_dir(out):
         return _generate_hidden_locked(scs, out, key_path, cfg, solver=solver,
                                        step_size=step_size, jobs=jobs, scheduler=scheduler,
                                        progress=progress, command=command)
+
+
+def _key_lock(key_path: Path) -> Path:
+    """The lock file of an answer key: ``.<key name>.lock`` beside it."""
+    return key_path.with_name(f".{key_path.name}.lock")
 
 
 def _generate_hidden_locked(scs, out: Path, key_path: Path, cfg, *, solver, step_size, jobs,

@@ -41,7 +41,7 @@ from ..io import (
 )
 from ..lifecycle import LOCK_NAME, check_unlocked, dir_lock
 from ..version import __version__
-from .executors import check_scheduler_address, run_dask, run_pool
+from .executors import check_scheduler_address, connect_dask, run_dask, run_pool
 from .plans import GenConfig, RunSpec
 from .runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute
 from .schemas import MANIFEST_SCHEMA, check, member
@@ -50,6 +50,8 @@ __all__ = ["MANIFEST", "GenerationReport", "generate", "preflight", "load_manife
            "iter_run_files", "locked_out_dir"]
 
 MANIFEST = "manifest.json"
+#: The folder of the run files of each kind of set (a symbolic link there is refused).
+SUBDIRS = {"benchmark": "runs", "hidden": "data"}
 _PART = re.compile(r"^\..+\.part$")
 _FORMAT_ID = "dablib-fmi/data-set-manifest"
 
@@ -62,14 +64,19 @@ def _now() -> str:
 def load_manifest(out: str | os.PathLike) -> dict:
     """Read ``DIR/manifest.json``, checked against :data:`schemas.MANIFEST_SCHEMA`.
 
-    ValueError if it is missing, not a dablib-fmi manifest, of the wrong structure or types,
-    or lists a file path that is absolute, holds ``..`` or resolves outside ``DIR``.
+    ValueError if it is missing, not a regular file, not a dablib-fmi manifest, of the wrong
+    structure or types (NaN and infinities included), or lists a file other than
+    ``<subdir>/<run_id>.<fmt>`` (absolute, with ``..``, outside ``DIR`` or another run's).
     """
     path = Path(out) / MANIFEST
     m = read_json_document(path, _FORMAT_ID, "data-set manifest",
                            missing_hint=" (not a dablib-fmi data set)")
     what = f"manifest {str(path)!r}"
     check(m, MANIFEST_SCHEMA, what)
+    subdir = m["config"].get("subdir", SUBDIRS[m["kind"]])
+    if subdir != SUBDIRS[m["kind"]]:
+        raise ValueError(f"{what}: config.subdir must be {SUBDIRS[m['kind']]!r} for a "
+                         f"{m['kind']!r} set, got {subdir!r}")
     seen: set[str] = set()
     for i, rec in enumerate(m["runs"]):
         if rec["run_id"] in seen:
@@ -77,6 +84,10 @@ def load_manifest(out: str | os.PathLike) -> dict:
         seen.add(rec["run_id"])
         for fmt, f in rec["files"].items():
             member(out, f["path"], f"{what}: runs[{i}].files.{fmt}")
+            want = f"{subdir}/{rec['run_id']}.{fmt}"
+            if f["path"] != want:  # each run has exactly its own file
+                raise ValueError(f"{what}: runs[{i}].files.{fmt}: path {f['path']!r} is not "
+                                 f"the run's file {want!r}; refused")
     return m
 
 
@@ -104,6 +115,7 @@ def _check_out_dir(out: Path, cfg: GenConfig, expected: set[str]) -> dict | None
         if not out.parent.exists():
             raise ValueError(f"--out: parent directory {str(out.parent)!r} does not exist")
         return None
+    _refuse_links(out, cfg)
     entries = sorted(p.name for p in out.iterdir())
     manifest = None
     if MANIFEST in entries:
@@ -147,6 +159,20 @@ def _check_out_dir(out: Path, cfg: GenConfig, expected: set[str]) -> dict | None
             raise ValueError(f"--out {str(out)!r} holds a data set made with other settings "
                              f"({detail.strip('; ')}); use the same options or a new directory")
     return manifest
+
+
+def _refuse_links(out: Path, cfg: GenConfig) -> None:
+    """A symbolic link as ``DIR/runs`` (``DIR/data``) or ``DIR/manifest.json`` is refused:
+    the set's files would be written wherever it points."""
+    for name in (cfg.subdir, MANIFEST):
+        p = out / name
+        if p.is_symlink():
+            raise ValueError(f"--out {str(out)!r}: {name} is a symbolic link (to "
+                             f"{os.readlink(p)!r}); refused: a data set's files stay in its "
+                             "directory")
+    sub = out / cfg.subdir
+    if sub.exists() and not sub.is_dir():
+        raise ValueError(f"--out {str(out)!r}: {cfg.subdir} exists and is not a directory")
 
 
 @dataclass
@@ -244,7 +270,23 @@ def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifes
             done.pop(spec.run_id, None)
             todo.append(spec)
 
+    # ---- the cluster, before anything is written (no workers, another version: refused) ----
+    client = connect_dask(scheduler) if scheduler is not None and todo else None
+    try:
+        return _write_set(plan, out, cfg, manifest, fmu, done, todo, skipped, client,
+                          jobs=jobs, scheduler=scheduler, progress=progress, command=command,
+                          extra=extra, progress_stream=progress_stream)
+    finally:
+        if client is not None:
+            with suppress(Exception):
+                client.close()
+
+
+def _write_set(plan, out: Path, cfg: GenConfig, manifest, fmu, done: dict, todo: list,
+               skipped: list, client, *, jobs, scheduler, progress, command, extra,
+               progress_stream) -> GenerationReport:
     # ---- start writing ----
+    _refuse_links(out, cfg)
     out.mkdir(exist_ok=True)
     (out / cfg.subdir).mkdir(exist_ok=True)
     for p in list(out.iterdir()) + list((out / cfg.subdir).iterdir()):
@@ -326,7 +368,7 @@ def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifes
         if not todo_lpt:
             pass
         elif scheduler is not None:
-            run_dask(todo_lpt, cfg, scheduler, commit, prog)
+            run_dask(todo_lpt, cfg, scheduler, commit, prog, client)
         else:
             n = min(jobs or _cpu_count(), len(todo_lpt))
             if n <= 1:

@@ -24,7 +24,23 @@ from ..sim.scenarios import Scenario, all_scenarios, scenario, valid_modes
 from .picalc import benchmark_zone
 
 __all__ = ["RunSpec", "GenConfig", "run_id_for", "seeds_for", "select_scenarios", "check_t_stop",
-           "step1_plan"]
+           "step1_plan", "PLAN_MAX", "check_plan_size"]
+
+#: Most runs in one data set (docs/validation.md): checked before a plan is built, so that
+#: ``--runs 2147483647`` is refused at once and not by a MemoryError.  45 Step I runs x 222
+#: realisations; the manifest (about 1 KiB a run) stays below 10 MiB.
+PLAN_MAX = 10_000
+
+
+def check_plan_size(scenarios: int, runs: int, name: str = "--runs") -> int:
+    """``scenarios`` x ``runs`` runs, refused above :data:`PLAN_MAX` (ValueError naming
+    ``name``)."""
+    n = int(scenarios) * int(runs)
+    if n > PLAN_MAX:
+        raise ValueError(f"{name} {runs} x {scenarios} scenario(s) = {n} runs, more than the "
+                         f"limit of {PLAN_MAX} runs in one data set; lower {name} or split the "
+                         "set (--faults, --first-seed)")
+    return n
 
 
 @dataclass(frozen=True)
@@ -82,7 +98,7 @@ def run_id_for(scenario_id: str, seed: int) -> str:
 def seeds_for(runs: int, first_seed: int) -> list[int]:
     """The noise seeds of ``runs`` realisations: first_seed, first_seed + 1, ... (distinct),
     every one in the noise_seed range 0 ... 2**31 - 1 (interface.md §2.1)."""
-    runs = parse_int("--runs", runs, 1)
+    runs = parse_int("--runs", runs, 1, PLAN_MAX)
     first_seed = parse_seed(first_seed, "--first-seed")
     if first_seed + runs - 1 > SEED_MAX:
         raise ValueError(f"--first-seed {first_seed} with --runs {runs} reaches seed "
@@ -139,6 +155,7 @@ def step1_plan(faults=None, modes=None, *, runs: int = 1, first_seed: int = 0,
     (or ``t_stop`` [s]) times ``runs`` noise seeds, plus the NO FAULT reference run
     (``none-abrupt-small``, default 1 500 s or ``t_stop``)."""
     scs = select_scenarios(faults, modes)
+    check_plan_size(len(scs) + bool(reference), parse_int("--runs", runs, 1, PLAN_MAX))
     seeds = seeds_for(runs, first_seed)
     if t_stop is not None:
         t_stop = check_t_stop("--t-stop", t_stop, step_size)

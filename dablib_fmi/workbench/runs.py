@@ -13,20 +13,22 @@ import os
 import platform
 import socket
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from ..digest import model_digest
 from ..fmi.host import default_fmu, fmu_info, run_dgen_fmu
+from ..io import open_regular
 from ..model.faults import FaultSchedule
+from ..parsers import SEED_MAX
 from ..sim.blocks import dgen, run_cordgen
 from ..version import __version__
 from .plans import GenConfig, RunSpec
 
 __all__ = ["COLUMNS", "LABEL_COLUMNS", "SIGNAL_COLUMNS", "worker_info", "execute",
-           "encode_table", "read_run", "read_csv_table"]
+           "encode_table", "read_run", "read_csv_table", "read_parquet_table"]
 
 #: Signal columns: (name, unit, description).  Spans: blocks.md §4.2.
 SIGNAL_COLUMNS: tuple[tuple[str, str, str], ...] = (
@@ -184,33 +186,66 @@ def read_run(path: str | os.PathLike) -> dict[str, np.ndarray]:
     the other label columns.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"run file {str(path)!r} does not exist")
     suffix = path.suffix.lower()
     if suffix == ".parquet":
-        try:
-            import pyarrow.parquet as pq
-        except ImportError:  # pragma: no cover
-            raise ValueError("reading .parquet needs pyarrow (pip install pyarrow)") from None
-        try:
-            table = pq.read_table(path)
-        except Exception as exc:  # noqa: BLE001 - any decoding problem is a bad input
-            raise ValueError(f"cannot read {str(path)!r} as Parquet: {exc}") from None
-        out = {}
-        for name in table.column_names:
-            col = table.column(name).to_numpy(zero_copy_only=False)
-            out[name] = col.astype(str) if col.dtype == object else col
-        return out
+        return read_parquet_table(path)
     if suffix == ".csv":
         return read_csv_table(path)
     raise ValueError(f"run file must end in .parquet or .csv, got {str(path)!r}")
+
+
+def _one_line(exc: BaseException, most: int = 200) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= most else text[:most] + " ..."
+
+
+def read_parquet_table(path: Path, *, what: str = "run file",
+                       columns: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+    """Read a Parquet table as ``{column: array}``; only ``columns`` if given (other columns
+    are ignored, whatever their type).  Duplicate names of a read column, a column that is not
+    a scalar (a list, a struct) and any decoding problem are one-line ValueErrors."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:  # pragma: no cover
+        raise ValueError("reading .parquet needs pyarrow (pip install pyarrow)") from None
+    with open_regular(path, what) as fh:
+        try:
+            schema = pq.read_schema(fh)
+            names = list(schema.names)
+            wanted = [n for n in names if columns is None or n in columns]
+            dup = sorted({n for n in wanted if names.count(n) > 1})
+            if dup:
+                raise ValueError(f"{what} {str(path)!r}: duplicate column name(s) "
+                                 f"{', '.join(map(repr, dup))}")
+            fh.seek(0)
+            table = pq.read_table(fh, columns=wanted)
+        except ValueError as exc:
+            if str(exc).startswith(what):
+                raise
+            raise ValueError(f"cannot read {what} {str(path)!r} as Parquet: {_one_line(exc)}"
+                             ) from None
+        except Exception as exc:  # noqa: BLE001 - any decoding problem is a bad input
+            raise ValueError(f"cannot read {what} {str(path)!r} as Parquet: {_one_line(exc)}"
+                             ) from None
+    out = {}
+    for name in table.column_names:
+        typ = table.schema.field(name).type
+        if pa.types.is_nested(typ) or pa.types.is_dictionary(typ):
+            if columns is None:
+                continue  # not one of ours: ignored
+            raise ValueError(f"{what} {str(path)!r}: column {name!r} holds {typ}, not numbers")
+        col = table.column(name).to_numpy(zero_copy_only=False)
+        out[name] = col.astype(str) if col.dtype == object else col
+    return out
 
 
 def read_csv_table(path: Path, *, what: str = "run file") -> dict[str, np.ndarray]:
     import csv
 
     try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:  # a BOM (Excel) is skipped
+        with io.TextIOWrapper(open_regular(path, what), newline="",
+                              encoding="utf-8-sig") as fh:  # a BOM (Excel) is skipped
             rows = [r for r in csv.reader(fh) if any(c.strip() for c in r)]
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise ValueError(f"{what} {str(path)!r} is not a readable CSV file: {exc}") from None
@@ -231,22 +266,44 @@ def read_csv_table(path: Path, *, what: str = "run file") -> dict[str, np.ndarra
         if name in strings:
             out[name] = np.array(col, dtype=str)
             continue
-        try:
-            if name in ("fault", "seed"):  # integers (a 62-bit seed does not fit a float)
-                out[name] = np.array([int(v) for v in col], dtype=np.int64)
-            else:
-                out[name] = np.array([float(v) for v in col], dtype=np.float64)
-        except ValueError:
-            bad = next(i for i, v in enumerate(col) if not _is_float(v))
-            raise ValueError(f"{what} {str(path)!r}: column {name!r}, data row {bad + 1}: "
-                             f"{col[bad]!r} is not a number") from None
+        if name in _INT_RANGES:  # integers (a 62-bit seed does not fit a float)
+            lo, hi = _INT_RANGES[name]
+            vals = []
+            for i, v in enumerate(col):
+                x = _int_or_none(v)
+                if x is None or not lo <= x <= hi:
+                    raise ValueError(f"{what} {str(path)!r}: column {name!r}, data row {i + 1}: "
+                                     f"{v[:40]!r} is not an integer in {lo}..{hi}")
+                vals.append(x)
+            out[name] = np.array(vals, dtype=np.int64)
+            continue
+        vals = []
+        for i, v in enumerate(col):
+            x = _float_or_none(v)
+            if x is None:
+                raise ValueError(f"{what} {str(path)!r}: column {name!r}, data row {i + 1}: "
+                                 f"{v[:40]!r} is not a number")
+            vals.append(x)
+        out[name] = np.array(vals, dtype=np.float64)
     return out
 
 
-def _is_float(v: str) -> bool:
+#: Integer label columns and their ranges: fault 0..19, seed = noise_seed (interface.md §2.1).
+_INT_RANGES = {"fault": (0, 19), "seed": (0, SEED_MAX)}
+
+
+def _int_or_none(v: str) -> int | None:
+    v = v.strip()
+    if not v or len(v) > 20 or not v.lstrip("+-").isascii() or not v.lstrip("+-").isdigit():
+        return None
+    return int(v)
+
+
+def _float_or_none(v: str) -> float | None:
+    if len(v) > 400:
+        return None
     try:
-        float(v)
+        return float(v)
     except ValueError:
-        return False
-    return True
+        return None
 

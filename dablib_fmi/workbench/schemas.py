@@ -14,17 +14,20 @@ Paths inside a manifest or answer key are relative POSIX paths without ``..`` (f
 any that leads out of the data directory.
 
 "integer" means a JSON integer (Python ``int``, never ``bool`` and never ``1.0``); "number"
-is an integer or a float, never a boolean.
+is a finite integer or float, never a boolean, never NaN or an infinity (a TOML ``nan``; JSON
+readers refuse ``NaN``/``Infinity`` already).  Names that become file names (run ids, scenario
+names) have the formats ``run-id`` and ``scenario-name``: :func:`dablib_fmi.parsers.parse_name`.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from ..parsers import SEED_MAX
+from ..parsers import NAME_MAX, RUN_ID_MAX, SEED_MAX, parse_name
 
 #: ``noise_seed``: one range everywhere (interface.md §2.1), from :data:`parsers.SEED_MAX`.
 _SEED = {"type": "integer", "minimum": 0, "maximum": SEED_MAX}
@@ -38,6 +41,8 @@ _INT = {"type": "integer"}
 _STR = {"type": "string"}
 _SHA = {"type": "string", "pattern": "^[0-9a-f]{64}$"}
 _REL = {"type": "string", "format": "relative-path"}
+_RUN_ID = {"type": "string", "format": "run-id"}
+_SC_NAME = {"type": "string", "format": "scenario-name"}
 _INF = {"type": "string", "pattern": r"^\s*(?i:inf|never)\s*$"}
 _FAULT_NO = {"anyOf": [{"type": "integer"}, {"type": "string"}, {"type": "number"}]}
 
@@ -46,7 +51,8 @@ _FAULT_ENTRY = {
     "type": "object", "additionalProperties": False,
     "required": ["fault", "strength", "start"],
     "properties": {"fault": _FAULT_NO, "strength": _NUM, "start": _NUM,
-                   "development_time": _NUM, "end": {"anyOf": [_NUM, {"type": "null"}, _INF]},
+                   "development_time": _NUM, "end": {"anyOf": [_NUM, {"type": "null"}, _INF,
+                                                     {"enum": [math.inf]}]},
                    "direction": {"type": "integer", "enum": [1, -1]}},
 }
 _SCENARIO_COMMON = {"t_stop": _NUM, "t_on": _NUM, "t_hor": _NUM,
@@ -78,8 +84,8 @@ _RUN = {
     "type": "object",
     "required": ["run_id", "files", "rows", "t_start", "t_end"],
     "properties": {
-        "run_id": {"type": "string", "minLength": 1},
-        "scenario_id": _STR,
+        "run_id": _RUN_ID,
+        "scenario_id": _RUN_ID,
         "definition": {"type": "object"},
         "zone": {"anyOf": [{"type": "null"}, _ZONE]},
         "rows": {"type": "integer", "minimum": 0},
@@ -136,7 +142,7 @@ ANSWER_KEY_SCHEMA: dict[str, Any] = {
             "type": "object",
             "required": ["name", "noise_seed", "faults", "zone", "t_stop"],
             "properties": {
-                "name": {"type": "string", "minLength": 1}, "t_stop": _NNUM,
+                "name": _SC_NAME, "t_stop": _NNUM,
                 "noise_seed": _SEED,
                 "faults": {"type": "array", "items": _KEY_FAULT},
                 "file": _REL, "secret_sha256": _SHA,
@@ -166,6 +172,16 @@ def relative_path_ok(rel: object) -> bool:
     return not p.is_absolute() and ".." not in p.parts and not re.match(r"^[A-Za-z]:", rel)
 
 
+def _name_ok(x: object, maximum: int) -> bool:
+    if not isinstance(x, str):
+        return True  # the type rule reports it
+    try:
+        parse_name("name", x, maximum=maximum)
+    except ValueError:
+        return False
+    return True
+
+
 def _validator(schema: dict):
     try:
         import jsonschema
@@ -175,15 +191,18 @@ def _validator(schema: dict):
     cls = jsonschema.Draft202012Validator
     types = cls.TYPE_CHECKER.redefine(
         "integer", lambda _c, x: isinstance(x, int) and not isinstance(x, bool)).redefine(
-        "number", lambda _c, x: isinstance(x, (int, float)) and not isinstance(x, bool))
+        "number", lambda _c, x: isinstance(x, (int, float)) and not isinstance(x, bool)
+        and math.isfinite(x))
     fmt = jsonschema.FormatChecker(formats=())
     fmt.checks("relative-path")(relative_path_ok)
+    fmt.checks("run-id")(lambda x: _name_ok(x, RUN_ID_MAX))
+    fmt.checks("scenario-name")(lambda x: _name_ok(x, NAME_MAX))
     return jsonschema.validators.extend(cls, type_checker=types)(schema, format_checker=fmt)
 
 
 _cache: dict[int, Any] = {}
 _KIND = {"array": "an array (list)", "object": "a table/object", "string": "a string",
-         "integer": "an integer", "number": "a number", "boolean": "true or false",
+         "integer": "an integer", "number": "a finite number", "boolean": "true or false",
          "null": "null"}
 
 
@@ -215,6 +234,10 @@ def _say(err) -> str:
     if v == "format" and err.validator_value == "relative-path":
         return (f"path {inst!r} must be relative to the data directory, without '..' "
                 "(refused: it would lead outside)")
+    if v == "format" and err.validator_value in ("run-id", "scenario-name"):
+        most = RUN_ID_MAX if err.validator_value == "run-id" else NAME_MAX
+        return (f"must be a name of 1-{most} characters: letters, digits, . _ - (starting with "
+                f"a letter or digit; it becomes a file name), got {inst!r}")
     if v == "propertyNames":
         return f"unknown entry {inst!r}"
     if v in ("minimum", "maximum"):

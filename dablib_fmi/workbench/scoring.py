@@ -16,22 +16,25 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import os
 from collections.abc import Sequence
+from contextlib import suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..io import atomic_path, json_safe, write_json
+from ..io import child_path, json_safe
 from ..model.faults import FAULT_NAMES
+from ..parsers import RUN_ID_MAX, parse_name
 from ..sim.scenarios import MODES, parse_fault, parse_mode
 from .hidden import key_schedules, load_answer_key
 from .manifest import MANIFEST, iter_run_files, load_manifest
 from .picalc import INDEX_NAMES, benchmark_zone, picalc_trace
 from .plots import plot_score
-from .runs import read_csv_table, read_run
+from .runs import read_csv_table, read_parquet_table, read_run
 
 __all__ = ["DECISION_COLUMNS", "INDEX_UNITS", "RunScore", "read_decisions", "score_run",
            "write_score", "score_directory", "summary_markdown", "SCORE_COLUMNS"]
@@ -103,13 +106,11 @@ def read_decisions(path: str | os.PathLike) -> dict[str, np.ndarray]:
     (numbers; a boolean Parquet column counts as 0/1).  A CSV may start with a UTF-8 BOM.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"decision file {str(path)!r} does not exist")
     suffix = path.suffix.lower()
     if suffix == ".csv":
         table = read_csv_table(path, what="decision file")
-    elif suffix == ".parquet":
-        table = read_run(path)
+    elif suffix == ".parquet":  # only the decision columns are read: extra ones are ignored
+        table = read_parquet_table(path, what="decision file", columns=DECISION_COLUMNS)
     else:
         raise ValueError(f"decision file must end in .csv or .parquet, got {str(path)!r}")
     missing = [c for c in DECISION_COLUMNS if c not in table]
@@ -119,7 +120,7 @@ def read_decisions(path: str | os.PathLike) -> dict[str, np.ndarray]:
     from .schemas import DECISION_COLUMNS_SCHEMA, check
 
     kinds = {c: {"f": "float", "i": "int", "u": "int", "b": "bool"}.get(
-        np.asarray(table[c]).dtype.kind, "text") for c in table}
+        np.asarray(table[c]).dtype.kind, "text") for c in DECISION_COLUMNS}
     check(kinds, DECISION_COLUMNS_SCHEMA, f"decision file {path.name}: column kinds")
     out = {}
     for c in DECISION_COLUMNS:
@@ -181,6 +182,8 @@ def _resolve(run_path: Path, table: dict, *, key: dict | None, fault, mode: str 
     for k in ("fault", "seed"):
         if k in table and len(table[k]):
             ids[k] = int(table[k][0])
+    for k in ("run_id", "scenario_id"):  # they name output files and CSV rows
+        parse_name(f"run file {run_path.name}: {k}", ids[k], "name", RUN_ID_MAX)
     entry = _key_entry(key, run_path, ids["run_id"]) if key is not None else None
     if "f" not in table and entry is None:
         raise ValueError(f"{run_path.name} has no fault column 'f' (hidden data): pass the "
@@ -243,6 +246,8 @@ def score_run(run: str | os.PathLike, decisions: str | os.PathLike, *,
     table = read_run(run_path)
     if "t" not in table:
         raise ValueError(f"run file {run_path.name} has no column 't'")
+    if len(table["t"]) == 0:
+        raise ValueError(f"run file {run_path.name} has no data rows (only a header)")
     if isinstance(key, (str, os.PathLike)):
         key = load_answer_key(key)
     dec = read_decisions(decisions)
@@ -302,20 +307,58 @@ def _csv_value(v):
     return v
 
 
-def _write_text(path: Path, text: str) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(text)
+def _json_text(obj) -> str:
+    return json.dumps(json_safe(obj), indent=1, allow_nan=False) + "\n"
+
+
+def write_together(files: dict[Path, str]) -> None:
+    """Write text files as one: all of them, or none.  Each is written to a temporary file
+    beside it first (``.<name>.pid<pid>-...part``); they are renamed into place only when all
+    are complete, and a failed rename removes those already renamed.  An OSError names the
+    file it concerns (a full disk, a read-only folder)."""
+    import tempfile
+
+    from ..lifecycle import part_prefix
+
+    tmps: dict[Path, str] = {}
+    renamed: list[Path] = []
+    umask = os.umask(0)
+    os.umask(umask)
+    path = next(iter(files))
+    try:
+        for path, text in files.items():
+            fd, tmp = tempfile.mkstemp(prefix=part_prefix(path.name), suffix=".part",
+                                       dir=path.parent)
+            tmps[path] = tmp
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            os.chmod(tmp, 0o666 & ~umask)
+        for path in files:
+            os.replace(tmps.pop(path), path)
+            renamed.append(path)
+    except OSError as exc:
+        for p in renamed:
+            with suppress(OSError):
+                p.unlink()
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+    finally:
+        for tmp in tmps.values():
+            with suppress(OSError):
+                os.unlink(tmp)
 
 
 def write_score(score: RunScore, prefix: str | os.PathLike) -> tuple[Path, Path]:
-    """Write ``PREFIX.json`` and ``PREFIX.csv`` (one row, :data:`SCORE_COLUMNS`)."""
+    """Write ``PREFIX.json`` and ``PREFIX.csv`` (one row, :data:`SCORE_COLUMNS`): both or
+    neither (:func:`write_together`)."""
     prefix = Path(prefix)
-    if not prefix.parent.exists():
+    if not str(prefix).strip() or not prefix.name:
+        raise ValueError("--out is empty; give an output prefix")
+    if not prefix.parent.is_dir():
         raise ValueError(f"--out: directory {str(prefix.parent)!r} does not exist")
     pj = prefix.with_name(prefix.name + ".json")
     pc = prefix.with_name(prefix.name + ".csv")
-    write_json(pj, score.as_json())
-    _write_text(pc, _csv_text([score.row()], SCORE_COLUMNS))
+    write_together({pj: _json_text(score.as_json()),
+                    pc: _csv_text([score.row()], SCORE_COLUMNS)})
     return pj, pc
 
 
@@ -486,18 +529,20 @@ def score_directory(data_dir: str | os.PathLike, decisions_dir: str | os.PathLik
     scores = [score_run(by_stem[stem], decs[stem], key=keydoc) for stem in by_stem
               if stem in decs]  # everything is checked before anything is written
     summary = aggregate(scores)
+    pngs = {s.run_id: child_path(out, s.run_id, ".png", f"score --plot: run_id {s.run_id!r}")
+            for s in scores} if plot else {}  # names from files: checked before writing
     out.mkdir(exist_ok=True)
     paths = {"scores_csv": out / "scores.csv", "scores_json": out / "scores.json",
              "summary_csv": out / "summary.csv", "summary_md": out / "summary.md"}
-    _write_text(paths["scores_csv"], _csv_text([s.row() for s in scores], SCORE_COLUMNS))
-    write_json(paths["scores_json"], [s.as_json() for s in scores])
     sum_cols = ["scenario_id", "fault", "mode", "runs", "t_on", "t_hor"] + list(
         INDEX_NAMES) + [f"{n}_n" for n in INDEX_NAMES]
-    _write_text(paths["summary_csv"], _csv_text(summary, sum_cols))
-    _write_text(paths["summary_md"], summary_markdown(summary))
-    if plot:
-        for s in scores:
-            paths[f"plot:{s.run_id}"] = plot_score(s, out / f"{s.run_id}.png")
+    write_together({paths["scores_csv"]: _csv_text([s.row() for s in scores], SCORE_COLUMNS),
+                    paths["scores_json"]: _json_text([s.as_json() for s in scores]),
+                    paths["summary_csv"]: _csv_text(summary, sum_cols),
+                    paths["summary_md"]: summary_markdown(summary)})
+    for s in scores:
+        if plot:
+            paths[f"plot:{s.run_id}"] = plot_score(s, pngs[s.run_id])
     skipped = sorted(set(by_stem) - set(decs))
     paths["_unscored"] = skipped  # type: ignore[assignment]
     return scores, summary, paths
