@@ -19,8 +19,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import lifecycle  # standard library only: the CLI starts without numpy
-
 __all__ = ["main"]
 
 
@@ -162,15 +160,13 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dablib-fmi`` console script; returns the exit code."""
     command = "?"
     try:  # Ctrl-C at any moment, also while the modules are still being imported: exit 130
+        from . import lifecycle
+
         parser = build_parser()
         args = parser.parse_args(argv)
         command = args.command
         lifecycle.install_sigterm()
         return args.func(args)
-    except lifecycle.Terminated:
-        print(f"dablib-fmi {command}: terminated (SIGTERM); no partial output was kept",
-              file=sys.stderr)
-        return lifecycle.EXIT_TERMINATED
     except ValueError as exc:
         print(f"dablib-fmi {command}: error: {exc}", file=sys.stderr)
         return 2
@@ -185,6 +181,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("dablib-fmi: interrupted; no partial output was kept", file=sys.stderr)
         return 130
+    except BaseException as exc:
+        lifecycle = sys.modules.get(f"{__package__}.lifecycle")
+        if lifecycle is None or not isinstance(exc, lifecycle.Terminated):
+            raise
+        print(f"dablib-fmi {command}: terminated (SIGTERM); no partial output was kept",
+              file=sys.stderr)
+        return lifecycle.EXIT_TERMINATED
 
 
 if __name__ == "__main__":

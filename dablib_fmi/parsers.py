@@ -92,7 +92,7 @@ def _as_int(value) -> int | None:
         return None
     if isinstance(value, (int, np.integer)):
         return int(value)
-    if isinstance(value, str) and len(value.strip()) <= INT_DIGITS_MAX + 1 and \
+    if isinstance(value, str) and len(value.strip().lstrip("+-")) <= INT_DIGITS_MAX and \
             _INT_TEXT.fullmatch(value.strip()):
         return int(value.strip())
     return None

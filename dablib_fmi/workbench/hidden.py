@@ -214,8 +214,9 @@ def load_scenarios(path: str | os.PathLike, *, step_size: float = 0.0025
             raise ValueError(f"{path.name}: not valid TOML: {' '.join(str(exc).split())}"
                              ) from None
         except (ValueError, RecursionError) as exc:  # e.g. an integer of > 4300 digits
-            raise ValueError(f"{path.name}: not valid TOML ({type(exc).__name__}: "
-                             f"{' '.join(str(exc).split())[:200]})") from None
+            why = ("it holds an integer of more than 4300 digits" if "digits" in str(exc)
+                   else f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}")
+            raise ValueError(f"{path.name}: not valid TOML ({why})") from None
     else:
         obj = load_json_text(text, path.name)
     return parse_scenarios(obj, path.name, step_size=step_size)

@@ -35,6 +35,7 @@ from ..io import (
     atomic_path,
     check_output_dir,
     json_safe,
+    nonempty_path,
     read_json_document,
     sha256_file,
     write_json,
@@ -202,7 +203,7 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
     cluster's workers run the simulations.  ``progress``: draw the display (default: only when
     stderr is a TTY).  ``extra``: additional top-level manifest entries.
     """
-    out = Path(out)
+    out = nonempty_path(out, "--out")  # "" would be the current directory
     check_unlocked(out)  # another writer at work: say so (not that its files look foreign)
     preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
     if scheduler is None and plan:

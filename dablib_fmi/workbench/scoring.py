@@ -143,7 +143,7 @@ def read_decisions(path: str | os.PathLike) -> dict[str, np.ndarray]:
 
 def _find_manifest_record(run_path: Path) -> dict | None:
     for base in (run_path.parent.parent, run_path.parent):
-        if (base / MANIFEST).is_file():
+        if os.path.lexists(base / MANIFEST):
             try:
                 m = load_manifest(base)
             except ValueError:
@@ -334,7 +334,8 @@ def write_together(files: dict[Path, str]) -> None:
                 fh.write(text)
             os.chmod(tmp, 0o666 & ~umask)
         for path in files:
-            os.replace(tmps.pop(path), path)
+            os.replace(tmps[path], path)
+            del tmps[path]
             renamed.append(path)
     except OSError as exc:
         for p in renamed:
@@ -479,7 +480,7 @@ def _cell(name: str, row: dict) -> str:
 
 
 def _run_files(data_dir: Path) -> list[Path]:
-    if (data_dir / MANIFEST).is_file():
+    if os.path.lexists(data_dir / MANIFEST):  # whatever it is: load_manifest checks it
         return [p for _, p in iter_run_files(data_dir)]
     files: dict[str, Path] = {}
     for p in sorted(data_dir.glob("*.csv")) + sorted(data_dir.glob("*.parquet")):
