@@ -360,9 +360,20 @@ def _generate_hidden_locked(scs, out: Path, key_path: Path, cfg, *, solver, step
             raise ValueError(f"answer key {str(key_path)!r} exists and belongs to another "
                              "scenario file or data directory; choose another --key or --out")
     preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before the key exists
-    if old is None:
-        write_json(key_path, key_doc)
+    client = None
+    if scheduler is not None and plan:  # no workers, another version: before the key exists
+        from .executors import connect_dask
+
+        client = connect_dask(scheduler)
+    try:
+        if old is None:
+            write_json(key_path, key_doc)
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
     report = generate(plan, out, cfg, jobs=jobs, scheduler=scheduler, progress=progress,
-                      command=command, extra={"answer_key": "kept apart (not in this directory)"})
+                      command=command, extra={"answer_key": "kept apart (not in this directory)"},
+                      client=client)
     report.results["answer_key"] = str(key_path)
     return report

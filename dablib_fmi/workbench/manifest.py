@@ -195,30 +195,38 @@ def _file_names(spec: RunSpec, cfg: GenConfig) -> dict[str, str]:
 def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
              jobs: int | None = None, scheduler: str | None = None,
              progress: bool | None = None, command: dict | None = None,
-             extra: dict | None = None, progress_stream=None) -> GenerationReport:
+             extra: dict | None = None, progress_stream=None,
+             client=None) -> GenerationReport:
     """Generate the runs of ``plan`` into ``out``; resume an interrupted set.
 
     ``jobs``: local worker processes (default: all cores; 1 = in this process).
     ``scheduler``: address of a Dask distributed scheduler (``tcp://HOST:PORT``); then the
     cluster's workers run the simulations.  ``progress``: draw the display (default: only when
-    stderr is a TTY).  ``extra``: additional top-level manifest entries.
+    stderr is a TTY).  ``extra``: additional top-level manifest entries.  ``client``: a
+    :func:`~dablib_fmi.workbench.executors.connect_dask` client of ``scheduler`` already checked
+    by the caller (it is closed here); otherwise one is connected before anything is written.
     """
-    out = nonempty_path(out, "--out")  # "" would be the current directory
-    check_unlocked(out)  # another writer at work: say so (not that its files look foreign)
-    preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
-    if scheduler is None and plan:
-        from ..feedback import compile_notice
+    try:
+        out = nonempty_path(out, "--out")  # "" would be the current directory
+        check_unlocked(out)  # another writer at work: say so (not that its files look foreign)
+        preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
+        if scheduler is None and plan:
+            from ..feedback import compile_notice
 
-        compile_notice(progress_stream)  # on a terminal, when the kernel is not cached yet
-    fmu = None
-    if cfg.engine == "fmu" and any(s.kind == "dgen" for s in plan):
-        cfg, fmu = _prepare_fmu(cfg, local=scheduler is None)
-    with locked_out_dir(out):
-        # again under the lock: another writer may have changed the set in the meantime
-        manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
-        return _generate_locked(plan, out, cfg, manifest, fmu, jobs=jobs, scheduler=scheduler,
-                                progress=progress, command=command, extra=extra,
-                                progress_stream=progress_stream)
+            compile_notice(progress_stream)  # on a terminal, when the kernel is not cached yet
+        fmu = None
+        if cfg.engine == "fmu" and any(s.kind == "dgen" for s in plan):
+            cfg, fmu = _prepare_fmu(cfg, local=scheduler is None)
+        with locked_out_dir(out):
+            # again under the lock: another writer may have changed the set in the meantime
+            manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
+            return _generate_locked(plan, out, cfg, manifest, fmu, jobs=jobs, scheduler=scheduler,
+                                    progress=progress, command=command, extra=extra,
+                                    progress_stream=progress_stream, client=client)
+    finally:
+        if client is not None:
+            with suppress(Exception):
+                client.close()  # idempotent: _generate_locked closes it too
 
 
 @contextmanager
@@ -250,7 +258,7 @@ def locked_out_dir(out: Path) -> Iterator[Path]:
 
 def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifest: dict | None,
                      fmu: dict | None, *, jobs, scheduler, progress, command, extra,
-                     progress_stream) -> GenerationReport:
+                     progress_stream, client=None) -> GenerationReport:
     # ---- what is already done ----
     done: dict[str, dict] = {}
     if manifest:
@@ -272,7 +280,8 @@ def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifes
             todo.append(spec)
 
     # ---- the cluster, before anything is written (no workers, another version: refused) ----
-    client = connect_dask(scheduler) if scheduler is not None and todo else None
+    if client is None and scheduler is not None and todo:
+        client = connect_dask(scheduler)
     try:
         return _write_set(plan, out, cfg, manifest, fmu, done, todo, skipped, client,
                           jobs=jobs, scheduler=scheduler, progress=progress, command=command,
