@@ -241,10 +241,11 @@ def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog,
     A worker that dies mid-task (KilledWorker), a run that fails on a worker, or
     :data:`NO_WORKER_S` without any worker end the generation with one line (ValueError or
     ConnectionError); what was committed stays and resumes."""
+    import time
     import uuid
     from concurrent.futures import CancelledError
 
-    from distributed import KilledWorker, wait
+    from distributed import KilledWorker, as_completed
     from distributed.comm.core import CommClosedError
 
     if client is None:
@@ -264,22 +265,23 @@ def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog,
             fut = client.submit(_dask_task, spec, cfg, topic, key=f"dablib-fmi-{spec.run_id}-"
                                 f"{token}", pure=False, priority=int(spec.t_stop), retries=0)
             futs[fut.key] = (fut, spec)
-        pending = {f for f, _ in futs.values()}
+        ready = as_completed([f for f, _ in futs.values()], loop=client.loop)
         no_worker_since = None
+        last_check = time.monotonic()
         try:
-            while pending:
-                try:
-                    finished, pending = wait(pending, timeout=2.0, return_when="FIRST_COMPLETED")
-                except TimeoutError:
-                    finished = set()
+            while not ready.is_empty():
+                finished = ready.next_batch(block=False) if ready.has_ready() else []
                 if not finished:
-                    no_worker_since = _check_workers(client, address, no_worker_since)
+                    time.sleep(0.1)
+                    if time.monotonic() - last_check >= 2.0:  # every 2 s: any worker left?
+                        last_check = time.monotonic()
+                        no_worker_since = _check_workers(client, address, no_worker_since)
                     continue
                 for fut in finished:
                     spec = futs[fut.key][1]
                     try:
                         res = fut.result()
-                    except (CancelledError, CommClosedError) as exc:
+                    except (CancelledError, CommClosedError, TimeoutError) as exc:
                         raise _lost(address, exc) from None
                     except KilledWorker as exc:
                         raise ConnectionError(
