@@ -90,6 +90,10 @@ def _ssp(args: argparse.Namespace) -> int:
         raise ValueError(f"--out must end in .ssp, got {args.out!r}")
     if not out.parent.exists():
         raise ValueError(f"--out: directory {str(out.parent)!r} does not exist")
+    if args.start is not None:  # named here (fgen_parameters says "fault start")
+        from .parsers import parse_time
+
+        parse_time(args.start, "--start")
     fgen_parameters(args.fault, args.mode, args.start)  # refuses a bad scenario first
     fmus = Path(args.fmus)
     if not fmus.is_dir():
@@ -102,7 +106,7 @@ def _ssp(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
-    from .parsers import arg, number, parse_time, seed
+    from .parsers import number, seed
 
     p = argparse.ArgumentParser(prog="dablib-fmi", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -144,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--fault", required=True, help="1..19, f1..f19 or none")
     s.add_argument("--mode", required=True,
                    help="abrupt-small, abrupt-medium, abrupt-large or incipient")
-    s.add_argument("--start", type=arg(lambda text: parse_time(text, "--start")), default=None,
+    s.add_argument("--start", type=number("--start"), default=None,
                    help="fault start From [s] (default DGen's 900 s)")
     s.add_argument("--fmus", default="dist", help="folder with the built FMUs (default dist/)")
     s.add_argument("--out", required=True, help="the .ssp file to write")
@@ -167,8 +171,8 @@ def main(argv: list[str] | None = None) -> int:
         command = args.command
         lifecycle.install_sigterm()
         return args.func(args)
-    except ValueError as exc:
-        print(f"dablib-fmi {command}: error: {exc}", file=sys.stderr)
+    except ValueError as exc:  # one line, whatever the message (a library's may hold several)
+        print(f"dablib-fmi {command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except OSError as exc:  # read-only or full file system, ...: one line, path and reason
         where = f"{str(exc.filename)!r}: " if exc.filename is not None else ""

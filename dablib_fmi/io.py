@@ -281,7 +281,7 @@ def _no_constant(name: str):
     raise ValueError(f"holds {name}, which is not a number in JSON (write finite numbers)")
 
 
-def load_json_text(data: bytes | str, what: str):
+def load_json_text(data: bytes | str, what: str, bad: str = " is not readable JSON"):
     """Parse strict JSON: ``NaN``/``Infinity`` and integers of more than 100 digits are
     refused; every failure is a one-line ValueError naming ``what``."""
     from .parsers import INT_DIGITS_MAX
@@ -296,8 +296,7 @@ def load_json_text(data: bytes | str, what: str):
         text = data.decode("utf-8-sig") if isinstance(data, bytes) else data
         return json.loads(text, parse_constant=_no_constant, parse_int=big_int)
     except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise ValueError(f"{what} is not readable JSON: {' '.join(str(exc).split())}"
-                         ) from None
+        raise ValueError(f"{what}{bad}: {' '.join(str(exc).split())}") from None
     except ValueError as exc:
         raise ValueError(f"{what} {exc}") from None
 

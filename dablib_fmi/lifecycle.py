@@ -240,8 +240,8 @@ def _open_lock(path: Path, flags: int, what: str, owner: Path) -> int | None:
 
     try:
         fd = os.open(path, flags | os.O_NOFOLLOW | os.O_NONBLOCK)
-    except FileNotFoundError:
-        return None
+    except (FileNotFoundError, NotADirectoryError):
+        return None  # no lock file (or the owner is not a directory: the caller says so)
     except OSError as exc:
         raise ValueError(f"{what} {str(owner)!r}: cannot open the lock file {str(path)!r} "
                          f"({exc.strerror}; a symbolic link?)") from None

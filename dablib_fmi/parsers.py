@@ -181,7 +181,7 @@ def parse_fault(value, name: str = "fault") -> int:
     In the Python API the integer 0 and ``None`` also mean NO FAULT (FSel's "NO FAULT",
     blocks.md §12).  ``"f0"``, ``"0"``, ``""`` and non-ASCII digits are refused.
     """
-    msg = f"{name} must be 1..19, f1..f19 or none (0 = none in the Python API), got {value!r}"
+    msg = f"{name} must be 1..19, f1..f19 or none (0 = none in the Python API), got {_shown(value)}"
     if value is None:
         return 0
     if isinstance(value, str):
@@ -206,7 +206,7 @@ def parse_mode(value, name: str = "mode") -> str:
         v = _as_int(value)
         if v is not None and 1 <= v <= len(MODES):
             return MODES[v - 1]
-    raise ValueError(f"{name} must be one of {', '.join(MODES)} (or 1..4), got {value!r}")
+    raise ValueError(f"{name} must be one of {', '.join(MODES)} (or 1..4), got {_shown(value)}")
 
 
 def parse_list(value, name: str, item: Callable[[object, str], T]) -> list[T] | None:
@@ -221,7 +221,7 @@ def parse_list(value, name: str, item: Callable[[object, str], T]) -> list[T] | 
     if not items or all(isinstance(x, str) and not x.strip() for x in items):
         raise ValueError(f"{name} is empty; give a comma list, or leave {name} out for all")
     if any(isinstance(x, str) and not x.strip() for x in items):
-        raise ValueError(f"{name} has an empty item in {value!r}")
+        raise ValueError(f"{name} has an empty item in {_shown(value)}")
     return [item(x.strip() if isinstance(x, str) else x, name) for x in items]
 
 
@@ -240,7 +240,7 @@ def parse_time(value, name: str, *, minimum: float = 0.0, maximum: float = math.
         hi = f" and <= {maximum:g}" if math.isfinite(maximum) else ""
         kind = "a number" if allow_inf else "a finite number"
         inf = " (inf allowed)" if allow_inf else ""
-        raise ValueError(f"{name} must be {kind} {lo}{hi} s{inf}, got {value!r}")
+        raise ValueError(f"{name} must be {kind} {lo}{hi} s{inf}, got {_shown(value)}")
     return v
 
 
@@ -261,7 +261,7 @@ def parse_t_stop(value, name: str = "t_stop", *, interval: float = 1.0,
     # rounding only (<= 2.2e-10 s); a t_stop below one interval is not rounded to 0
     if abs(n * interval - t) > 1e-9 * max(interval, 1.0) or (n == 0 and t > 0.0):
         lo, hi = math.floor(t / interval) * interval, math.ceil(t / interval) * interval
-        raise ValueError(f"{name} = {value!r} s is not a whole number of output intervals "
+        raise ValueError(f"{name} = {_shown(value)} s is not a whole number of output intervals "
                          f"({interval:g} s; rows are written at t = 0, {interval:g}, ...); "
                          f"use {lo:g} or {hi:g}")
     return float(n * interval) if interval != 1.0 else float(n)
@@ -272,7 +272,7 @@ def parse_step_size(value, name: str = "step_size") -> float:
     h = _as_real(value)
     if h is None or not (STEP_MIN <= h <= STEP_MAX):
         raise ValueError(f"{name} must be a number in [{STEP_MIN:g}, {STEP_MAX:g}] s, "
-                         f"got {value!r}")
+                         f"got {_shown(value)}")
     return h
 
 
@@ -302,7 +302,7 @@ def parse_steps(value, name: str = "n_steps") -> int:
         if r is not None and math.isfinite(r) and r == math.floor(r):
             v = int(r)
     if v is None or v < 0:
-        raise ValueError(f"{name} must be a whole number of solver steps >= 0, got {value!r}")
+        raise ValueError(f"{name} must be a whole number of solver steps >= 0, got {_shown(value)}")
     return v
 
 
@@ -310,7 +310,7 @@ def parse_direction(value, name: str = "fault_direction") -> int:
     """Fault direction FSD (blocks.md §11): the integer +1 or -1 (bool refused)."""
     v = _as_int(value)
     if v not in (1, -1):
-        raise ValueError(f"{name} must be +1 or -1, got {value!r}")
+        raise ValueError(f"{name} must be +1 or -1, got {_shown(value)}")
     return v
 
 
@@ -318,7 +318,7 @@ def parse_strength(value, name: str = "fault_strength") -> float:
     """Maximum fault strength MFS (blocks.md §11): a number in [0, 1]."""
     v = _as_real(value)
     if v is None or not 0.0 <= v <= 1.0:
-        raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+        raise ValueError(f"{name} must be in [0, 1], got {_shown(value)}")
     return v
 
 
@@ -327,12 +327,12 @@ def parse_scheduler(value, name: str = "--scheduler") -> tuple[str, str, int]:
     returns (address, host, port).  ``inproc://`` lives inside one process and is refused."""
     text = value.strip() if isinstance(value, str) else None
     if text is not None and text.lower().startswith("inproc://"):
-        raise ValueError(f"{name}: {value!r} is an in-process Dask address, which no other "
+        raise ValueError(f"{name}: {_shown(value)} is an in-process Dask address, which no other "
                          "process can reach; give the scheduler's tcp://HOST:PORT")
     m = _SCHEDULER.fullmatch(text or "")
     if m is None or not 1 <= int(m.group("port")) <= 65535:
         raise ValueError(f"{name} must be a Dask scheduler address such as tcp://HOST:8786 "
-                         f"(port 1..65535), got {value!r}")
+                         f"(port 1..65535), got {_shown(value)}")
     return text, m.group("host").strip("[]"), int(m.group("port"))
 
 

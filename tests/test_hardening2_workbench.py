@@ -698,12 +698,11 @@ def test_hidden_out_empty_names_out(tmp_path, capsys):
     refused(capsys, ["benchmark", "--out", "", *SMALL], "--out is empty", folder=tmp_path)
 
 
-@pytest.mark.parametrize("start", ["nan", "inf", "-1", "x", "-inf"])
-def test_ssp_start_named(tmp_path, capsys, start):
-    with pytest.raises(SystemExit) as exc:
-        main(["ssp", "--fault", "2", "--mode", "abrupt-large", f"--start={start}", "--out",
-              str(tmp_path / "x.ssp")])
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert "argument --start: --start must be a finite number >= 0 s" in err, err
-    assert list(tmp_path.iterdir()) == []
+@pytest.mark.parametrize("start, message", [
+    ("nan", "--start must be a finite number >= 0 s, got nan"),
+    ("inf", "--start must be a finite number >= 0 s, got inf"),
+    ("-inf", "--start must be a finite number >= 0 s, got -inf"),
+    ("-1", "--start must be a finite number >= 0 s, got -1.0")])
+def test_ssp_start_named(tmp_path, capsys, start, message):
+    refused(capsys, ["ssp", "--fault", "2", "--mode", "abrupt-large", f"--start={start}",
+                     "--out", tmp_path / "x.ssp"], message, folder=tmp_path)

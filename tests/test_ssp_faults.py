@@ -58,7 +58,7 @@ def test_pairs_dgen_refuses_are_refused_by_name(fault, mode, allowed, tmp_path, 
 @pytest.mark.parametrize("argv,message", [
     (["--fault", "f7", "--mode", "abrupt-medium", "--out", "x.zip"], "--out must end in .ssp"),
     (["--fault", "f7", "--mode", "abrupt-medium", "--start", "-1", "--out", "x.ssp"],
-     "fault start must be"),
+     "--start must be a finite number >= 0 s, got -1.0"),
     (["--fault", "f7", "--mode", "abrupt-medium", "--fmus", "/nonexistent", "--out", "x.ssp"],
      "--fmus: directory"),
 ])

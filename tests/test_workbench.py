@@ -612,7 +612,7 @@ BAD_SCENARIOS = [
     ("[[scenario]]\nname = 'a'\nt_stop = 100\nfaults = [{fault = 2, strength = 1, "
      "start = 100}]\n", ".toml", "at or after t_stop"),
     ("[[scenario]]\nname = 'a'\nt_stop = 100\nt_on = 200\n", ".toml", "must be greater than"),
-    ("[[scenario]]\nname = 'a'\nt_stop = nan\n", ".toml", "t_stop must be a finite number"),
+    ("[[scenario]]\nname = 'a'\nt_stop = nan\n", ".toml", "t_stop: must be a finite number"),
     ('{"scenario": [{"name": "a", "t_stop": 10, "faults": [{"fault": 1, "start": 1}]}]',
      ".json", "not valid JSON"),
     ('{"scenario": [{"name": "a", "t_stop": 10, "faults": [{"fault": 1, "start": 1}]}]}',

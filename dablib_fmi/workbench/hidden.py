@@ -218,7 +218,7 @@ def load_scenarios(path: str | os.PathLike, *, step_size: float = 0.0025
                    else f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}")
             raise ValueError(f"{path.name}: not valid TOML ({why})") from None
     else:
-        obj = load_json_text(text, path.name)
+        obj = load_json_text(text, path.name, ": not valid JSON")
     return parse_scenarios(obj, path.name, step_size=step_size)
 
 
