@@ -184,6 +184,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         print("dablib-fmi: interrupted; no partial output was kept", file=sys.stderr)
+        if argv is None:  # the process's command line: make sure the exit code is 130
+            _exit_interrupted()
         return 130
     except BaseException as exc:
         lifecycle = sys.modules.get(f"{__package__}.lifecycle")
@@ -192,6 +194,22 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dablib-fmi {command}: terminated (SIGTERM); no partial output was kept",
               file=sys.stderr)
         return lifecycle.EXIT_TERMINATED
+
+
+def _exit_interrupted() -> None:
+    """End the process with code 130 now (the clean-up of the interrupted command has run).
+
+    A Ctrl-C that lands inside C code which runs Python through ``PyRun_*`` (numba, llvmlite
+    while the kernel loads) marks the interpreter "interrupted", and Python would then end
+    the process by SIGINT (-2) although the interrupt was handled; ``os._exit`` keeps 130."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(130)
 
 
 if __name__ == "__main__":
