@@ -35,13 +35,14 @@ from ..io import (
     atomic_path,
     check_output_dir,
     json_safe,
+    nonempty_path,
     read_json_document,
     sha256_file,
     write_json,
 )
 from ..lifecycle import LOCK_NAME, check_unlocked, dir_lock
 from ..version import __version__
-from .executors import check_scheduler_address, run_dask, run_pool
+from .executors import check_scheduler_address, connect_dask, run_dask, run_pool
 from .plans import GenConfig, RunSpec
 from .runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute
 from .schemas import MANIFEST_SCHEMA, check, member
@@ -50,6 +51,8 @@ __all__ = ["MANIFEST", "GenerationReport", "generate", "preflight", "load_manife
            "iter_run_files", "locked_out_dir"]
 
 MANIFEST = "manifest.json"
+#: The folder of the run files of each kind of set (a symbolic link there is refused).
+SUBDIRS = {"benchmark": "runs", "hidden": "data"}
 _PART = re.compile(r"^\..+\.part$")
 _FORMAT_ID = "dablib-fmi/data-set-manifest"
 
@@ -62,14 +65,19 @@ def _now() -> str:
 def load_manifest(out: str | os.PathLike) -> dict:
     """Read ``DIR/manifest.json``, checked against :data:`schemas.MANIFEST_SCHEMA`.
 
-    ValueError if it is missing, not a dablib-fmi manifest, of the wrong structure or types,
-    or lists a file path that is absolute, holds ``..`` or resolves outside ``DIR``.
+    ValueError if it is missing, not a regular file, not a dablib-fmi manifest, of the wrong
+    structure or types (NaN and infinities included), or lists a file other than
+    ``<subdir>/<run_id>.<fmt>`` (absolute, with ``..``, outside ``DIR`` or another run's).
     """
     path = Path(out) / MANIFEST
     m = read_json_document(path, _FORMAT_ID, "data-set manifest",
                            missing_hint=" (not a dablib-fmi data set)")
     what = f"manifest {str(path)!r}"
     check(m, MANIFEST_SCHEMA, what)
+    subdir = m["config"].get("subdir", SUBDIRS[m["kind"]])
+    if subdir != SUBDIRS[m["kind"]]:
+        raise ValueError(f"{what}: config.subdir must be {SUBDIRS[m['kind']]!r} for a "
+                         f"{m['kind']!r} set, got {subdir!r}")
     seen: set[str] = set()
     for i, rec in enumerate(m["runs"]):
         if rec["run_id"] in seen:
@@ -77,6 +85,10 @@ def load_manifest(out: str | os.PathLike) -> dict:
         seen.add(rec["run_id"])
         for fmt, f in rec["files"].items():
             member(out, f["path"], f"{what}: runs[{i}].files.{fmt}")
+            want = f"{subdir}/{rec['run_id']}.{fmt}"
+            if f["path"] != want:  # each run has exactly its own file
+                raise ValueError(f"{what}: runs[{i}].files.{fmt}: path {f['path']!r} is not "
+                                 f"the run's file {want!r}; refused")
     return m
 
 
@@ -104,6 +116,7 @@ def _check_out_dir(out: Path, cfg: GenConfig, expected: set[str]) -> dict | None
         if not out.parent.exists():
             raise ValueError(f"--out: parent directory {str(out.parent)!r} does not exist")
         return None
+    _refuse_links(out, cfg)
     entries = sorted(p.name for p in out.iterdir())
     manifest = None
     if MANIFEST in entries:
@@ -149,6 +162,20 @@ def _check_out_dir(out: Path, cfg: GenConfig, expected: set[str]) -> dict | None
     return manifest
 
 
+def _refuse_links(out: Path, cfg: GenConfig) -> None:
+    """A symbolic link as ``DIR/runs`` (``DIR/data``) or ``DIR/manifest.json`` is refused:
+    the set's files would be written wherever it points."""
+    for name in (cfg.subdir, MANIFEST):
+        p = out / name
+        if p.is_symlink():
+            raise ValueError(f"--out {str(out)!r}: {name} is a symbolic link (to "
+                             f"{os.readlink(p)!r}); refused: a data set's files stay in its "
+                             "directory")
+    sub = out / cfg.subdir
+    if sub.exists() and not sub.is_dir():
+        raise ValueError(f"--out {str(out)!r}: {cfg.subdir} exists and is not a directory")
+
+
 @dataclass
 class GenerationReport:
     """What :func:`generate` did: runs generated and skipped, wall time [s], manifest path."""
@@ -168,30 +195,38 @@ def _file_names(spec: RunSpec, cfg: GenConfig) -> dict[str, str]:
 def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
              jobs: int | None = None, scheduler: str | None = None,
              progress: bool | None = None, command: dict | None = None,
-             extra: dict | None = None, progress_stream=None) -> GenerationReport:
+             extra: dict | None = None, progress_stream=None,
+             client=None) -> GenerationReport:
     """Generate the runs of ``plan`` into ``out``; resume an interrupted set.
 
     ``jobs``: local worker processes (default: all cores; 1 = in this process).
     ``scheduler``: address of a Dask distributed scheduler (``tcp://HOST:PORT``); then the
     cluster's workers run the simulations.  ``progress``: draw the display (default: only when
-    stderr is a TTY).  ``extra``: additional top-level manifest entries.
+    stderr is a TTY).  ``extra``: additional top-level manifest entries.  ``client``: a
+    :func:`~dablib_fmi.workbench.executors.connect_dask` client of ``scheduler`` already checked
+    by the caller (it is closed here); otherwise one is connected before anything is written.
     """
-    out = Path(out)
-    check_unlocked(out)  # another writer at work: say so (not that its files look foreign)
-    preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
-    if scheduler is None and plan:
-        from ..feedback import compile_notice
+    try:
+        out = nonempty_path(out, "--out")  # "" would be the current directory
+        check_unlocked(out)  # another writer at work: say so (not that its files look foreign)
+        preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
+        if scheduler is None and plan:
+            from ..feedback import compile_notice
 
-        compile_notice(progress_stream)  # on a terminal, when the kernel is not cached yet
-    fmu = None
-    if cfg.engine == "fmu" and any(s.kind == "dgen" for s in plan):
-        cfg, fmu = _prepare_fmu(cfg, local=scheduler is None)
-    with locked_out_dir(out):
-        # again under the lock: another writer may have changed the set in the meantime
-        manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
-        return _generate_locked(plan, out, cfg, manifest, fmu, jobs=jobs, scheduler=scheduler,
-                                progress=progress, command=command, extra=extra,
-                                progress_stream=progress_stream)
+            compile_notice(progress_stream)  # on a terminal, when the kernel is not cached yet
+        fmu = None
+        if cfg.engine == "fmu" and any(s.kind == "dgen" for s in plan):
+            cfg, fmu = _prepare_fmu(cfg, local=scheduler is None)
+        with locked_out_dir(out):
+            # again under the lock: another writer may have changed the set in the meantime
+            manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
+            return _generate_locked(plan, out, cfg, manifest, fmu, jobs=jobs, scheduler=scheduler,
+                                    progress=progress, command=command, extra=extra,
+                                    progress_stream=progress_stream, client=client)
+    finally:
+        if client is not None:
+            with suppress(Exception):
+                client.close()  # idempotent: _generate_locked closes it too
 
 
 @contextmanager
@@ -223,7 +258,7 @@ def locked_out_dir(out: Path) -> Iterator[Path]:
 
 def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifest: dict | None,
                      fmu: dict | None, *, jobs, scheduler, progress, command, extra,
-                     progress_stream) -> GenerationReport:
+                     progress_stream, client=None) -> GenerationReport:
     # ---- what is already done ----
     done: dict[str, dict] = {}
     if manifest:
@@ -244,7 +279,24 @@ def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifes
             done.pop(spec.run_id, None)
             todo.append(spec)
 
+    # ---- the cluster, before anything is written (no workers, another version: refused) ----
+    if client is None and scheduler is not None and todo:
+        client = connect_dask(scheduler)
+    try:
+        return _write_set(plan, out, cfg, manifest, fmu, done, todo, skipped, client,
+                          jobs=jobs, scheduler=scheduler, progress=progress, command=command,
+                          extra=extra, progress_stream=progress_stream)
+    finally:
+        if client is not None:
+            with suppress(Exception):
+                client.close()
+
+
+def _write_set(plan, out: Path, cfg: GenConfig, manifest, fmu, done: dict, todo: list,
+               skipped: list, client, *, jobs, scheduler, progress, command, extra,
+               progress_stream) -> GenerationReport:
     # ---- start writing ----
+    _refuse_links(out, cfg)
     out.mkdir(exist_ok=True)
     (out / cfg.subdir).mkdir(exist_ok=True)
     for p in list(out.iterdir()) + list((out / cfg.subdir).iterdir()):
@@ -326,7 +378,7 @@ def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifes
         if not todo_lpt:
             pass
         elif scheduler is not None:
-            run_dask(todo_lpt, cfg, scheduler, commit, prog)
+            run_dask(todo_lpt, cfg, scheduler, commit, prog, client)
         else:
             n = min(jobs or _cpu_count(), len(todo_lpt))
             if n <= 1:
