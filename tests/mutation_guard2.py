@@ -93,7 +93,123 @@ MODEL = [
      [G + "test_output_interval_shorter_than_the_step_is_refused"]),
 ]
 
-MUTATIONS = MODEL
+C = "tests/test_guard_cordgen.py::"
+_RM = ("            rm = _sdiv(i_c, _elapsed(t_hor_out, t_on_out, t_k))\n"
+       "            i_c += w * cid_list[k]\n")
+_RM_SWAPPED = ("            i_c += w * cid_list[k]\n"
+               "            rm = _sdiv(i_c, _elapsed(t_hor_out, t_on_out, t_k))\n")
+PICALC = [
+    ("PICalc r_mi: integral advanced before the division", _RM, _RM_SWAPPED,
+     [P + "test_h_running_values", P + "test_h_final_value"]),
+    ("PICalc t_to: captured outside the benchmark zone",
+     "if bz and fp_prev is True and not fp:", "if fp_prev is True and not fp:",
+     [P + "test_t_to_is_captured_only_inside_the_zone"]),
+    ("PICalc t_drt/t_irt: measured from t_from",
+     "self.R = t_k - t_to if _known(t_to) else _UNKNOWN",
+     "self.R = t_k - t_from if _known(t_to) else _UNKNOWN", [P + "test_h_final_value"]),
+    ("PICalc r_fd/r_fi: post-fault time left out of D",
+     "d = _elapsed(t_hor_out, t_to, t_k) + _elapsed(t_from, t_on_out, t_k)",
+     "d = _elapsed(t_from, t_on_out, t_k)", [P + "test_h_final_value"]),
+    ("PICalc r_td/r_ti: C up to now even after t_to",
+     "c = _elapsed(t_to, t_from, t_k)", "c = _elapsed(-1.0, t_from, t_k)",
+     [P + "test_h_final_value"]),
+    ("PICalc I_F: all of BZ instead of BZ-Fault-Free", "if bzff and x:", "if (bzf or bzff) and x:",
+     [P + "test_h_final_value"]),
+    ("PICalc r_mi: denominator from t_from", "rm = _sdiv(i_c, _elapsed(t_hor_out, t_on_out,",
+     "rm = _sdiv(i_c, _elapsed(t_hor_out, t_from,", [P + "test_h_final_value"]),
+    ("PICalc dacc: FFID not counted",
+     "count = np.count_nonzero(f_a >= _THRESHOLD, axis=1) + (ffid_a >= _THRESHOLD)",
+     "count = np.count_nonzero(f_a >= _THRESHOLD, axis=1) + 0", [P + "test_h_running_values"]),
+    ("PICalc dacc: f_i > 0.5 instead of >= 0.5",
+     "count = np.count_nonzero(f_a >= _THRESHOLD, axis=1)",
+     "count = np.count_nonzero(f_a > _THRESHOLD, axis=1)", [P + "test_h_final_value"]),
+    ("PICalc fs_d: the previous sample's fs",
+     "values[k, 0:5] = det.step(x_d[k], bz, bzf, t_k, fs_k, *zone)",
+     "values[k, 0:5] = det.step(x_d[k], bz, bzf, t_k, fs_list[k - 1], *zone)",
+     [P + "test_h_final_value"]),
+    ("PICalc t_dt: any rising edge in BZ", "if bzf and rise:", "if (bzf or enable) and rise:",
+     [P + "test_h_final_value"]),
+]
+
+CORDGEN = [
+    ("CorDGen: switch at the grid point before the end",
+     "k = math.ceil(a.end / h - 1e-9)", "k = math.floor(a.end / h + 1e-9)",
+     [C + "test_segment_boundary_is_at_or_after_the_end",
+      C + "test_f_column_follows_each_profile_until_its_end"]),
+    ("CorDGen as wired: f column of the first fault only",
+     'data["f"] = [sum(s.value(t) for s in faults) for t in data["t"]]',
+     'data["f"] = [faults[0].value(t) for t in data["t"]]',
+     [C + "test_as_wired_f_column_is_every_profile_and_the_actuator_sees_no_fault"]),
+]
+
+WORKBENCH = [
+    ("answer key: zone t_hor = t_stop",
+     '"zone": {"benchmark": "Other", "t_on": sc.t_on, "t_hor": sc.t_hor}})',
+     '"zone": {"benchmark": "Other", "t_on": sc.t_on, "t_hor": sc.t_stop}})',
+     [W + "test_answer_key_zone_keeps_the_scenarios_t_hor"]),
+    ("scenario file: t_hor always t_stop", 't_hor = _num(where, "t_hor", d.get("t_hor", t_stop))',
+     't_hor = _num(where, "t_hor", t_stop)',
+     [W + "test_parse_scenarios_defaults_t_hor_to_t_stop_and_keeps_a_given_one"]),
+    ("resume: size checked, hash not",
+     ' or sha256_file(p) != f[\n                "sha256"]:', ":",
+     [W + "test_resume_regenerates_a_corrupt_file_of_the_right_size"]),
+    ("manifest: complete at the end whatever is missing",
+     '"complete" if (final and all_done) else "incomplete"',
+     '"complete" if final else "incomplete"',
+     [W + "test_manifest_is_complete_only_with_every_planned_run"]),
+    ("seed bound: --first-seed + --runs off by one", "if first_seed + runs - 1 > SEED_MAX:",
+     "if first_seed + runs > SEED_MAX:", [W + "test_seed_range_upper_bound_is_inclusive"]),
+    ("seed bound: parse_seed refuses 2^31-1", "not 0 <= v <= SEED_MAX",
+     "not 0 <= v < SEED_MAX", [W + "test_seed_range_upper_bound_is_inclusive"]),
+    ("seed bound: schema maximum 2^31-2",
+     '_SEED = {"type": "integer", "minimum": 0, "maximum": SEED_MAX}',
+     '_SEED = {"type": "integer", "minimum": 0, "maximum": SEED_MAX - 1}',
+     [W + "test_answer_key_schema_takes_the_largest_seed"]),
+]
+
+FMI = [
+    ("units: degC offset 273.0", '"degC": {"K": "1", "offset": "273.15"}',
+     '"degC": {"K": "1", "offset": "273.0"}', [F + "test_unit_definitions"]),
+    ("units: t/h factor inverted", '"factor": repr(1000.0 / 3600.0)',
+     '"factor": repr(3600.0 / 1000.0)', [F + "test_unit_definitions"]),
+    ("units: m3/h factor 1/1000", '"factor": repr(1.0 / 3600.0)', '"factor": repr(1.0 / 1000.0)',
+     [F + "test_unit_definitions_of_the_bypass"]),
+    ("DGen outputs continuous", 'variability="discrete", out=_OUT[n])', "out=_OUT[n])",
+     [F + "test_dgen_output_variability"]),
+    ("GUID not derived from the variables", 'h.update(flavour.model_description(spec, "{GUID}"))',
+     'h.update(b"")', [F + "test_guid_is_derived_from_the_variables"]),
+    ("SSP: FGen f[15] not routed to ProcAct", "range(1, 7), *range(8, 16)",
+     "range(1, 7), *range(8, 15)", [F + "test_fault_routing_to_every_block_that_uses_it"]),
+    ("Example4.ssp: seeds written as Real", '"seed": signed32(seed), "EN": 1,',
+     '"seed": float(signed32(seed)), "EN": 1,',
+     [F + "test_example4_ssp_bindings_values_and_types"]),
+    (".ssv writer: integers written as Real",
+     'ET.SubElement(p, q + "Integer", {"value": str(value)})',
+     'ET.SubElement(p, q + "Real", {"value": repr(float(value))})',
+     [F + "test_ssv_writer_values_and_types"]),
+    (".ssv values: direction as float", '"fault_direction": int(s.direction)}',
+     '"fault_direction": float(s.direction)}', [F + "test_ssv_writer_values_and_types"]),
+    ("FMU: output F is the valve flow Fv", 'nominal=10.0, out=_OUT["F"])',
+     'nominal=10.0, out=_OUT["Fv"])', [F + "test_act_fmu_output_f_includes_the_bypass_flow"]),
+    ("FMU: state restore drops the variable values", 'self._v.update(state["values"])',
+     "self._v.update({})",
+     [F + "test_act_fmu_state_restore_brings_back_the_variable_values"]),
+]
+
+MUTATIONS = MODEL + PICALC + CORDGEN + WORKBENCH + FMI
+
+
+def make_copy(dest: Path) -> None:
+    """mutation_check's copy plus what the FMU build needs (build_fmu.py, fmu_src/)."""
+    import shutil
+
+    _make_copy(dest)
+    shutil.copy2(mc.REPO / "build_fmu.py", dest / "build_fmu.py")
+    shutil.copytree(mc.REPO / "fmu_src", dest / "fmu_src")
+
+
+_make_copy = mc.make_copy
+mc.make_copy = make_copy
 
 
 def main(argv: list[str] | None = None) -> int:
