@@ -65,14 +65,18 @@ def test_water_density(T1, P, rho):
 
 
 def test_ep_transducer_table():
-    # §7.1: L(0) = 0.0016 and the zero of the table at I = -0.04; §4.6 breakpoints.
+    # §7.1: L(0) = 0.0016 and the zero of the table at I = -0.04; §4.6 breakpoints, bit for
+    # bit (§6.8 rule 6: at u = -0.54 < 0 the segment [-0.54, 0.46) gives -0.02 exactly; the
+    # left segment would give -0.020000000000000018, inside any abs=1e-15).  L(0) is not a
+    # breakpoint: rule 6 gives -0.02 + 0.04*0.54 = 0.0016000000000000007.
+    assert positioner.ep_transducer(0.0, 0.0) == -0.02 + (0.04 / 1.0) * (0.0 + 0.54)
     assert positioner.ep_transducer(0.0, 0.0) == pytest.approx(0.0016, abs=1e-15)
-    assert positioner.ep_transducer(-0.04, 0.0) == pytest.approx(0.0, abs=1e-15)
+    assert positioner.ep_transducer(-0.04, 0.0) == 0.0
     assert positioner.ep_transducer(1.0, 0.0) == 1.0
-    assert positioner.ep_transducer(0.86, 0.0) == pytest.approx(1.0, abs=1e-15)
+    assert positioner.ep_transducer(0.86, 0.0) == 1.0
     assert positioner.ep_transducer(-1.0, 0.0) == -0.55
-    assert positioner.ep_transducer(-0.54, 0.0) == pytest.approx(-0.02, abs=1e-15)
-    assert positioner.ep_transducer(0.46, 0.0) == pytest.approx(0.02, abs=1e-15)
+    assert positioner.ep_transducer(-0.54, 0.0) == -0.02
+    assert positioner.ep_transducer(0.46, 0.0) == 0.02
     # f12: the factor (1 - f12) multiplies the table output (§4.6, §5 DIFF).
     assert positioner.ep_transducer(0.66, 0.5) == pytest.approx(0.5 * (0.02 + 0.2 * 2.45),
                                                                 abs=1e-14)
@@ -247,7 +251,7 @@ def test_f17_block_limits_pressure():
 @pytest.mark.parametrize("f18, xb", [(0.0, 1.0), (0.25, 0.75), (0.5, 0.5), (0.75, 0.25),
                                      (1.0, 0.0)])
 def test_f18_block(f18, xb):
-    assert faults.bypass_opening_f18(f18) == pytest.approx(xb, abs=1e-15)
+    assert faults.bypass_opening_f18(f18) == xb  # 1 - f18, exact for these quarters
 
 
 # ------------------------------------------------------------------------------------------
