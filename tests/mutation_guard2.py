@@ -50,6 +50,9 @@ MODEL = [
      "u > tab[0, i + 1]", [G + "test_ep_table_breakpoints_are_exact"]),
     ("lookup: u >= 0 takes the right segment at a breakpoint", "u > tab[0, i + 1]:",
      "u >= tab[0, i + 1]:", [G + "test_lookup_segment_choice_and_extrapolation"]),
+    ("lookup: u = 0 handled as u < 0", "    if u >= 0.0:\n        while i < last",
+     "    if u > 0.0:\n        while i < last",
+     [G + "test_lookup_at_a_zero_breakpoint_takes_the_left_segment"]),
     ("lookup: form y_i + (u - x_i)*dy/dx", "return tab[1, i] + tab[2, i] * (u - tab[0, i])",
      "return tab[1, i] + (u - tab[0, i]) * (tab[1, i + 1] - tab[1, i]) / "
      "(tab[0, i + 1] - tab[0, i])", [G + "test_ep_table_interpolation_form"]),

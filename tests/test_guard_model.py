@@ -163,6 +163,17 @@ def test_lookup_segment_choice_and_extrapolation(u):
     assert got == _rule6(u, GEN_X, GEN_Y)
 
 
+ZERO_X = [-0.7, 0.0, 0.9]
+ZERO_Y = [0.7, 0.2, 0.5]
+
+
+def test_lookup_at_a_zero_breakpoint_takes_the_left_segment():
+    """u = 0 counts as u >= 0 (rule 6): segment x_i < 0 <= x_{i+1}, i.e. [-0.7, 0]:
+    0.7 + m*(0 + 0.7) = 0.19999999999999996, not the right segment's 0.2."""
+    got = blockmath.lookup(0.0, blockmath.table(ZERO_X, ZERO_Y))
+    assert got == _rule6(0.0, ZERO_X, ZERO_Y) == 0.19999999999999996
+
+
 def test_lookup_rule6_differs_at_these_breakpoints():
     """The test above is meaningful: the other segment gives other bits at -0.3 and 0.7."""
     m = [(GEN_Y[i + 1] - GEN_Y[i]) / (GEN_X[i + 1] - GEN_X[i]) for i in range(4)]
