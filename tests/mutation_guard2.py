@@ -7,7 +7,7 @@ killing tests first pass on an unmutated copy, interpreted by default)::
     DABLIB_SHARED_DATA=/path/to/data python tests/mutation_guard2.py [-k TEXT] [--markdown T.md]
 
 Each entry: (class: description, exact old text, new text, killing test node ids).  The
-classes are those of issue 21 item 6; tests/README.md has the result table.
+classes are those of issue 21 item 6; tests/mutation_guard2.md has the result table.
 """
 
 from __future__ import annotations
@@ -201,6 +201,23 @@ FMI = [
 
 MUTATIONS = MODEL + PICALC + CORDGEN + WORKBENCH + FMI
 
+# ---- 50 Hz sine reduction: mutants expected to be *equivalent* (run with --equivalent --jit) --
+# "survived" the exhaustive grid test = bit-identical to fdlibm's sin on every ode4/ode5 stage
+# argument of the default grid up to 86 400 s, the only arguments sin_cw is used for
+# (noise.mains_sine); that is the proof of equivalence on its domain.
+SINE_ALL = "tests/test_sine_reduction.py::test_grid_exhaustive"
+SINE = [
+    ("sine: no tie case at +pi/4 (rh == pi/4_hi)",
+     "if rh > _PIO4_HI or (rh == _PIO4_HI and rl > _PIO4_LO):", "if rh > _PIO4_HI:",
+     [SINE_ALL]),
+    ("sine: no tie case at -pi/4 (rh == -pi/4_hi)",
+     "elif rh < -_PIO4_HI or (rh == -_PIO4_HI and rl < -_PIO4_LO):",
+     "elif rh < -_PIO4_HI:", [SINE_ALL]),
+    ("sine: no correction of n downwards (r < -pi/4)",
+     "elif rh < -_PIO4_HI or (rh == -_PIO4_HI and rl < -_PIO4_LO):", "elif False:",
+     [SINE_ALL]),
+]
+
 
 def make_copy(dest: Path) -> None:
     """mutation_check's copy plus what the FMU build needs (build_fmu.py, fmu_src/)."""
@@ -216,7 +233,11 @@ mc.make_copy = make_copy
 
 
 def main(argv: list[str] | None = None) -> int:
-    mc.MUTATIONS[:] = MUTATIONS
+    argv = list(sys.argv[1:] if argv is None else argv)
+    equivalent = "--equivalent" in argv
+    if equivalent:
+        argv.remove("--equivalent")
+    mc.MUTATIONS[:] = SINE if equivalent else MUTATIONS
     return mc.main(argv)
 
 
