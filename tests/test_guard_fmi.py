@@ -173,8 +173,7 @@ P_OP = {"CV": 0.5, "P1": 3.5e6, "P2": 2.6e6, "T1": 20.0}
 
 
 def _open(fmus_dir):
-    pytest.importorskip("fmpy")
-    from dablib_fmi.fmi.host import FmuSession
+    from dablib_fmi.fmi.host import FmuSession  # fmu_dist has required fmpy
 
     s = FmuSession(fmus_dir / "ACT.fmu").__enter__()
     s.call("setup", s.fmu.setupExperiment, None, 0.0)

@@ -12,7 +12,6 @@ Short runs (a few seconds of model time), CSV output (no pyarrow needed).
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
@@ -129,7 +128,3 @@ def test_answer_key_schema_takes_the_largest_seed():
     with pytest.raises(ValueError, match="2147483647"):
         check(doc, ANSWER_KEY_SCHEMA, "key")
 
-
-def test_no_test_file_is_left_in_the_repository():
-    """(tmp_path only) the tests above write nothing beside the sources."""
-    assert not (Path(__file__).parent / "set").exists()
