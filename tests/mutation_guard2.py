@@ -201,10 +201,11 @@ FMI = [
 
 MUTATIONS = MODEL + PICALC + CORDGEN + WORKBENCH + FMI
 
-# ---- 50 Hz sine reduction: mutants expected to be *equivalent* (run with --equivalent --jit) --
+# ---- 50 Hz sine reduction: candidate equivalent mutants (run with --equivalent --jit) --------
 # "survived" the exhaustive grid test = bit-identical to fdlibm's sin on every ode4/ode5 stage
 # argument of the default grid up to 86 400 s, the only arguments sin_cw is used for
-# (noise.mains_sine); that is the proof of equivalence on its domain.
+# (noise.mains_sine): equivalent on its domain.  "killed" = not equivalent, and the exhaustive
+# test sees it (2026-12-22: the two tie cases survived, the downward correction was killed).
 SINE_ALL = "tests/test_sine_reduction.py::test_grid_exhaustive"
 SINE = [
     ("sine: no tie case at +pi/4 (rh == pi/4_hi)",
