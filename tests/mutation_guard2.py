@@ -78,6 +78,10 @@ MODEL = [
      "generate_state(len(out), np.uint32)\n",
      "generate_state(len(out), np.uint64) % (1 << 32)\n",
      [G + "test_derived_channel_seeds_are_pinned"]),
+    ("seeds: words given to the channels in reverse order (values keep their order)",
+     "out = {name: int(w) for name, w in zip(_CHANNELS, words)}",
+     "out = {name: int(w) for name, w in zip(_CHANNELS[::-1], words)}",
+     [G + "test_derived_seeds_drive_their_channels"]),
     # ---- ByVal Km at small openings ----
     ("ByVal Km: first entry 0.45 -> 0.5",
      "_BV_KM = table(_BV_X, [0.45, 0.5,", "_BV_KM = table(_BV_X, [0.5, 0.5,",

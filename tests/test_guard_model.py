@@ -274,6 +274,50 @@ def test_derived_channel_seeds_are_pinned(n):
     assert tuple(got.values()) == RECORDED_SEEDS[n]
 
 
+def _z0(seed: int) -> float:
+    """First normal draw of a seed, blocks.md §3.3 steps 1-3 written from the spec (math.log
+    instead of fdlibm's: at most an ulp apart, far below the tolerances below)."""
+    s = int(math.floor(seed)) % 2**32
+    st = (((s & 0xFFFF) + (s & 32768)) * 65536 + (s & 32768) + (s >> 16)) % 2**32
+    st = 1144108930 if st < 1 else min(st, 2147483646)
+    while True:
+        st = 16807 * st % 2147483647
+        v1 = 2.0 * (st * 4.6566128752457969e-10) - 1.0
+        st = 16807 * st % 2147483647
+        v2 = 2.0 * (st * 4.6566128752457969e-10) - 1.0
+        w = v1 * v1 + v2 * v2
+        if w <= 1.0:
+            return v1 * math.sqrt(-2.0 * math.log(w) / w)
+
+
+SIGMA = math.sqrt(0.0025 * 2 / 1e6) / math.sqrt(0.0025)  # blocks.md §2, §3.3 step 4
+
+
+def test_spec_generator_helper_matches_the_spec_table():
+    """The helper reproduces blocks.md §3.3's z0 column."""
+    for seed, z0 in ((123465, 1.300896032297), (43543513, 1.124608372245),
+                     (65487986798, 0.653480040204), (5465462, -1.882507419577)):
+        assert _z0(seed) == pytest.approx(z0, abs=1e-12)
+
+
+def test_derived_seeds_drive_their_channels():
+    """noise_seed = 1: each transducer draws from its own derived seed (the recorded ones).
+    At t = 0 the 50 Hz sine is 0 and the sources are known (blocks.md §17.2, §17.3): P1' =
+    0.875 + sigma*z0(seed_P1), P2' = 0.65 + ..., T1' = 0.215 + ..., X' = 0 + sigma*z0(seed_X)
+    (the rod is at X = 0); ExtAct's Pz' = 0.6 + sigma*z0(seed_Pz), Ps' = clip(sigma*z0, 0, 1)
+    (Ps = 0 at rest).  A channel given another channel's seed is off by ~1e-3."""
+    seeds = dict(zip(("CV", "P1", "P2", "T1", "X", "F", "Pz", "CVI", "Ps"), RECORDED_SEEDS[1]))
+    from dablib_fmi import dgen
+    row = dgen(None, "abrupt-small", 1.0, noise_seed=1).data[0]
+    for name, x in (("P1", 0.875), ("P2", 0.65), ("T1", 0.215), ("X", 0.0)):
+        assert row[f"{name}_meas"] == pytest.approx(
+            min(max(x + SIGMA * _z0(seeds[name]), 0.0), 1.0), abs=1e-12), name
+    ext = extact(Inputs(CV=0.5), 1.0, noise=True, noise_seed=1).data[0]
+    assert ext["Pz_meas"] == pytest.approx(0.6 + SIGMA * _z0(seeds["Pz"]), abs=1e-12)
+    assert ext["Ps_meas"] == pytest.approx(min(max(SIGMA * _z0(seeds["Ps"]), 0.0), 1.0),
+                                           abs=1e-12)
+
+
 def test_noise_seed_zero_keeps_dablibs_seeds():
     """blocks.md §3.2 seeds for noise_seed = 0."""
     assert tuple(channel_seeds(0).values()) == (435435431, 123465, 143534565, 452543, 43543513,
