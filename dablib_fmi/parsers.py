@@ -1,10 +1,11 @@
 """The one validation layer: a parser per kind of value, shared by the CLI, the Python API,
 the FMUs and the workbench files (interface.md §1, §2, §2.1; issue 12).
 
-Every parser takes the value and the parameter's name (``"noise_seed"``, ``"--t-stop"``,
-``"scenario 'S1': t_stop"``) and returns the value in its canonical Python type, or raises
-``ValueError`` with a message that names the parameter and what it accepts.  Text (the command
-line, TOML/JSON files) and Python numbers go through the same parser:
+Every parser takes the value first and the parameter's name second, ``parse_x(value, name,
+...)`` (``"noise_seed"``, ``"--t-stop"``, ``"scenario 'S1': t_stop"``; the one argument order
+of this module and of the checks built on it), and returns the value in its canonical Python
+type, or raises ``ValueError`` with a message that names the parameter and what it accepts.
+Text (the command line, TOML/JSON files) and Python numbers go through the same parser:
 
 * integers: ``int`` and numpy integer scalars, or ASCII decimal text; ``bool`` is refused (it is
   not a number here), and so are floats (a seed or a fault number is never ``2.0``);
@@ -100,21 +101,21 @@ def _as_real(value) -> float | None:
     return None
 
 
-def parse_int(name: str, text, minimum: int | None = None) -> int:
+def parse_int(value, name: str, minimum: int | None = None) -> int:
     """An integer >= ``minimum``; ValueError naming ``name`` otherwise (bool refused)."""
     what = "an integer" if minimum is None else f"an integer >= {minimum}"
-    value = _as_int(text)
-    if value is None or (minimum is not None and value < minimum):
-        raise ValueError(f"{name} must be {what}, got {text!r}")
-    return value
+    v = _as_int(value)
+    if v is None or (minimum is not None and v < minimum):
+        raise ValueError(f"{name} must be {what}, got {value!r}")
+    return v
 
 
-def parse_float(name: str, text) -> float:
+def parse_float(value, name: str) -> float:
     """A real number (NaN and inf pass; range checks are the caller's); bool refused."""
-    value = _as_real(text)
-    if value is None:
-        raise ValueError(f"{name} must be a number, got {text!r}")
-    return value
+    v = _as_real(value)
+    if v is None:
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    return v
 
 
 def parse_seed(value, name: str = "noise_seed") -> int:
@@ -314,12 +315,12 @@ def arg(parse: Callable[[str], T]) -> Callable[[str], T]:
 
 def number(name: str) -> Callable[[str], float]:
     """``argparse`` type of the float option ``name`` (e.g. ``--t-on``)."""
-    return arg(lambda text: parse_float(name, text))
+    return arg(lambda text: parse_float(text, name))
 
 
 def integer(name: str, minimum: int | None = None) -> Callable[[str], int]:
     """``argparse`` type of the integer option ``name`` with an optional lower bound."""
-    return arg(lambda text: parse_int(name, text, minimum))
+    return arg(lambda text: parse_int(text, name, minimum))
 
 
 def seed(name: str) -> Callable[[str], int]:

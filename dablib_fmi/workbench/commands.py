@@ -65,7 +65,7 @@ def _benchmark(args: argparse.Namespace) -> int:
         seeds = plans.seeds_for(args.runs, args.first_seed)
         t_stop = None
         if args.t_stop is not None:
-            t_stop = plans.check_t_stop("--t-stop", args.t_stop, args.step_size)
+            t_stop = plans.check_t_stop(args.t_stop, "--t-stop", args.step_size)
         plan = custom_plan(scs, seeds, t_stop=t_stop)
         engine, step = "core", "custom"
     else:

@@ -261,7 +261,7 @@ def _check_mode(mode: str) -> None:
         raise ValueError(f"mode must be one of {FAILURE_MODES}; got {mode!r}")
 
 
-def _check_time_param(name: str, value: float | None) -> float:
+def _check_time_param(value: float | None, name: str) -> float:
     if value is None:
         raise ValueError(f"{name} is required for benchmark='Other' (a time >= 0 s)")
     try:
@@ -323,8 +323,8 @@ def benchmark_zone(
             "allowed: 'I' or 'Other' (with explicit t_on and t_hor)"
         )
     if key == "Other":
-        on = _check_time_param("t_on", t_on)
-        hor = _check_time_param("t_hor", t_hor)
+        on = _check_time_param(t_on, "t_on")
+        hor = _check_time_param(t_hor, "t_hor")
         if not hor > on:
             raise ValueError(f"t_hor must be greater than t_on ({on} s); got {hor} s")
         return on, hor

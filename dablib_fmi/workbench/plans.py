@@ -82,7 +82,7 @@ def run_id_for(scenario_id: str, seed: int) -> str:
 def seeds_for(runs: int, first_seed: int) -> list[int]:
     """The noise seeds of ``runs`` realisations: first_seed, first_seed + 1, ... (distinct),
     every one in the noise_seed range 0 ... 2**31 - 1 (interface.md §2.1)."""
-    runs = parse_int("--runs", runs, 1)
+    runs = parse_int(runs, "--runs", 1)
     first_seed = parse_seed(first_seed, "--first-seed")
     if first_seed + runs - 1 > SEED_MAX:
         raise ValueError(f"--first-seed {first_seed} with --runs {runs} reaches seed "
@@ -123,7 +123,7 @@ def select_scenarios(faults: str | Sequence[str] | None = None,
     return out
 
 
-def check_t_stop(name: str, value: float, step_size: float) -> float:
+def check_t_stop(value: float, name: str, step_size: float) -> float:
     """A run's last row [s]: whole seconds in (0, 1e6] (:func:`dablib_fmi.parsers.parse_t_stop`)
     on the solver grid of ``step_size`` [s]."""
     t = parse_t_stop(value, name, positive=True)
@@ -141,12 +141,12 @@ def step1_plan(faults=None, modes=None, *, runs: int = 1, first_seed: int = 0,
     scs = select_scenarios(faults, modes)
     seeds = seeds_for(runs, first_seed)
     if t_stop is not None:
-        t_stop = check_t_stop("--t-stop", t_stop, step_size)
+        t_stop = check_t_stop(t_stop, "--t-stop", step_size)
     plan = []
     if reference:
         ref = scenario(0, "abrupt-small")
         rt = reference_t_stop if reference_t_stop is not None else (t_stop or ref.horizon)
-        rt = check_t_stop("--reference-t-stop", rt, step_size)
+        rt = check_t_stop(rt, "--reference-t-stop", step_size)
         scs_ref = [(ref, rt)]
     else:
         scs_ref = []
