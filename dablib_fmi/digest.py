@@ -1,61 +1,116 @@
-"""The model digest: one SHA-256 over every source that affects simulated results.
+"""Which sources decide what: the import closure, and the model digest over it.
 
-Two digests with two jobs:
+One rule derives all three lists of sources (docs/architecture.md, "Three digests"): the
+**import closure** of a few entry modules, read from the sources with ``ast``
+(:func:`import_closure`; every relative import, function-local ones included, and the
+``__init__.py`` of every package on the way, which an import runs):
 
-* the numba cache key (:mod:`dablib_fmi.model._jit`) covers the modules with compiled code,
-  so that changed kernel sources never reuse stale machine code;
-* the model digest here covers every source that decides the numbers a run produces: the
-  model, the simulation (Engine, blocks, scenarios and horizons, DEFAULT_SEEDS, process,
-  Example IV), the FMU variables and slave runtime, the FMU host, and the workbench's run
-  plans and run encoding.  It decides whether an FMU accepts the installed package
-  (:mod:`dablib_fmi.fmi.slave`), whether a data set may be resumed, and it is recorded in
-  every manifest (:mod:`dablib_fmi.workbench.manifest`).
+* the **model digest** (:func:`model_digest`) covers the closure of :data:`MODEL_ROOTS`, every
+  module that decides the numbers of a run: the FMU slaves, the FMU host and the workbench's
+  run plans, worker runs and hidden scenarios, with all they import (model, simulation,
+  parsers, FMU tables, ...).  It decides whether a data set may be resumed and is recorded in
+  every manifest and FMU;
+* an FMU carries the closure of :data:`FMU_ROOTS` (:func:`dablib_fmi.fmi.build.bundle_files`);
+* the numba cache key (:mod:`dablib_fmi.model._jit`) covers the closure of
+  :data:`KERNEL_ROOTS` without the package ``__init__`` files (compiled code can only use
+  what its modules import), so that changed sources never reuse stale machine code.
 
+Code that no entry module imports (the CLI, plots, scoring) is in none of them.
 Standard library only: every layer may import it.
 """
 
 from __future__ import annotations
 
+import ast
 import functools
 import hashlib
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
-__all__ = ["MODEL_SOURCES", "model_digest", "model_sources"]
+__all__ = ["FMU_ROOTS", "KERNEL_ROOTS", "MODEL_ROOTS", "import_closure", "model_digest",
+           "model_sources"]
 
-#: Sources of the model digest, relative to the package folder: a folder means every ``.py``
-#: file below it.  A new module that changes results belongs here (docs/architecture.md).
-MODEL_SOURCES = (
-    "model",
-    "sim",
-    "fmi/variables.py",
-    "fmi/logic.py",
-    "fmi/slave.py",
-    "fmi/slave3.py",
-    "fmi/plant.py",
-    "fmi/host.py",
-    "workbench/plans.py",
-    "workbench/runs.py",
-    "workbench/hidden.py",
-    "io.py",
-    "parsers.py",  # the accepted values and the limits in the FMU tables (min/max)
-    "version.py",
-)
+#: The modules an FMU runs: those whose slave classes fmu_src/dablib_fmi_boot.py binds
+#: (its ``_KINDS`` and ``_KINDS3``), relative to the package folder.
+FMU_ROOTS = ("fmi/slave.py", "fmi/slave3.py", "fmi/plant.py")
+#: The entry points of every run whose numbers a digest must vouch for: the FMUs, the FMU
+#: host (the workbench's ``--engine fmu``) and the workbench's plans, worker runs and hidden
+#: scenarios.  A new entry point that produces results belongs here (docs/architecture.md).
+MODEL_ROOTS = FMU_ROOTS + ("fmi/host.py", "workbench/plans.py", "workbench/runs.py",
+                           "workbench/hidden.py")
+#: The compiled code: every module of the model package (a trailing ``/`` = the folder).
+KERNEL_ROOTS = ("model/",)
 _PKG = Path(__file__).resolve().parent
 
 
-def model_sources(root: str | os.PathLike | None = None) -> list[str]:
-    """The files of :data:`MODEL_SOURCES` below ``root`` (default: this package), as sorted
-    paths relative to ``root`` with ``/`` separators."""
+def _module_file(base: Path, parts: list[str]) -> str | None:
+    """The file of the package module ``parts`` below ``base`` (relative, ``/``), or None."""
+    rel = "/".join(parts)
+    if parts and (base / f"{rel}.py").is_file():
+        return f"{rel}.py"
+    init = f"{rel}/__init__.py" if parts else "__init__.py"
+    return init if (base / init).is_file() else None
+
+
+def _imports(base: Path, rel: str) -> set[str]:
+    """The package files that the relative imports of the module ``rel`` load."""
+    package = rel[:-3].split("/")[:-1]  # the package a module (or __init__) is in
+    out: set[str] = set()
+    for node in ast.walk(ast.parse((base / rel).read_bytes(), rel)):
+        if not isinstance(node, ast.ImportFrom) or not node.level:
+            continue  # absolute imports are third-party (the package imports itself relatively)
+        if node.level - 1 > len(package):
+            continue
+        mod = package[:len(package) - node.level + 1] + (node.module.split(".")
+                                                          if node.module else [])
+        target = _module_file(base, mod)
+        for alias in node.names:  # ``from . import fdlibm`` loads a submodule
+            sub = _module_file(base, mod + [alias.name])
+            if sub is not None and sub != target:
+                out.add(sub)
+            elif target is not None:
+                out.add(target)
+    return out
+
+
+def import_closure(roots: Iterable[str], root: str | os.PathLike | None = None, *,
+                   packages: bool = True) -> list[str]:
+    """The package files that importing ``roots`` loads, sorted, relative to ``root`` (default:
+    this package) with ``/`` separators.
+
+    ``roots`` are files relative to ``root`` (``"fmi/slave.py"``; a trailing ``/`` means every
+    module below that folder); a root missing below ``root`` is skipped.  Every relative
+    import counts (function-local ones too, whether or not they run); with ``packages`` the
+    ``__init__.py`` of each package a module is in counts as well (importing the module runs
+    it).
+    """
     base = Path(root) if root is not None else _PKG
-    out = []
-    for entry in MODEL_SOURCES:
-        p = base / entry
-        files = sorted(p.rglob("*.py")) if p.is_dir() else [p]
-        for f in files:
-            if f.is_file() and "__pycache__" not in f.parts:
-                out.append(f.relative_to(base).as_posix())
-    return sorted(set(out))
+    todo: list[str] = []
+    for r in roots:
+        if r.endswith("/"):
+            todo += sorted(p.relative_to(base).as_posix() for p in (base / r).rglob("*.py")
+                           if "__pycache__" not in p.parts)
+        elif (base / r).is_file():
+            todo.append(r)
+    seen: set[str] = set()
+    while todo:
+        rel = todo.pop()
+        if rel in seen:
+            continue
+        seen.add(rel)
+        nxt = _imports(base, rel)
+        if packages:
+            parts = rel.split("/")[:-1]
+            nxt |= {"/".join(parts[:i] + ["__init__.py"]) for i in range(len(parts) + 1)}
+        todo += sorted(n for n in nxt if n not in seen and (base / n).is_file())
+    return sorted(seen)
+
+
+def model_sources(root: str | os.PathLike | None = None) -> list[str]:
+    """The sources of the model digest: :func:`import_closure` of :data:`MODEL_ROOTS` below
+    ``root`` (default: this package)."""
+    return import_closure(MODEL_ROOTS, root)
 
 
 def _digest(base: Path) -> str:

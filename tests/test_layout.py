@@ -106,18 +106,20 @@ def test_no_upward_imports():
 
 def test_model_runs_with_numpy_and_numba_alone():
     """dablib_fmi.model imports only itself, the shared value parsers (dablib_fmi.parsers, the
-    one validation layer: standard library and numpy only), the standard library, numpy and
-    numba."""
+    one validation layer: standard library and numpy only), dablib_fmi.digest (the import
+    closure behind the numba cache key; standard library only), the standard library, numpy
+    and numba."""
     bad = []
     for m, path in MODULES.items():
-        if not m.startswith("dablib_fmi.model") and m != "dablib_fmi.parsers":
+        if not m.startswith("dablib_fmi.model") and m not in ("dablib_fmi.parsers",
+                                                              "dablib_fmi.digest"):
             continue
         for mod, _, line in _imports(path):
             top = mod.split(".")[0]
             ok = (mod.startswith("dablib_fmi.model") or top in MODEL_THIRD_PARTY
                   or top in sys.stdlib_module_names)
-            if m != "dablib_fmi.parsers":
-                ok = ok or mod == "dablib_fmi.parsers"
+            if m.startswith("dablib_fmi.model"):
+                ok = ok or mod in ("dablib_fmi.parsers", "dablib_fmi.digest")
             if not ok:
                 bad.append(f"{path.relative_to(PKG.parent)}:{line}: imports {mod}")
     assert not bad, "\n".join(bad)

@@ -3,10 +3,17 @@
 from __future__ import annotations
 
 import inspect
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
-from dablib_fmi import parsers
+from dablib_fmi import digest, parsers
+from dablib_fmi.fmi.build import BUNDLE
 from dablib_fmi.workbench import plans
 
 
@@ -29,3 +36,112 @@ def test_parse_int_and_float_value_first():
     with pytest.raises(ValueError, match=r"^--t-on must be a number, got 'x'$"):
         parsers.parse_float("x", "--t-on")
     assert plans.check_t_stop(60, "--t-stop", 0.0025) == 60.0
+
+
+# ---- the three lists of sources: one import closure (issue 21 items 5 and 6) ----
+ROOT = Path(__file__).resolve().parent.parent
+PKG = ROOT / "dablib_fmi"
+#: The modules that run a model or produce a result file, named here independently of
+#: dablib_fmi.digest: the FMU slave bases (FMI 2.0, 3.0, the Example IV plant), the FMU host
+#: (the workbench's --engine fmu), the workbench's run plans, its worker runs and hidden
+#: scenarios.
+ENTRY_MODULES = ("dablib_fmi.fmi.slave", "dablib_fmi.fmi.slave3", "dablib_fmi.fmi.plant",
+                 "dablib_fmi.fmi.host", "dablib_fmi.workbench.plans", "dablib_fmi.workbench.runs",
+                 "dablib_fmi.workbench.hidden")
+
+
+def _loaded_by(modules: tuple[str, ...], pkg_parent: Path = ROOT, name: str = "dablib_fmi"
+               ) -> set[str]:
+    """The package files (relative to the package) that importing ``modules`` really loads,
+    in a fresh interpreter: an import closure measured, not read from the sources."""
+    code = ("import sys, importlib, os; mods = sys.argv[1:]\n"
+            "for m in mods: importlib.import_module(m)\n"
+            f"pkg = os.path.dirname(sys.modules[{name!r}].__file__)\n"
+            f"print('\\n'.join(sorted(os.path.relpath(m.__file__, pkg) for n, m in "
+            f"list(sys.modules.items()) if (n == {name!r} or n.startswith({name!r} + '.')) "
+            "and getattr(m, '__file__', None))))")
+    proc = subprocess.run([sys.executable, "-c", code, *modules], cwd=pkg_parent,
+                          capture_output=True, text=True,
+                          env={**os.environ, "DABLIB_FMI_JIT": "0",
+                               "PYTHONPATH": str(pkg_parent)})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return {line.replace(os.sep, "/") for line in proc.stdout.split()}
+
+
+def test_model_digest_covers_every_module_the_entry_points_load():
+    """Every source that decides the numbers of a run (everything the entry modules import;
+    fmi/logic.py, workbench/runs.py and parsers.py among them) is in the model digest."""
+    loaded = _loaded_by(ENTRY_MODULES)
+    assert {"fmi/logic.py", "workbench/runs.py", "parsers.py", "sim/engine.py",
+            "model/kernel.py", "fmi/variables.py", "workbench/hidden.py"} <= loaded
+    missing = loaded - set(digest.model_sources())
+    assert not missing, f"sources that decide results but are not in the model digest: {missing}"
+
+
+def test_model_digest_changes_with_each_source_it_covers(tmp_path):
+    """An edit of any module the entry points load changes the model digest (a mutant that
+    leaves one out of the digest fails here); an edit of the CLI does not."""
+    copy = tmp_path / "dablib_fmi"
+    shutil.copytree(PKG, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    before = digest.model_digest(copy)
+    assert before == digest.model_digest()
+    unchanged = []
+    for rel in sorted(_loaded_by(ENTRY_MODULES)):
+        path = copy / rel
+        text = path.read_bytes()
+        path.write_bytes(text + b"\n# edited\n")
+        if digest.model_digest(copy) == before:
+            unchanged.append(rel)
+        path.write_bytes(text)
+    assert not unchanged, f"editing these leaves the model digest unchanged: {unchanged}"
+    (copy / "cli.py").write_bytes((copy / "cli.py").read_bytes() + b"\n# edited\n")
+    assert digest.model_digest(copy) == before
+
+
+def test_fmu_bundle_is_what_the_slaves_load():
+    """An FMU carries exactly what importing its slave modules loads (and every slave base
+    that fmu_src/dablib_fmi_boot.py binds is one of them)."""
+    boot = (ROOT / "fmu_src" / "dablib_fmi_boot.py").read_text()
+    kinds = set(re.findall(r'\("(fmi\.[a-z0-9_]+)", "[A-Za-z0-9]+"\)', boot))
+    assert kinds == {"fmi.slave", "fmi.slave3", "fmi.plant"}
+    assert {k.replace(".", "/") + ".py" for k in kinds} == set(digest.FMU_ROOTS)
+    loaded = _loaded_by(tuple(f"dablib_fmi.{k}" for k in sorted(kinds)))
+    assert loaded <= set(BUNDLE)
+    assert not any(r.startswith("workbench/") or r in ("cli.py", "fmi/build.py") for r in BUNDLE)
+    assert set(BUNDLE) <= set(digest.model_sources())
+
+
+def test_compiled_code_lives_in_the_model_package():
+    """Only modules of dablib_fmi.model use ``njit`` (the numba cache key covers the model
+    package's import closure), and that closure is inside every FMU's bundle."""
+    users = sorted(p.relative_to(PKG).as_posix() for p in PKG.rglob("*.py")
+                   if re.search(r"import[^\n]*\bnjit\b", p.read_text()))
+    assert users and all(u.startswith("model/") for u in users), users
+    kernel = digest.import_closure(digest.KERNEL_ROOTS, packages=False)
+    assert {"model/kernel.py", "model/fdlibm.py", "parsers.py"} <= set(kernel)
+    assert set(kernel) <= set(BUNDLE)
+
+
+def _cache_folder_of(pkg_parent: Path) -> str:
+    code = "import dablib_fmi.model._jit as j; print(j.cache_folder())"
+    proc = subprocess.run([sys.executable, "-c", code], cwd=pkg_parent, capture_output=True,
+                          text=True, env={**os.environ, "PYTHONPATH": str(pkg_parent),
+                                          "NUMBA_CACHE_DIR": str(pkg_parent / "cache")})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return os.path.basename(proc.stdout.strip())
+
+
+@pytest.mark.parametrize("rel, changes", [("model/valve.py", True), ("parsers.py", True),
+                                          ("sim/engine.py", False), ("cli.py", False)])
+def test_numba_cache_key_follows_the_kernel_closure(tmp_path, rel, changes):
+    """The numba cache folder is named after the kernel's import closure: a change there
+    (a component, the parsers FaultSchedule uses) compiles afresh; one outside does not."""
+    pytest.importorskip("numba")
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d in (a, b):
+        shutil.copytree(PKG, d / "dablib_fmi", ignore=shutil.ignore_patterns("__pycache__"))
+    path = b / "dablib_fmi" / rel
+    path.write_bytes(path.read_bytes() + b"\n# edited\n")
+    key_a, key_b = _cache_folder_of(a), _cache_folder_of(b)
+    assert len(key_a) == 20
+    assert (key_a != key_b) is changes

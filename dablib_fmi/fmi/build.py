@@ -11,8 +11,9 @@ slave of ``fmu_src/`` with pythonfmu and then rewrites the FMU:
   with the C compiler ``$CC`` or ``cc``; it includes ``dablib_fmi_shim_common.h``, the code it
   shares with the FMI 3.0 shim) in front of pythonfmu's wrapper, which gives fmi2Error
   for refused parameters and always passes errors to the host's logger;
-* resources/ carries the dablib_fmi sources the slaves need (:data:`BUNDLE`: the model, the
-  simulation and the FMI slave runtime, not the workbench) as the package folder
+* resources/ carries the dablib_fmi sources the slaves need (:data:`BUNDLE`, the import
+  closure of the slave modules: the model, the simulation and the FMI slave runtime, not the
+  workbench) as the package folder
   ``_dablib_fmi_<digest>/``, the loader ``dablib_fmi_boot.py`` that imports it under that
   private name (interface.md §2.1), ``dablib_fmi_build.json`` (model, version, digest) and
   ``requirements.txt`` (the host's needs, pythonfmu's ``deploy`` convention);
@@ -45,7 +46,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..digest import model_digest
+from ..digest import FMU_ROOTS, import_closure, model_digest
 from ..io import write_zip
 from ..version import __version__
 from .ssp import SSP_FMUS, write_example4_ssp
@@ -77,10 +78,9 @@ def _find_fmu_src() -> Path:
 #: The slave sources, the loader and the native shim (fmu_src/ at the top of the project,
 #: installed by a wheel as the data package ``dablib_fmi_fmu_src``).
 FMU_SRC = _find_fmu_src()
-#: The parts of the dablib_fmi package an FMU carries (paths relative to the package; a
-#: trailing ``/`` takes every module below the folder).
-BUNDLE = ("__init__.py", "version.py", "parsers.py", "model/", "sim/", "fmi/__init__.py",
-          "fmi/logic.py", "fmi/slave.py", "fmi/slave3.py", "fmi/plant.py", "fmi/variables.py")
+#: The modules of the dablib_fmi package an FMU carries (paths relative to the package): the
+#: import closure of the slave modules (:data:`dablib_fmi.digest.FMU_ROOTS`).
+BUNDLE = tuple(import_closure(FMU_ROOTS))
 #: resources/requirements.txt of every FMU: what the host's Python needs (interface.md §2.1).
 REQUIREMENTS = "numpy>=1.24\nnumba>=0.59\n"
 _PKG_DIR = Path(__file__).resolve().parents[1]
@@ -100,14 +100,7 @@ def _boot():
 
 def bundle_files() -> dict[str, bytes]:
     """The package sources an FMU carries, ``{path relative to dablib_fmi/: bytes}``."""
-    files: dict[str, bytes] = {}
-    for part in BUNDLE:
-        paths = sorted((_PKG_DIR / part).rglob("*.py")) if part.endswith("/") else [
-            _PKG_DIR / part]
-        for path in paths:
-            if "__pycache__" not in path.parts:
-                files[path.relative_to(_PKG_DIR).as_posix()] = path.read_bytes()
-    return files
+    return {rel: (_PKG_DIR / rel).read_bytes() for rel in BUNDLE}
 
 
 def bundle_digest() -> str:

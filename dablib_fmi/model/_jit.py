@@ -12,6 +12,8 @@ from __future__ import annotations
 import os
 import struct
 
+from ..digest import KERNEL_ROOTS, import_closure
+
 __all__ = ["JIT", "njit", "f2i", "i2f", "cache_folder", "kernel_cache_cold", "COLD_START_S"]
 
 JIT = os.environ.get("DABLIB_FMI_JIT", "1") != "0"
@@ -34,30 +36,17 @@ _PKG_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _PKG_NAME = __name__.split(".")[0]
 
 
-def _package_sources() -> list[tuple[str, bytes]]:
-    """(path relative to the package root, bytes) of every ``.py`` file below it, sorted."""
-    out = []
-    for folder, dirs, files in os.walk(_PKG_DIR):
-        dirs[:] = sorted(d for d in dirs if not d.startswith((".", "__pycache__")))
-        for name in sorted(files):
-            if name.endswith(".py"):
-                path = os.path.join(folder, name)
-                rel = os.path.relpath(path, _PKG_DIR).replace(os.sep, "/")
-                with open(path, "rb") as fh:
-                    out.append((rel, fh.read()))
-    return sorted(out)
-
-
 def _cache_key() -> str:
-    """The numba cache key of all kernels: SHA-256 over the package modules that hold compiled
-    code (those that import this module, in any subfolder).  Not the model digest
-    (:mod:`dablib_fmi.digest`), which covers every source that affects results."""
+    """The numba cache key of all kernels: SHA-256 over the sources compiled code can use, the
+    import closure of the model package (:data:`dablib_fmi.digest.KERNEL_ROOTS`, without
+    package ``__init__`` files).  Not the model digest (:mod:`dablib_fmi.digest`), which covers
+    every source that affects results."""
     import hashlib
 
     h = hashlib.sha256()
-    for rel, text in _package_sources():
-        if rel == "model/_jit.py" or b"._jit import" in text:  # imports are relative
-            h.update(rel.encode() + b"\0" + text)
+    for rel in import_closure(KERNEL_ROOTS, _PKG_DIR, packages=False):
+        with open(os.path.join(_PKG_DIR, rel), "rb") as fh:
+            h.update(rel.encode() + b"\0" + fh.read())
     return h.hexdigest()[:20]
 
 
