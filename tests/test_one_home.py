@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from dablib_fmi import digest, parsers
@@ -145,3 +146,104 @@ def test_numba_cache_key_follows_the_kernel_closure(tmp_path, rel, changes):
     key_a, key_b = _cache_folder_of(a), _cache_folder_of(b)
     assert len(key_a) == 20
     assert (key_a != key_b) is changes
+
+
+# ---- "never": one meaning, four encodings, converted in model/faults.py ----
+def test_never_encodings():
+    import json
+    import math
+
+    from dablib_fmi.fmi.ssp_faults import fgen_parameters
+    from dablib_fmi.fmi.variables import FMUS
+    from dablib_fmi.model import faults
+
+    assert faults.NEVER == math.inf and faults.NEVER_KERNEL == 1e26  # blocks.md §11
+    s = faults.FaultSchedule(13, 0.5, 10.0)  # end left out = never
+    assert s.end == math.inf
+    assert s.params()[2] == 1e26  # the mask's To for inf (blocks.md §11, examples.md)
+    assert faults.FaultSchedule(13, 0.5, 10.0, 1e30).params()[2] == 1e26
+    assert faults.FaultSchedule(13, 0.5, 10.0, 40.0).params()[2] == 40.0
+    rec = s.record()
+    assert rec["end"] is None and json.dumps(rec["end"]) == "null"
+    assert faults.FaultSchedule.from_record(json.loads(json.dumps(rec))) == s
+    # interface.md §2: fault_end's default 1e30 (never) in every FMU that has it
+    ends = [v for spec in FMUS.values() for v in spec.variables if v.name == "fault_end"]
+    assert len(ends) >= 3 and all(v.start == 1e30 for v in ends)
+    assert fgen_parameters("f7", "abrupt-medium")["fault_end"] == 1e30
+
+
+# ---- ProcAct's discarded faults: one tuple, and the kernel agrees with it ----
+def _procact_rows(i: int | None) -> np.ndarray:
+    from dablib_fmi.sim.engine import Engine
+
+    eng = Engine("ProcAct", sources="held")
+    f = np.zeros(19)
+    if i is not None:
+        f[i - 1] = 0.5 if i not in (12, 14, 19) else -0.5
+    eng.set_inputs(CV=0.5, P1=3.5e6, P2=2.6e6, T1=20.0, Pz=600000.0, f=f)
+    rows = eng.run(10.0, 0.5)
+    eng.set_inputs(CV=0.7)
+    return np.vstack([rows, eng.run(20.0, 0.5)])
+
+
+def test_procact_discards_exactly_its_faults():
+    """f7, f16, f17, f18, f19 in ProcAct's fault vector change nothing (blocks.md §15.1);
+    f5 (external leakage) and f13 (rod sensor), which it takes, do."""
+    from dablib_fmi.fmi.ssp import FAULT_CONNECTIONS
+    from dablib_fmi.model.faults import PROCACT_DISCARDS, PROCACT_FAULTS, FaultSchedule
+    from dablib_fmi.sim.engine import Engine
+
+    assert PROCACT_DISCARDS == (7, 16, 17, 18, 19)
+    assert PROCACT_FAULTS == (1, 2, 3, 4, 5, 6, 8, 9, 10, 11, 12, 13, 14, 15)
+    base = _procact_rows(None)
+    for i in PROCACT_DISCARDS:
+        assert np.array_equal(_procact_rows(i), base, equal_nan=True), f"f{i}"
+    for i in (5, 13):
+        assert not np.array_equal(_procact_rows(i), base, equal_nan=True), f"f{i}"
+    wired = sorted(int(a[2:-1]) for _, a, b, _ in FAULT_CONNECTIONS if b == "ProcAct")
+    assert tuple(wired) == PROCACT_FAULTS
+    for i in PROCACT_DISCARDS:
+        with pytest.raises(ValueError, match=rf"^fault f{i} is not modelled by ProcAct .*"
+                                             r"ProcAct accepts faults 1-6 and 8-15$"):
+            Engine("ProcAct", schedule=FaultSchedule(i, 0.5, 1.0))
+
+
+# ---- Act's air supply: no Pz input (blocks.md §9.1, §10), as the ACT FMU ----
+def test_act_and_extact_have_no_pz_input():
+    from dablib_fmi import Inputs, act, extact, procact
+    from dablib_fmi.fmi.variables import FMUS
+    from dablib_fmi.sim.engine import Engine
+
+    assert not any(v.name == "Pz" for v in FMUS["ACT"].variables + FMUS["ExtAct"].variables)
+    assert any(v.name == "Pz" and v.causality == "input" for v in FMUS["ProcAct"].variables)
+    low = Inputs(t=[0.0], CV=0.5, Pz=500000.0)
+    for fn in (act, extact):
+        with pytest.raises(ValueError, match=r"input Pz = 500000.0 Pa: (Act|ExtAct) has no Pz "
+                                             r"input, its air supply is the constant 600000 Pa"):
+            fn(low, 5.0)
+    with pytest.raises(ValueError, match="Act has no Pz input"):
+        Engine("Act", sources="held").set_inputs(Pz=500000.0)
+    # the constant itself is accepted, and ProcAct takes any Pz: 500 kPa in, Pz' = 0.5
+    Engine("Act", sources="held").set_inputs(Pz=600000.0)
+    assert procact(low, 5.0)["Pz_meas"][-1] == 0.5
+
+
+# ---- the Step I zone: PICalc's table is DGen's scenario table ----
+def test_benchmark_zone_is_the_scenario_table():
+    from dablib_fmi.sim.scenarios import MODES, scenario, valid_modes
+    from dablib_fmi.workbench.picalc import benchmark_zone
+
+    n = 0
+    for fault in range(1, 20):
+        for mode in MODES:
+            if mode in valid_modes(fault):
+                assert benchmark_zone("I", fault, mode) == (300.0, scenario(fault, mode).horizon)
+                n += 1
+            else:
+                allowed = ", ".join(map(repr, valid_modes(fault)))
+                with pytest.raises(ValueError, match=f"allowed: {allowed}$"):
+                    benchmark_zone("I", fault, mode)
+    assert n == 44
+    with pytest.raises(ValueError, match="mode='incipient' is not a Step I scenario for f15; "
+                                         "allowed: 'abrupt-large'$"):
+        benchmark_zone("I", 15, "incipient")

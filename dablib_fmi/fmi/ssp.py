@@ -33,6 +33,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from ..io import write_zip
+from ..model.faults import PROCACT_FAULTS
 from ..sim.example4 import TRANSDUCERS
 from ..version import __version__
 from .variables import UNITS, signed32
@@ -81,11 +82,12 @@ CONNECTIONS: tuple[tuple[str, str, str, str], ...] = (
     ("PV_tran", "y", "Controller", "PV"),
 )
 #: The fault source of a fault scenario (write_example4_ssp(..., fault=...)): FGen.f[i] to
-#: every block that uses f_i, as DABLib's FSel vector feeds every process block: ProcAct f1-f6,
-#: f8-f15 (it discards the others, blocks.md §15.1), Proc_f7/f16/f18 (ProcFaults) and the F'
-#: transducer's sensor fault f19.  Nothing in Example IV uses f17 (no Proc_f17 block).
+#: every block that uses f_i, as DABLib's FSel vector feeds every process block: ProcAct the
+#: faults it takes (:data:`~dablib_fmi.model.faults.PROCACT_FAULTS`, blocks.md §15.1),
+#: Proc_f7/f16/f18 (ProcFaults) and the F' transducer's sensor fault f19.  Nothing in
+#: Example IV uses f17 (no Proc_f17 block).
 FAULT_CONNECTIONS: tuple[tuple[str, str, str, str], ...] = (
-    *(("FGen", f"f[{i}]", "ProcAct", f"f[{i}]") for i in (*range(1, 7), *range(8, 16))),
+    *(("FGen", f"f[{i}]", "ProcAct", f"f[{i}]") for i in PROCACT_FAULTS),
     *(("FGen", f"f[{i}]", "Faults", f"f[{i}]") for i in (7, 16, 18)),
     ("FGen", "f[19]", "F_tran", "f[19]"),
 )

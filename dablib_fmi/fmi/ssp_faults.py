@@ -24,6 +24,7 @@ import os
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from ..model.faults import end_to_fmu
 from ..sim.scenarios import scenario
 from ..version import __version__
 from .ssp import NS, write_example4_ssp
@@ -41,8 +42,6 @@ SCENARIOS: tuple[tuple[str, str], ...] = (
     ("f18", "abrupt-medium"),
     ("f18", "incipient"),
 )
-#: FGen ``fault_end`` for "never" (the FMU parameter's default; FGen treats >= 1e26 as never).
-NEVER = 1e30
 #: The FMU of the fault source.
 FAULT_FMUS = ("FGen",)
 
@@ -62,7 +61,7 @@ def fgen_parameters(fault: int | str | None, mode: int | str,
         raise ValueError(f"fault start must be a finite time >= 0 s, got {start!r}")
     return {"fault": int(s.fault), "fault_strength": float(s.strength),
             "fault_start": t_from if s.fault else float(s.start),
-            "fault_end": NEVER if math.isinf(s.end) else float(s.end),
+            "fault_end": end_to_fmu(s.end),
             "fault_development_time": float(s.development_time),
             "fault_direction": int(s.direction)}
 

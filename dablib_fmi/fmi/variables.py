@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..model import kernel as K
-from ..model.faults import N_FAULTS
+from ..model.faults import N_FAULTS, NEVER_FMU
 from ..parsers import SEED_MAX, STEP_MAX, STEP_MIN
 from ..sim.engine import DEFAULT_SEEDS
 from ..sim.scenarios import MODES
@@ -145,7 +145,7 @@ def _fault_params() -> list[Var]:
         Var("fault_strength", "Real", "parameter", 0.5,
             "maximum fault strength MFS (FGen), 0..1", "1", 0.0, 1.0),
         Var("fault_start", "Real", "parameter", 300.0, "fault start time From (FGen)", "s", 0.0),
-        Var("fault_end", "Real", "parameter", 1e30,
+        Var("fault_end", "Real", "parameter", NEVER_FMU,
             "fault end time To (FGen): the fault vanishes abruptly; 1e30 = never", "s", 0.0),
         Var("fault_development_time", "Real", "parameter", 0.0,
             "fault development time FDT (FGen): 0 = abrupt, > 0 = linear rise", "s", 0.0),

@@ -22,7 +22,9 @@ __all__ = [
     "N_FAULTS",
     "F1", "F2", "F3", "F4", "F5", "F6", "F7", "F8", "F9", "F10",
     "F11", "F12", "F13", "F14", "F15", "F16", "F17", "F18", "F19",
-    "FAULT_NAMES",
+    "FAULT_NAMES", "PROCACT_DISCARDS", "PROCACT_FAULTS",
+    "NEVER", "NEVER_KERNEL", "NEVER_FMU", "end_to_kernel", "end_to_fmu", "end_to_json",
+    "end_from_json",
     "FaultSchedule",
     "fgen",
     "evaporation_f7",
@@ -57,9 +59,47 @@ FAULT_NAMES = (
     "Fully or partly opened bypass valves",
     "Flow rate sensor fault",
 )
+#: The faults ProcAct discards from its fault vector (blocks.md §15.1): in a process model
+#: they act outside the actuator (Proc_f7, Proc_f16, Proc_f18, ProcTran's f19; no process
+#: block has f17).  The one home of this fact: the Engine refuses them as ProcAct's scheduled
+#: fault, the kernel's ProcAct branch leaves them out, the Example IV SSP wires the others.
+PROCACT_DISCARDS = (7, 16, 17, 18, 19)
+#: The faults ProcAct takes (CoreAct's fault inputs f1-f6, f8-f15; blocks.md §7, §15.1).
+PROCACT_FAULTS = tuple(i for i in range(1, N_FAULTS + 1) if i not in PROCACT_DISCARDS)
 #: FGen's slope for an abrupt fault (FDT = 0): the mask literal 1e26 (blocks.md §11).
 _ABRUPT_SLOPE = 99999999999999999999999999.0
-_NEVER = 1e26
+
+# "Never": a fault end time To that never comes.  One meaning, four encodings, converted
+# only here (docs/model-notes.md, "Never"):
+#: in the Python API (FaultSchedule.end) and the scenario files ("inf", "never"): infinity;
+NEVER = math.inf
+#: in the kernel: DABLib's mask value (blocks.md §11, "To = 10^26 if To = inf"); every To at
+#: or above it is never (the kernel's time never gets there);
+NEVER_KERNEL = 1e26
+#: in the FMUs: the default of the parameter fault_end (interface.md §2; an FMI Real start
+#: value cannot be infinite), any value >= NEVER_KERNEL means never;
+NEVER_FMU = 1e30
+#: in JSON (manifests, answer keys, records; JSON has no infinity): null (:func:`end_to_json`).
+
+
+def end_to_kernel(end: float) -> float:
+    """The kernel's To [s] of a fault end time ``end`` [s]: :data:`NEVER_KERNEL` for never."""
+    return NEVER_KERNEL if math.isinf(end) or end >= NEVER_KERNEL else float(end)
+
+
+def end_to_fmu(end: float) -> float:
+    """The FMU parameter ``fault_end`` [s] of ``end`` [s]: :data:`NEVER_FMU` for inf."""
+    return NEVER_FMU if math.isinf(end) else float(end)
+
+
+def end_to_json(end: float) -> float | None:
+    """``end`` [s] as JSON writes it: None (null) for never."""
+    return None if math.isinf(end) else float(end)
+
+
+def end_from_json(value: float | None) -> float:
+    """An end time [s] read from JSON: null (None) is never, :data:`NEVER`."""
+    return NEVER if value is None else value
 
 
 @dataclass(frozen=True)
@@ -89,7 +129,7 @@ class FaultSchedule:
     fault: int = 0
     strength: float = 0.0
     start: float = 0.0
-    end: float = math.inf
+    end: float = NEVER
     development_time: float = 0.0
     direction: int = 1
 
@@ -116,8 +156,9 @@ class FaultSchedule:
 
     @property
     def end_time(self) -> float:
-        """FGen To with inf replaced by 1e26, as the mask does."""
-        return _NEVER if math.isinf(self.end) or self.end >= _NEVER else float(self.end)
+        """FGen To [s] as the kernel takes it (:func:`end_to_kernel`: inf becomes 1e26, as
+        the mask does)."""
+        return end_to_kernel(self.end)
 
     def params(self) -> tuple[int, float, float, float, float, float]:
         """(index 0..18 or -1, From, To, MFS, FDS, FSD) for the compiled kernel."""
@@ -129,16 +170,15 @@ class FaultSchedule:
         reads it back."""
         return {"fault": int(self.fault), "strength": float(self.strength),
                 "start": float(self.start),
-                "end": None if math.isinf(self.end) else float(self.end),
+                "end": end_to_json(self.end),
                 "development_time": float(self.development_time),
                 "direction": int(self.direction)}
 
     @classmethod
     def from_record(cls, d: dict) -> FaultSchedule:
         """The schedule of a :meth:`record` dict (``end`` None = never)."""
-        return cls(d["fault"], d["strength"], d["start"],
-                   math.inf if d["end"] is None else d["end"], d["development_time"],
-                   d["direction"])
+        return cls(d["fault"], d["strength"], d["start"], end_from_json(d["end"]),
+                   d["development_time"], d["direction"])
 
     def value(self, t: float) -> float:
         """Signed fault value y(t) [1] of FGen (blocks.md §11)."""

@@ -40,8 +40,10 @@ f18    fully or partly opened bypass valves         faults.bypass_opening_f18, v
 f19    flow rate sensor fault                       transducer.flow_measurement_f19
 =====  ===========================================  ==============================================
 
-ProcAct ignores f7, f16, f17, f18 and f19: in a process model they act outside the actuator
-(blocks.md §15; the process blocks are in :mod:`dablib_fmi.sim.process`).  The controller's
+ProcAct discards the faults :data:`~dablib_fmi.model.faults.PROCACT_DISCARDS` of the
+vector: in a process model they act outside the actuator (blocks.md §15.1; the process blocks
+are in :mod:`dablib_fmi.sim.process`).  Its branch takes P1, P2, T1 and Pz as they come, adds
+no bypass flow and has no transducers.  The controller's
 ZOH hits every :data:`~dablib_fmi.model.positioner.ZOH_STEPS` steps.
 """
 

@@ -46,7 +46,10 @@ class Inputs:
     T1 : array_like or float
         Medium temperature [degC].
     Pz : array_like or float
-        Positioner supply pressure [Pa] (ProcAct only; Act/ExtAct use 600 kPa).
+        Positioner supply pressure [Pa], an input of ProcAct only (blocks.md §15.1).  Act and
+        ExtAct have no Pz input (their air supply is the constant 600 kPa, §9.1, §10):
+        :func:`act` and :func:`extact` refuse any other value, as the ACT and ExtAct FMUs
+        have no Pz variable.
     interpolation : {"linear", "previous"}
         Between samples: linear interpolation (Simulink From File; linear extrapolation
         after the last sample) or the previous value (Simulink Step blocks).
@@ -122,7 +125,8 @@ def extact(inputs: Inputs, t_stop: float, schedule: FaultSchedule | None = None,
 def procact(inputs: Inputs, t_stop: float, schedule: FaultSchedule | None = None, *,
             solver: str = "ode4", step_size: float = 0.0025, output_interval: float = 1.0,
             progress=None) -> Result:
-    """Simulate ProcAct (blocks.md §15.1): CoreAct only, no noise, no f7/f16-f19."""
+    """Simulate ProcAct (blocks.md §15.1): CoreAct only, no noise; a scheduled fault it
+    discards (:data:`~dablib_fmi.model.faults.PROCACT_DISCARDS`) is refused."""
     return _run_table("ProcAct", inputs, t_stop, schedule, PROCACT_COLUMNS, noise=False,
                       solver=solver, step_size=step_size, output_interval=output_interval,
                       noise_seed=0, seeds=None, progress=progress)

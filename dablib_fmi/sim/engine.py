@@ -20,7 +20,7 @@ import numpy as np
 
 from ..model import kernel as K
 from ..model.backlash import backlash_init
-from ..model.faults import N_FAULTS, FaultSchedule
+from ..model.faults import N_FAULTS, PROCACT_DISCARDS, PROCACT_FAULTS, FaultSchedule
 from ..model.noise import seed_state
 from ..model.servomotor import M0, P_ATM
 from ..parsers import (
@@ -108,6 +108,18 @@ def _as_result(rows: np.ndarray, columns: tuple[str, ...], meta: dict) -> Result
     return Result(data, units, meta)
 
 
+def _spans(numbers: tuple[int, ...]) -> str:
+    """``(1, 2, 3, 5)`` -> ``"1-3 and 5"`` (runs of consecutive integers)."""
+    runs: list[list[int]] = []
+    for n in numbers:
+        if runs and n == runs[-1][-1] + 1:
+            runs[-1].append(n)
+        else:
+            runs.append([n])
+    parts = [f"{r[0]}-{r[-1]}" if len(r) > 1 else str(r[0]) for r in runs]
+    return ", ".join(parts[:-1]) + " and " + parts[-1] if len(parts) > 1 else parts[0]
+
+
 class Engine:
     """State and configuration of one block instance (Act, ExtAct, ProcAct; DGen sources).
 
@@ -174,16 +186,28 @@ class Engine:
         else:
             self.src_t = np.ascontiguousarray(table[0], dtype=np.float64)
             self.src_u = np.ascontiguousarray(table[1], dtype=np.float64)
+            if self.src_u.ndim == 2 and self.src_u.shape[1] == 5:
+                self._check_pz(self.src_u[:, 4])
         self.u_held = np.array([0.0, 0.0, 0.0, 0.0, K.PZ_ACT])
         self.f_ext = np.zeros(N_FAULTS)
         self.reset()
 
+    def _check_pz(self, pz: np.ndarray) -> None:
+        """Act and ExtAct have no Pz input: their air supply is the constant 600 000 Pa
+        (blocks.md §9.1, §10); only ProcAct takes Pz (§15.1)."""
+        if self.block != "ProcAct" and np.any(pz != K.PZ_ACT):
+            bad = float(pz[pz != K.PZ_ACT][0])
+            raise ValueError(
+                f"input Pz = {bad!r} Pa: {self.block} has no Pz input, its air supply is the "
+                f"constant {K.PZ_ACT:g} Pa (blocks.md §9.1); Pz is an input of ProcAct only "
+                "(procact, ProcAct.fmu)")
+
     def set_schedule(self, schedule: FaultSchedule) -> None:
         """Replace the scheduled fault (FGen + FSel) from the next step on; state is kept."""
-        if self.block == "ProcAct" and schedule.fault in (7, 16, 17, 18, 19):
+        if self.block == "ProcAct" and schedule.fault in PROCACT_DISCARDS:
             raise ValueError(
                 f"fault f{schedule.fault} is not modelled by ProcAct (use Proc_f7/Proc_f16/"
-                "Proc_f18/ProcTran); ProcAct accepts faults 1-6 and 8-15"
+                f"Proc_f18/ProcTran); ProcAct accepts faults {_spans(PROCACT_FAULTS)}"
             )
         idx, t_from, t_to, mfs, fds, fsd = schedule.params()
         self.schedule = schedule
@@ -227,13 +251,16 @@ class Engine:
 
     # ---- held-input stepping (FMI co-simulation) ----
     def set_inputs(self, CV=None, P1=None, P2=None, T1=None, Pz=None, f=None) -> None:
-        """Set held inputs: CV [1], P1, P2 [Pa], T1 [degC], Pz [Pa], f (19 fault values)."""
+        """Set held inputs: CV [1], P1, P2 [Pa], T1 [degC], Pz [Pa] (ProcAct only: Act and
+        ExtAct refuse any Pz but their constant 600 000 Pa), f (19 fault values)."""
         for j, (name, value) in enumerate((("CV", CV), ("P1", P1), ("P2", P2), ("T1", T1),
                                            ("Pz", Pz))):
             if value is not None:
                 v = float(value)
                 if not math.isfinite(v):
                     raise ValueError(f"input {name} must be finite, got {value!r}")
+                if name == "Pz":
+                    self._check_pz(np.array([v]))
                 self.u_held[j] = v
         if f is not None:
             fa = np.asarray(f, dtype=np.float64)

@@ -40,7 +40,7 @@ from pathlib import Path
 from ..digest import model_digest
 from ..io import check_output_file, json_safe, read_json_document, write_json
 from ..lifecycle import check_unlocked
-from ..model.faults import FaultSchedule
+from ..model.faults import NEVER, FaultSchedule, end_from_json
 from ..parsers import (
     SEED_MAX,
     check_step,
@@ -94,7 +94,7 @@ def _num(where: str, key: str, v, *, allow_inf: bool = False, minimum: float = 0
     """A time or number [s] of a scenario file (:func:`dablib_fmi.parsers.parse_time`);
     ``"inf"``/``"never"`` mean infinity where allowed."""
     if isinstance(v, str) and allow_inf and v.strip().lower() in ("inf", "never"):
-        return math.inf
+        return NEVER
     if isinstance(v, str):  # a file states numbers as numbers; text is a type error here
         raise ValueError(f"{where}: {key} must be a number, got {v!r}")
     return parse_time(v, f"{where}: {key}", minimum=minimum, allow_inf=allow_inf)
@@ -108,7 +108,7 @@ def _parse_fault(where: str, d) -> FaultSchedule:
     start = _num(where, "start", d["start"])
     fdt = _num(where, "development_time", d.get("development_time", 0.0))
     end = d.get("end")
-    end = math.inf if end is None else _num(where, "end", end, allow_inf=True)
+    end = end_from_json(end) if end is None else _num(where, "end", end, allow_inf=True)
     if end <= start:
         raise ValueError(f"{where}: end ({end:g} s) must be after start ({start:g} s)")
     direction = parse_direction(d.get("direction", -1 if f in NEGATIVE else 1),

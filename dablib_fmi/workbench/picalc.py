@@ -77,15 +77,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..model.faults import N_FAULTS
-from ..sim.scenarios import (
-    HORIZON_ABRUPT,
-    HORIZON_INCIPIENT,
-    INCIPIENT_FDT,
-    LARGE_ONLY,
-    MODES,
-    NO_ABRUPT,
-    T_ON,
-)
+from ..sim.scenarios import MODES, T_ON, scenario, valid_modes
 
 __all__ = [
     "FAILURE_MODES",
@@ -116,8 +108,6 @@ _GATE = 0.5  # Treshold2 on t_dt / t_it before the true-rate integrators (§3.4 
 _UNKNOWN = -1.0  # sentinel (PI-spec §1)
 _P = ParamSpec("_P")  # the parameters of picalc_trace, shared with compute_indexes
 
-# PI-spec §5.3: Step I horizons, from the scenario table (blocks.md §13.5, §13.6).
-_STEP_I_T_HOR_INCIPIENT = {f: HORIZON_INCIPIENT[fdt] for f, fdt in INCIPIENT_FDT.items()}
 
 
 # --------------------------------------------------------------------------------------------
@@ -335,21 +325,18 @@ def benchmark_zone(
             "t_on and t_hor are fixed by the scenario for benchmark='I'; pass them only with "
             "benchmark='Other'"
         )
+    # the scenario table is DGen's (dablib_fmi.sim.scenarios); PICalc's NO FAULT zone has
+    # the abrupt horizon only (PI-spec §5.3)
     name = "NO FAULT" if fault is None else f"f{fault}"
-    if mode == "incipient":
-        if fault not in _STEP_I_T_HOR_INCIPIENT:
-            allowed = ", ".join(f"f{i}" for i in sorted(_STEP_I_T_HOR_INCIPIENT))
-            raise ValueError(
-                f"mode='incipient' is not a Step I scenario for {name}; "
-                f"incipient scenarios exist for {allowed}"
-            )
-        return T_ON, _STEP_I_T_HOR_INCIPIENT[fault]
-    if fault in NO_ABRUPT:
-        raise ValueError(f"{name} has no abrupt Step I scenario; allowed mode: 'incipient'")
-    if fault in LARGE_ONLY and mode != "abrupt-large":
-        allowed = "'abrupt-large', 'incipient'" if fault != 15 else "'abrupt-large'"
-        raise ValueError(f"mode={mode!r} is not a Step I scenario for {name}; allowed: {allowed}")
-    return T_ON, HORIZON_ABRUPT
+    allowed = valid_modes(0 if fault is None else int(fault))
+    if fault is None:
+        allowed = tuple(m for m in allowed if m != "incipient")
+    if mode not in allowed:
+        none = "" if any(m != "incipient" for m in allowed) else \
+            f"; {name} has no abrupt Step I scenario"
+        raise ValueError(f"mode={mode!r} is not a Step I scenario for {name}{none}; allowed: "
+                         + ", ".join(repr(m) for m in allowed))
+    return T_ON, scenario(0 if fault is None else int(fault), mode).horizon
 
 
 # --------------------------------------------------------------------------------------------
