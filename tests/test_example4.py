@@ -231,7 +231,13 @@ def test_ssp_is_valid_ssp10(ssp):
     ssd = read_ssd(str(ssp))  # validates against the SSP 1.0 schema
     assert {c.name for c in ssd.system.elements} >= {"Tank", "Pipes", "ProcAct", "PV_tran"}
     with zipfile.ZipFile(ssp) as zf:
-        assert {f"resources/{m}.fmu" for m in SSP_FMUS} <= set(zf.namelist())
+        names = set(zf.namelist())
+    # each component's FMU, the transducers as instance FMUs with their own start values
+    sources = {c.name: c.source for c in ssd.system.elements}
+    assert set(sources.values()) <= names
+    assert {m for m in SSP_FMUS if f"resources/{m}.fmu" in names} == set(SSP_FMUS) - {"ProcTran"}
+    assert sources["PV_tran"] == "resources/instances/PV_tran.fmu"
+    assert sources["Tank"] == "resources/Tank.fmu" and sources["FGen"] == "resources/FGen.fmu"
     bindings = check_ssp(ssp)
     assert bindings["F_tran"] == {"scale": 40.0, "seed": 324125, "EN": 1, "fault": 19}
     assert bindings["Pz_tran"]["seed"] == 65487986798 % 2**32 - 2**32 * (

@@ -79,8 +79,10 @@ def test_build_writes_the_parameter_sets(fmu_dist):
         root = ET.parse(p).getroot()
         assert root.tag == f"{{{NS['ssv']}}}ParameterSet" and root.get("version") == "1.0"
     f16 = read_ssv(fmu_dist / "faults" / "Example4-f16-abrupt-medium.ssv")
-    assert f16 == {"fault": 16, "fault_strength": 0.5, "fault_start": 900.0,
-                   "fault_end": 1e30, "fault_development_time": 0.0, "fault_direction": 1}
+    # a parameter set of the system Example4.ssp: names relative to it (the FGen component)
+    assert f16 == {"FGen.fault": 16, "FGen.fault_strength": 0.5, "FGen.fault_start": 900.0,
+                   "FGen.fault_end": 1e30, "FGen.fault_development_time": 0.0,
+                   "FGen.fault_direction": 1}
 
 
 @pytest.fixture(scope="module")

@@ -156,6 +156,9 @@ class SlaveLogic:
                         if v.causality == "input" and not v.name.startswith("f[")]
         self._faults = [f"f[{i}]" for i in range(1, N_FAULTS + 1)]
         self._build_error = self._check_build(kwargs.get("resources"))
+        start, error = self._instance_start(kwargs.get("resources"))
+        self._v.update(start)
+        self._build_error = self._build_error or error
         self._guid = self._read_guid(kwargs.get("resources"), self.GUID_ATTRIBUTE)
         _INSTANCES.add(self)
         if self.uses_kernel and kernel_cache_cold():
@@ -219,6 +222,34 @@ class SlaveLogic:
                     "or a damaged one); use one build per process, or rebuild the FMU with "
                     "`dablib-fmi build`")
         return None
+
+    def _instance_start(self, resources: str | None) -> tuple[dict[str, Any], str | None]:
+        """The start values of an instance FMU, and why they are refused (or None).
+
+        An SSP system carries one instance FMU per component whose parameters differ from
+        the FMU's (:func:`dablib_fmi.fmi.ssp.write_example4_ssp`): a copy whose build
+        information names them (``"start"``) and whose modelDescription.xml declares them as
+        start values, so that a master that applies no SSP parameter binding (fmpy.ssp) runs
+        the component as bound.  Outside an FMU, or in a plain FMU: none.
+        """
+        if not _PKG.startswith("_dablib_fmi_"):
+            return {}, None
+        try:
+            with open(os.path.join(resources or "", BUILD_INFO), encoding="utf-8") as fh:
+                start = json.load(fh).get("start") or {}
+        except (OSError, ValueError, AttributeError):
+            return {}, None  # _check_build reports an unreadable file
+        params = {v.name: v for v in self.spec.variables if v.causality == "parameter"}
+        out: dict[str, Any] = {}
+        for name, value in dict(start).items():
+            v = params.get(name)
+            conv = {"Real": float, "Integer": int, "Boolean": bool}.get(v.type) if v else None
+            if conv is None or isinstance(value, bool) != (v.type == "Boolean") \
+                    or not _in_range(v, conv(value)):
+                return {}, (f"{self.model}.fmu: the start value {name} = {value!r} of its "
+                            f"{BUILD_INFO} is not a parameter value of {self.model}")
+            out[name] = conv(value)
+        return out, None
 
     @staticmethod
     def _read_guid(resources: str | None, attribute: str = "guid") -> str:

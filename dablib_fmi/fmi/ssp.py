@@ -4,28 +4,40 @@
 (``resources/*.fmu``) into one ``.ssp`` archive; ``dablib-fmi build`` calls it.  The wiring
 (:data:`COMPONENTS`, :data:`CONNECTIONS`) mirrors ``SimpleProcess_ExampleIV.mdl`` (examples.md
 §4, docs/example4.md): one ProcTran FMU instance per transducer, with the Example IV seeds and
-spans as inline parameter bindings.  The fault vector inputs ``f[1..19]`` are left unconnected
-(start value 0 = NO FAULT, as in Example IV).
+spans as inline parameter bindings, and the fault source FGen (NO FAULT unless a scenario is
+given) wired to the blocks that use each fault (:data:`FAULT_CONNECTIONS`).
+
+fmpy.ssp parses SSD parameter bindings but applies none of them (``simulate_ssp`` applies only
+the ``parameter_set`` it is given).  So every component whose bound values differ from its
+FMU's start values gets an **instance FMU** of its own, ``resources/instances/<name>.fmu``:
+the FMU with those values as its start values (modelDescription.xml, and the build
+information the slave takes them from; its own GUID).  :func:`check_ssp` refuses an archive
+in which a binding differs from its FMU's start value.  The system then runs as bound in any
+master, whether it applies the bindings (libcosim) or not (plain fmpy.ssp).
 
 Masters (both fixed-step Jacobi: every FMU steps with the inputs of the previous
 communication point):
 
-* :func:`run_fmpy` - ``fmpy.ssp.simulation.simulate_ssp``; fmpy parses but does not apply SSD
-  parameter bindings, so they are passed to it as its ``parameter_set``;
+* :func:`run_fmpy` - ``fmpy.ssp.simulation.simulate_ssp``, with the inline bindings also passed
+  as its ``parameter_set`` (the same values; ``noise=False`` overrides EN there);
 * :func:`run_libcosim` - libcosimpy's ``CosimExecution.from_ssp_file`` (libcosim's own SSP
   loader, which applies the bindings), in a child process by default.
 
 :func:`check_ssp` validates an archive against its FMUs (missing FMU, unknown variable,
-wrong causality, mismatched units) and raises :class:`SspError` naming the culprit.
+wrong causality, mismatched units, a binding its FMU does not start with) and raises
+:class:`SspError` naming the culprit.
 """
 
 from __future__ import annotations
 
+import io
+import json
 import math
 import os
 import subprocess
 import sys
 import tempfile
+import uuid
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -36,10 +48,11 @@ from ..io import write_zip
 from ..model.faults import PROCACT_FAULTS
 from ..sim.example4 import TRANSDUCERS
 from ..version import __version__
-from .variables import UNITS, signed32
+from .variables import BUILD_INFO, UNITS, signed32
 
 __all__ = ["SspError", "COMPONENTS", "CONNECTIONS", "FAULT_CONNECTIONS", "SSP_FMUS",
-           "SIGNALS", "COMM_STEP", "write_example4_ssp", "check_ssp", "run_fmpy", "run_libcosim"]
+           "SIGNALS", "COMM_STEP", "INSTANCE_DIR", "instance_fmu", "write_example4_ssp",
+           "check_ssp", "run_fmpy", "run_libcosim"]
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -64,7 +77,10 @@ COMPONENTS: dict[str, tuple[str, dict[str, float | int]]] = {
     **{f"{n}_tran": ("ProcTran", {"scale": span, "seed": signed32(seed), "EN": 1,
                                   "fault": fault})
        for n, (span, seed, fault) in TRANSDUCERS.items()},
+    "FGen": ("FGen", {}),  # the fault source: NO FAULT (FGen.fmu's defaults) unless a scenario
 }
+#: Where the instance FMUs of the components with their own start values are (see above).
+INSTANCE_DIR = "resources/instances"
 #: (start component, output) -> (end component, input).
 CONNECTIONS: tuple[tuple[str, str, str, str], ...] = (
     ("Faults", "T1f", "ProcAct", "T1"), ("Faults", "T1f", "ProcBV", "T1"),
@@ -126,7 +142,7 @@ def _connector_kinds(components: dict = COMPONENTS,
     return kinds
 
 
-def _ssd(fmu_vars: dict[str, dict], components: dict = COMPONENTS,
+def _ssd(fmu_vars: dict[str, dict], sources: dict[str, str], components: dict = COMPONENTS,
          connections: tuple = CONNECTIONS, description: str = "") -> bytes:
     for p, u in NS.items():
         ET.register_namespace(p, u)
@@ -144,7 +160,7 @@ def _ssd(fmu_vars: dict[str, dict], components: dict = COMPONENTS,
     for name, (model, params) in components.items():
         comp = ET.SubElement(elements, ssd("Component"), {
             "name": name, "type": "application/x-fmu-sharedlibrary",
-            "source": f"resources/{model}.fmu"})
+            "source": sources[name]})
         conns = ET.SubElement(comp, ssd("Connectors"))
         for (c, var), kind in kinds.items():
             if c != name:
@@ -179,22 +195,91 @@ def _ssd(fmu_vars: dict[str, dict], components: dict = COMPONENTS,
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, "utf-8") + b"\n"
 
 
+def _start_values(fmu_vars: dict, params: dict[str, float | int]) -> dict[str, float | int]:
+    """The bound values of ``params`` that differ from the FMU's start values."""
+    out = {}
+    for pname, value in params.items():
+        v = fmu_vars[pname]
+        start = None if v.start is None else (int(v.start) if v.type == "Integer"
+                                              else float(v.start))
+        if start != value or type(start) is not type(value):
+            out[pname] = value
+    return out
+
+
+def _xml_value(value: float | int) -> str:
+    """A start value as modelDescription.xml and the SSD write it (floats repr-exact)."""
+    return str(value) if isinstance(value, int) else repr(float(value))
+
+
+def instance_fmu(fmu: bytes, component: str, start: dict[str, float | int]) -> bytes:
+    """The FMU ``fmu`` (bytes) as the instance ``component`` with the start values ``start``.
+
+    modelDescription.xml declares them (and a GUID of its own, derived from the FMU's GUID and
+    ``start``); the build information (``resources/dablib_fmi_build.json``: ``instance``,
+    ``start``) gives them to the slave (:meth:`dablib_fmi.fmi.logic.SlaveLogic._instance_start`),
+    and documentation/index.html says so.  Everything else is the FMU's, byte for byte.
+    """
+    with zipfile.ZipFile(io.BytesIO(fmu)) as zf:
+        members = {n: zf.read(n) for n in zf.namelist() if not n.endswith("/")}
+    root = ET.fromstring(members["modelDescription.xml"])
+    guid = root.get("guid", "")
+    key = json.dumps({"guid": guid, "start": start}, sort_keys=True)
+    root.set("guid", "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "dablib-fmi-instance:" + key)) + "}")
+    found = set()
+    for sv in root.iter("ScalarVariable"):
+        name = sv.get("name")
+        if name in start:
+            (typed,) = list(sv)
+            lo, hi = typed.get("min"), typed.get("max")
+            conv = int if typed.tag == "Integer" else float
+            if sv.get("causality") != "parameter" or (lo is not None and start[name] < conv(lo)) \
+                    or (hi is not None and start[name] > conv(hi)):
+                raise SspError(f"component {component!r}: {name} = {start[name]!r} is not a "
+                               f"parameter value of {root.get('modelName')} "
+                               f"({lo or '-inf'} .. {hi or 'inf'})")
+            typed.set("start", _xml_value(start[name]))
+            found.add(name)
+    if found != set(start):
+        raise SspError(f"component {component!r}: its FMU has no parameter "
+                       f"{sorted(set(start) - found)}")
+    ET.indent(root, "  ")
+    members["modelDescription.xml"] = (b'<?xml version="1.0" encoding="UTF-8"?>\n'
+                                       + ET.tostring(root, "utf-8") + b"\n")
+    info_name = f"resources/{BUILD_INFO}"
+    info = json.loads(members[info_name])
+    info.update(instance=component, start=start)
+    members[info_name] = (json.dumps(info, indent=1) + "\n").encode()
+    doc = "documentation/index.html"
+    if doc in members:
+        note = (f"<p>This is the instance <code>{component}</code> of an SSP system: it starts "
+                "with " + ", ".join(f"<code>{k} = {_xml_value(v)}</code>"
+                                    for k, v in start.items())
+                + " (the table above gives the FMU's own start values).</p>\n</body>")
+        members[doc] = members[doc].decode("utf-8").replace("</body>", note, 1).encode("utf-8")
+    with tempfile.TemporaryDirectory(prefix="dablib_instance_") as tmp:
+        out = Path(tmp) / f"{component}.fmu"
+        write_zip(out, members, executable=("binaries/",))
+        return out.read_bytes()
+
+
 def write_example4_ssp(path: str | os.PathLike, fmu_dir: str | os.PathLike,
                        fault: dict[str, float | int] | None = None) -> Path:
     """Write ``Example4.ssp`` at ``path`` from the FMUs in ``fmu_dir``; returns the path.
 
-    ``fault`` (the FGen parameters of :func:`dablib_fmi.fmi.ssp_faults.fgen_parameters`) adds
-    the fault source: component ``FGen`` (FGen.fmu) with these values as its inline parameter
-    binding and :data:`FAULT_CONNECTIONS` from its ``f[i]`` to the blocks that use f_i.
-    Raises :class:`SspError` if an FMU is missing or lacks a wired variable.
+    ``fault`` (the FGen parameters of :func:`dablib_fmi.fmi.ssp_faults.fgen_parameters`) sets
+    the fault source ``FGen`` (FGen.fmu) to that scenario, as its inline parameter binding
+    (default: NO FAULT, FGen's defaults).  Every component whose bound values differ from its
+    FMU's start values gets an instance FMU (:func:`instance_fmu`), so that masters which
+    apply no binding run the system as bound too.  Raises :class:`SspError` if an FMU is
+    missing or lacks a wired variable.
     """
     fmu_dir, path = Path(fmu_dir), Path(path)
-    components, connections, description = COMPONENTS, CONNECTIONS, ""
+    components, connections = COMPONENTS, CONNECTIONS + FAULT_CONNECTIONS
     if fault is not None:
         components = {**COMPONENTS, "FGen": ("FGen", dict(fault))}
-        connections = CONNECTIONS + FAULT_CONNECTIONS
-        description = (f"; fault source FGen: f{fault['fault']}" if fault["fault"]
-                       else "; fault source FGen: NO FAULT")
+    f = components["FGen"][1].get("fault", 0)
+    description = f"; fault source FGen: f{f}" if f else "; fault source FGen: NO FAULT"
     models = tuple(dict.fromkeys(m for m, _ in components.values()))
     fmu_vars = {}
     for model in models:
@@ -203,9 +288,18 @@ def write_example4_ssp(path: str | os.PathLike, fmu_dir: str | os.PathLike,
             raise SspError(f"Example4.ssp needs {fmu}, which does not exist (build it with "
                            "`dablib-fmi build`)")
         fmu_vars[model] = _fmu_variables(fmu, model)
-    members = {"SystemStructure.ssd": _ssd(fmu_vars, components, connections, description)}
-    for model in models:
-        members[f"resources/{model}.fmu"] = (fmu_dir / f"{model}.fmu").read_bytes()
+    members, sources = {}, {}
+    for name, (model, params) in components.items():
+        own = _start_values(fmu_vars[model], params)
+        if own:
+            sources[name] = f"{INSTANCE_DIR}/{name}.fmu"
+            members[sources[name]] = instance_fmu((fmu_dir / f"{model}.fmu").read_bytes(),
+                                                  name, dict(params))
+        else:
+            sources[name] = f"resources/{model}.fmu"
+            members[sources[name]] = (fmu_dir / f"{model}.fmu").read_bytes()
+    members["SystemStructure.ssd"] = _ssd(fmu_vars, sources, components, connections,
+                                          description)
     write_zip(path, members)
     check_ssp(path)
     return path
@@ -261,8 +355,14 @@ def check_ssp(path: str | os.PathLike) -> dict[str, dict[str, str | int | float]
                                            f"parameter {pname!r}")
                         (val,) = list(p)
                         text = val.get("value")
-                        bindings[name][pname] = int(text) if val.tag.endswith("Integer") \
-                            else float(text)
+                        value = int(text) if val.tag.endswith("Integer") else float(text)
+                        bindings[name][pname] = value
+                        if _start_values(fvars, {pname: value}):
+                            raise SspError(
+                                f"{path.name}: component {name!r} binds {pname} = {text}, but "
+                                f"{src} starts with {fvars[pname].start}: a master that "
+                                "applies no parameter binding (fmpy.ssp) would run another "
+                                "system; write the archive with write_example4_ssp")
     except zipfile.BadZipFile as exc:
         raise SspError(f"{path}: not an SSP archive ({exc})") from None
     except KeyError as exc:

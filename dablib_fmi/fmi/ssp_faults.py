@@ -11,10 +11,13 @@ DGen's timings (blocks.md §13.4): From 900 s, To never, MFS 0.5 (abrupt-medium)
 (f7, f16 incipient; f17 abrupt-medium) is refused here too, naming the allowed modes.
 
 * :func:`write_fault_sets` (``dablib-fmi build``) writes one ``.ssv`` (SSP 1.0
-  SystemStructureParameterValues) per scenario of :data:`SCENARIOS`;
+  SystemStructureParameterValues) per scenario of :data:`SCENARIOS`, a parameter set of the
+  system ``Example4.ssp`` (names ``FGen.fault``, ...: relative to the system, the form
+  ``fmpy.ssp.simulate_ssp(..., parameter_set=fmpy.ssp.ssd.read_ssv(path))`` applies);
 * :func:`write_fault_ssp` (``dablib-fmi ssp --fault F --mode M --out X.ssp``) writes the
-  Example IV system with FGen and the scenario's values as FGen's inline parameter binding,
-  the form that both fmpy.ssp and libcosim run (docs/example4.md, "Fault scenarios").
+  Example IV system with FGen set to the scenario (its inline parameter binding, and an FGen
+  instance FMU that starts with those values), the form that both fmpy.ssp and libcosim run
+  as it is (docs/example4.md, "Fault scenarios").
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from xml.etree import ElementTree as ET
 from ..model.faults import end_to_fmu
 from ..sim.scenarios import scenario
 from ..version import __version__
-from .ssp import NS, write_example4_ssp
+from .ssp import COMPONENTS, NS, write_example4_ssp
 
 __all__ = ["SCENARIOS", "FAULT_FMUS", "fgen_parameters", "ssv_bytes", "read_ssv",
            "write_fault_sets", "write_fault_ssp"]
@@ -44,6 +47,8 @@ SCENARIOS: tuple[tuple[str, str], ...] = (
 )
 #: The FMU of the fault source.
 FAULT_FMUS = ("FGen",)
+#: The fault source's component in Example4.ssp.
+FGEN = next(name for name, (model, _) in COMPONENTS.items() if model == "FGen")
 
 
 def fgen_parameters(fault: int | str | None, mode: int | str,
@@ -67,7 +72,7 @@ def fgen_parameters(fault: int | str | None, mode: int | str,
 
 
 def ssv_bytes(name: str, params: dict[str, float | int]) -> bytes:
-    """An SSP 1.0 parameter-values file (.ssv): names relative to the FGen component."""
+    """An SSP 1.0 parameter-values file (.ssv) of ``params`` (names as given)."""
     ET.register_namespace("ssv", NS["ssv"])
     q = f"{{{NS['ssv']}}}"
     root = ET.Element(q + "ParameterSet", {"version": "1.0", "name": name,
@@ -99,14 +104,16 @@ def _label(fault: str, mode: str) -> str:
 
 
 def write_fault_sets(out_dir: str | os.PathLike) -> list[Path]:
-    """Write ``Example4-<scenario>.ssv`` for every :data:`SCENARIOS` entry; return the paths."""
+    """Write ``Example4-<scenario>.ssv`` for every :data:`SCENARIOS` entry, the FGen values
+    of the scenario named relative to the system (``FGen.fault``, ...); return the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for fault, mode in SCENARIOS:
         label = _label(fault, mode)
         p = out / f"Example4-{label}.ssv"
-        p.write_bytes(ssv_bytes(f"Example4 {label}", fgen_parameters(fault, mode)))
+        params = {f"{FGEN}.{k}": v for k, v in fgen_parameters(fault, mode).items()}
+        p.write_bytes(ssv_bytes(f"Example4 {label}", params))
         paths.append(p)
     return paths
 

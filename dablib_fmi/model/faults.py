@@ -23,8 +23,8 @@ __all__ = [
     "F1", "F2", "F3", "F4", "F5", "F6", "F7", "F8", "F9", "F10",
     "F11", "F12", "F13", "F14", "F15", "F16", "F17", "F18", "F19",
     "FAULT_NAMES", "PROCACT_DISCARDS", "PROCACT_FAULTS",
-    "NEVER", "NEVER_KERNEL", "NEVER_FMU", "end_to_kernel", "end_to_fmu", "end_to_json",
-    "end_from_json",
+    "NEVER", "NEVER_TEXT", "NEVER_KERNEL", "NEVER_FMU", "end_to_kernel", "end_to_fmu",
+    "end_to_json", "end_from_json",
     "FaultSchedule",
     "fgen",
     "evaporation_f7",
@@ -71,8 +71,10 @@ _ABRUPT_SLOPE = 99999999999999999999999999.0
 
 # "Never": a fault end time To that never comes.  One meaning, four encodings, converted
 # only here (docs/model-notes.md, "Never"):
-#: in the Python API (FaultSchedule.end) and the scenario files ("inf", "never"): infinity;
+#: in the Python API (FaultSchedule.end) and the scenario files (the words NEVER_TEXT): inf;
 NEVER = math.inf
+#: the words a scenario file may write for never (any case, blanks around them).
+NEVER_TEXT = ("inf", "never")
 #: in the kernel: DABLib's mask value (blocks.md §11, "To = 10^26 if To = inf"); every To at
 #: or above it is never (the kernel's time never gets there);
 NEVER_KERNEL = 1e26

@@ -40,7 +40,7 @@ from pathlib import Path
 from ..digest import model_digest
 from ..io import check_output_file, json_safe, read_json_document, write_json
 from ..lifecycle import check_unlocked
-from ..model.faults import NEVER, FaultSchedule, end_from_json
+from ..model.faults import NEVER, NEVER_TEXT, FaultSchedule, end_from_json
 from ..parsers import (
     SEED_MAX,
     check_step,
@@ -93,7 +93,7 @@ class CustomScenario:
 def _num(where: str, key: str, v, *, allow_inf: bool = False, minimum: float = 0.0) -> float:
     """A time or number [s] of a scenario file (:func:`dablib_fmi.parsers.parse_time`);
     ``"inf"``/``"never"`` mean infinity where allowed."""
-    if isinstance(v, str) and allow_inf and v.strip().lower() in ("inf", "never"):
+    if isinstance(v, str) and allow_inf and v.strip().lower() in NEVER_TEXT:
         return NEVER
     if isinstance(v, str):  # a file states numbers as numbers; text is a type error here
         raise ValueError(f"{where}: {key} must be a number, got {v!r}")

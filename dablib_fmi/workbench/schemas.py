@@ -24,6 +24,7 @@ import re
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from ..model.faults import NEVER_TEXT
 from ..parsers import SEED_MAX
 
 #: ``noise_seed``: one range everywhere (interface.md §2.1), from :data:`parsers.SEED_MAX`.
@@ -38,7 +39,7 @@ _INT = {"type": "integer"}
 _STR = {"type": "string"}
 _SHA = {"type": "string", "pattern": "^[0-9a-f]{64}$"}
 _REL = {"type": "string", "format": "relative-path"}
-_INF = {"type": "string", "pattern": r"^\s*(?i:inf|never)\s*$"}
+_INF = {"type": "string", "pattern": r"^\s*(?i:" + "|".join(NEVER_TEXT) + r")\s*$"}
 _FAULT_NO = {"anyOf": [{"type": "integer"}, {"type": "string"}, {"type": "number"}]}
 
 #: one fault of a scenario file (an FGen profile, blocks.md §11); ranges checked in hidden.py
