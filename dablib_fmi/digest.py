@@ -53,20 +53,26 @@ def _module_file(base: Path, parts: list[str]) -> str | None:
     return init if (base / init).is_file() else None
 
 
+@functools.lru_cache(maxsize=1024)
+def _relative_imports(source: bytes, rel: str) -> tuple[tuple[int, str, tuple[str, ...]], ...]:
+    """(level, module, names) of every relative import in a source text (cached by text)."""
+    return tuple((node.level, node.module or "", tuple(a.name for a in node.names))
+                 for node in ast.walk(ast.parse(source, rel))
+                 if isinstance(node, ast.ImportFrom) and node.level)
+
+
 def _imports(base: Path, rel: str) -> set[str]:
-    """The package files that the relative imports of the module ``rel`` load."""
+    """The package files that the relative imports of the module ``rel`` load (absolute
+    imports are third-party: the package imports itself relatively)."""
     package = rel[:-3].split("/")[:-1]  # the package a module (or __init__) is in
     out: set[str] = set()
-    for node in ast.walk(ast.parse((base / rel).read_bytes(), rel)):
-        if not isinstance(node, ast.ImportFrom) or not node.level:
-            continue  # absolute imports are third-party (the package imports itself relatively)
-        if node.level - 1 > len(package):
+    for level, module, names in _relative_imports((base / rel).read_bytes(), rel):
+        if level - 1 > len(package):
             continue
-        mod = package[:len(package) - node.level + 1] + (node.module.split(".")
-                                                          if node.module else [])
+        mod = package[:len(package) - level + 1] + (module.split(".") if module else [])
         target = _module_file(base, mod)
-        for alias in node.names:  # ``from . import fdlibm`` loads a submodule
-            sub = _module_file(base, mod + [alias.name])
+        for name in names:  # ``from . import fdlibm`` loads a submodule
+            sub = _module_file(base, mod + [name])
             if sub is not None and sub != target:
                 out.add(sub)
             elif target is not None:
