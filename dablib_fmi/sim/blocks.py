@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..model.faults import FaultSchedule
+from ..model.kernel import PZ_ACT
 from ..parsers import parse_t_stop
 from .engine import Engine, Result
 from .scenarios import Scenario, scenario
@@ -57,7 +58,7 @@ class Inputs:
     Scalars are constant inputs.  The inputs are evaluated at every solver stage time.
     """
 
-    def __init__(self, t=(0.0,), CV=0.0, P1=3.5e6, P2=2.6e6, T1=20.0, Pz=600000.0,
+    def __init__(self, t=(0.0,), CV=0.0, P1=3.5e6, P2=2.6e6, T1=20.0, Pz=PZ_ACT,
                  interpolation: str = "previous") -> None:
         tt = np.atleast_1d(np.asarray(t, dtype=np.float64))
         if tt.ndim != 1 or tt.size == 0 or not np.all(np.isfinite(tt)):
