@@ -92,7 +92,7 @@ def child_path(base: str | os.PathLike, name: str, suffix: str, what: str, *,
     ``base`` once resolved; ValueError naming ``what`` otherwise."""
     from .parsers import RUN_ID_MAX, parse_name
 
-    parse_name(what, name, "name", maximum or RUN_ID_MAX)
+    parse_name(name, what, "name", maximum or RUN_ID_MAX)
     base = Path(base)
     p = base / f"{name}{suffix}"
     root = base.resolve()

@@ -1,10 +1,11 @@
 """The one validation layer: a parser per kind of value, shared by the CLI, the Python API,
 the FMUs and the workbench files (interface.md §1, §2, §2.1; issue 12).
 
-Every parser takes the value and the parameter's name (``"noise_seed"``, ``"--t-stop"``,
-``"scenario 'S1': t_stop"``) and returns the value in its canonical Python type, or raises
-``ValueError`` with a message that names the parameter and what it accepts.  Text (the command
-line, TOML/JSON files) and Python numbers go through the same parser:
+Every parser takes the value first and the parameter's name second, ``parse_x(value, name,
+...)`` (``"noise_seed"``, ``"--t-stop"``, ``"scenario 'S1': t_stop"``; the one argument order
+of this module and of the checks built on it), and returns the value in its canonical Python
+type, or raises ``ValueError`` with a message that names the parameter and what it accepts.
+Text (the command line, TOML/JSON files) and Python numbers go through the same parser:
 
 * integers: ``int`` and numpy integer scalars, or ASCII decimal text; ``bool`` is refused (it is
   not a number here), and so are floats (a seed or a fault number is never ``2.0``);
@@ -124,19 +125,19 @@ def _shown(value) -> str:
     return text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
 
 
-def parse_int(name: str, text, minimum: int | None = None, maximum: int | None = None) -> int:
+def parse_int(value, name: str, minimum: int | None = None, maximum: int | None = None) -> int:
     """An integer in [``minimum``, ``maximum``]; ValueError naming ``name`` otherwise (bool
     refused; text of more than :data:`INT_DIGITS_MAX` digits refused)."""
     what = "an integer" + (f" >= {minimum}" if minimum is not None else "") + (
         f" and <= {maximum}" if maximum is not None else "")
-    value = _as_int(text)
-    if value is None or (minimum is not None and value < minimum) or (
-            maximum is not None and value > maximum):
-        raise ValueError(f"{name} must be {what}, got {_shown(text)}")
-    return value
+    v = _as_int(value)
+    if v is None or (minimum is not None and v < minimum) or (
+            maximum is not None and v > maximum):
+        raise ValueError(f"{name} must be {what}, got {_shown(value)}")
+    return v
 
 
-def parse_name(name: str, value, what: str = "name", maximum: int = NAME_MAX) -> str:
+def parse_name(value, name: str, what: str = "name", maximum: int = NAME_MAX) -> str:
     """A name that becomes a file name (a scenario name, a run id): 1 ... ``maximum``
     characters of ASCII letters, digits, ``.``, ``_``, ``-``, starting with a letter or a digit,
     matched as a whole (``fullmatch``: no trailing newline, no ``/``, no ``..`` component).
@@ -149,12 +150,12 @@ def parse_name(name: str, value, what: str = "name", maximum: int = NAME_MAX) ->
     return value
 
 
-def parse_float(name: str, text) -> float:
+def parse_float(value, name: str) -> float:
     """A real number (NaN and inf pass; range checks are the caller's); bool refused."""
-    value = _as_real(text)
-    if value is None:
-        raise ValueError(f"{name} must be a number, got {_shown(text)}")
-    return value
+    v = _as_real(value)
+    if v is None:
+        raise ValueError(f"{name} must be a number, got {_shown(value)}")
+    return v
 
 
 def parse_seed(value, name: str = "noise_seed") -> int:
@@ -360,12 +361,12 @@ def arg(parse: Callable[[str], T]) -> Callable[[str], T]:
 
 def number(name: str) -> Callable[[str], float]:
     """``argparse`` type of the float option ``name`` (e.g. ``--t-on``)."""
-    return arg(lambda text: parse_float(name, text))
+    return arg(lambda text: parse_float(text, name))
 
 
 def integer(name: str, minimum: int | None = None) -> Callable[[str], int]:
     """``argparse`` type of the integer option ``name`` with an optional lower bound."""
-    return arg(lambda text: parse_int(name, text, minimum))
+    return arg(lambda text: parse_int(text, name, minimum))
 
 
 def seed(name: str) -> Callable[[str], int]:

@@ -114,12 +114,12 @@ GOOD_NAMES = ["S1", "S2-SF-1", "a.b_c-d", "9", "x" * 64, "f13-incipient_seed0"]
 @pytest.mark.parametrize("name", BAD_NAMES)
 def test_name_rule_refuses(name):
     with pytest.raises(ValueError, match="must be a name of 1-64 characters"):
-        parse_name("scenario name", name)
+        parse_name(name, "scenario name")
 
 
 @pytest.mark.parametrize("name", GOOD_NAMES)
 def test_name_rule_accepts(name):
-    assert parse_name("scenario name", name) == name
+    assert parse_name(name, "scenario name") == name
 
 
 def test_name_rule_generated():
@@ -131,7 +131,7 @@ def test_name_rule_generated():
         for cand in (ch, f"S{ch}", f"S1{ch}", f"{ch}S1", f"S{ch}1"):
             ok = all(c in allowed for c in cand) and cand[0].isascii() and cand[0].isalnum()
             try:
-                parse_name("n", cand)
+                parse_name(cand, "n")
                 accepted = True
             except ValueError:
                 accepted = False
@@ -435,10 +435,10 @@ def test_integers_of_thousands_of_digits_in_files(tmp_path):
     for n in (1, 50, 100, 101, 4301, 10000):  # generated: the parser's own limit
         text = "7" * n
         if n <= 100:
-            assert parse_int("--runs", text) == int(text)
+            assert parse_int(text, "--runs") == int(text)
         else:
             with pytest.raises(ValueError, match="--runs must be an integer"):
-                parse_int("--runs", text)
+                parse_int(text, "--runs")
 
 
 @pytest.mark.parametrize("runs", [2147483647, PLAN_MAX + 1, 10**9])

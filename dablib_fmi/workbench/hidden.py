@@ -47,7 +47,7 @@ from ..io import (
     write_json,
 )
 from ..lifecycle import check_unlocked, file_lock
-from ..model.faults import FaultSchedule
+from ..model.faults import NEVER, NEVER_TEXT, FaultSchedule, end_from_json
 from ..parsers import (
     SEED_MAX,
     check_step,
@@ -100,8 +100,8 @@ class CustomScenario:
 def _num(where: str, key: str, v, *, allow_inf: bool = False, minimum: float = 0.0) -> float:
     """A time or number [s] of a scenario file (:func:`dablib_fmi.parsers.parse_time`);
     ``"inf"``/``"never"`` mean infinity where allowed."""
-    if isinstance(v, str) and allow_inf and v.strip().lower() in ("inf", "never"):
-        return math.inf
+    if isinstance(v, str) and allow_inf and v.strip().lower() in NEVER_TEXT:
+        return NEVER
     if isinstance(v, str):  # a file states numbers as numbers; text is a type error here
         raise ValueError(f"{where}: {key} must be a number, got {v!r}")
     return parse_time(v, f"{where}: {key}", minimum=minimum, allow_inf=allow_inf)
@@ -115,7 +115,7 @@ def _parse_fault(where: str, d) -> FaultSchedule:
     start = _num(where, "start", d["start"])
     fdt = _num(where, "development_time", d.get("development_time", 0.0))
     end = d.get("end")
-    end = math.inf if end is None else _num(where, "end", end, allow_inf=True)
+    end = end_from_json(end) if end is None else _num(where, "end", end, allow_inf=True)
     if end <= start:
         raise ValueError(f"{where}: end ({end:g} s) must be after start ({start:g} s)")
     direction = parse_direction(d.get("direction", -1 if f in NEGATIVE else 1),
@@ -145,7 +145,7 @@ def parse_scenarios(obj, source: str = "scenario file", *,
     for i, raw in enumerate(items):
         where = f"{source}: scenario {i + 1}"
         d = {**defaults, **raw}
-        name = parse_name(f"{where}: name", d.get("name"))  # it becomes a file name
+        name = parse_name(d.get("name"), f"{where}: name")  # it becomes a file name
         where = f"{source}: scenario {name!r}"
         if name in names:
             raise ValueError(f"{where}: duplicate name")

@@ -27,6 +27,7 @@ import re
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from ..model.faults import NEVER_TEXT
 from ..parsers import NAME_MAX, RUN_ID_MAX, SEED_MAX, parse_name
 
 #: ``noise_seed``: one range everywhere (interface.md §2.1), from :data:`parsers.SEED_MAX`.
@@ -43,7 +44,7 @@ _SHA = {"type": "string", "pattern": "^[0-9a-f]{64}$"}
 _REL = {"type": "string", "format": "relative-path"}
 _RUN_ID = {"type": "string", "format": "run-id"}
 _SC_NAME = {"type": "string", "format": "scenario-name"}
-_INF = {"type": "string", "pattern": r"^\s*(?i:inf|never)\s*$"}
+_INF = {"type": "string", "pattern": r"^\s*(?i:" + "|".join(NEVER_TEXT) + r")\s*$"}
 _FAULT_NO = {"anyOf": [{"type": "integer"}, {"type": "string"}, {"type": "number"}]}
 
 #: one fault of a scenario file (an FGen profile, blocks.md §11); ranges checked in hidden.py
@@ -176,7 +177,7 @@ def _name_ok(x: object, maximum: int) -> bool:
     if not isinstance(x, str):
         return True  # the type rule reports it
     try:
-        parse_name("name", x, maximum=maximum)
+        parse_name(x, "name", maximum=maximum)
     except ValueError:
         return False
     return True

@@ -183,7 +183,7 @@ def _resolve(run_path: Path, table: dict, *, key: dict | None, fault, mode: str 
         if k in table and len(table[k]):
             ids[k] = int(table[k][0])
     for k in ("run_id", "scenario_id"):  # they name output files and CSV rows
-        parse_name(f"run file {run_path.name}: {k}", ids[k], "name", RUN_ID_MAX)
+        parse_name(ids[k], f"run file {run_path.name}: {k}", "name", RUN_ID_MAX)
     entry = _key_entry(key, run_path, ids["run_id"]) if key is not None else None
     if "f" not in table and entry is None:
         raise ValueError(f"{run_path.name} has no fault column 'f' (hidden data): pass the "
