@@ -147,8 +147,8 @@ class FaultSchedule:
             "development_time": parse_time(self.development_time, "fault_development_time"),
             "direction": parse_direction(self.direction),
         }
-        eff_end = _NEVER if norm["end"] >= _NEVER else norm["end"]  # FGen's To (as end_time)
-        if norm["fault"] != 0 and norm["start"] >= _NEVER:
+        eff_end = end_to_kernel(norm["end"])  # FGen's To, as end_time gives it
+        if norm["fault"] != 0 and norm["start"] >= NEVER_KERNEL:
             raise ValueError(f"fault_start must be < 1e26 s (FGen's 'never'), got "
                              f"{norm['start']:g} s for fault f{norm['fault']}")
         if norm["fault"] != 0 and not eff_end > norm["start"]:
