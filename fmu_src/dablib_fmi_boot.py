@@ -12,10 +12,11 @@ per process and FMU build:
 1. checks that numpy can be imported; if not, the FMU's slave class only logs one fmi2Error
    (FMI 3.0 FMUs: fmi3Error) line naming the package and the command that installs it;
 2. copies the bundled package, once per machine, into the user cache
-   ``$XDG_CACHE_HOME/dablib-fmi/models/<digest>/`` (default ``~/.cache``), under a file lock
-   (``fcntl``) so that concurrent first uses do not race, and checks the copy's digest.  Hosts
-   unpack an FMU into a new temporary folder each time; the fixed folder keeps numba's kernel
-   cache (and Python's byte code) valid from the second instantiation on;
+   ``$XDG_CACHE_HOME/dablib-fmi/models/<digest>/`` (default ``~/.cache``; Windows:
+   ``%LOCALAPPDATA%\\dablib-fmi\\models``), under a file lock (``fcntl``; Windows:
+   ``msvcrt.locking``) so that concurrent first uses do not race, and checks the copy's
+   digest.  Hosts unpack an FMU into a new temporary folder each time; the fixed folder keeps
+   numba's kernel cache (and Python's byte code) valid from the second instantiation on;
 3. imports the copy under its private name ``_dablib_fmi_<digest>``: every import inside the
    package is relative, so it never mixes with an installed ``dablib_fmi`` of another version
    (or another FMU's copy) in the same process.
@@ -43,7 +44,7 @@ import sys
 from types import ModuleType
 
 __all__ = ["BUILD_INFO", "BUNDLE_PREFIX", "bind_slave", "bundle_digest", "cache_root",
-           "digest_of", "load_bundle", "pin_module", "slave_base"]
+           "digest_of", "load_bundle", "pin_module", "pip_command", "slave_base", "user_cache"]
 
 #: Build information file beside the slave in resources/ (written by dablib_fmi.fmi.build).
 BUILD_INFO = "dablib_fmi_build.json"
@@ -97,30 +98,56 @@ def bundle_digest(folder: str) -> str:
     return digest_of(files)
 
 
+def user_cache() -> str:
+    """The user's cache folder: ``%LOCALAPPDATA%`` on Windows (default ``~\\AppData\\Local``,
+    where platformdirs puts it too), else ``$XDG_CACHE_HOME`` (default ``~/.cache``).
+    ``dablib_fmi.model._jit`` places numba's kernel cache in the same folder."""
+    if os.name == "nt":
+        return os.environ.get("LOCALAPPDATA") or os.path.join(os.path.expanduser("~"),
+                                                              "AppData", "Local")
+    return os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+
+
 def cache_root() -> str:
-    """``$XDG_CACHE_HOME/dablib-fmi/models`` (default ``~/.cache/dablib-fmi/models``)."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "dablib-fmi", "models")
+    """``dablib-fmi/models`` in :func:`user_cache` (default ``~/.cache/dablib-fmi/models``)."""
+    return os.path.join(user_cache(), "dablib-fmi", "models")
 
 
 class _Lock:
-    """An exclusive advisory lock on ``path`` (fcntl; no lock where fcntl is absent)."""
+    """An exclusive lock on ``path``: ``fcntl.flock`` on POSIX, ``msvcrt.locking`` of the
+    file's first byte on Windows (retried: one ``LK_LOCK`` call gives up after 10 s)."""
 
     def __init__(self, path: str) -> None:
         self.path = path
 
     def __enter__(self) -> _Lock:
         self.fh = open(self.path, "a+b")  # noqa: SIM115 - closed in __exit__
-        try:
+        if os.name == "nt":
+            import msvcrt
+
+            for _ in range(60):  # up to 10 min: a first copy takes seconds
+                try:
+                    self.fh.seek(0)
+                    msvcrt.locking(self.fh.fileno(), msvcrt.LK_LOCK, 1)
+                    break
+                except OSError:  # still held after LK_LOCK's 10 attempts
+                    continue
+            else:
+                self.fh.close()
+                raise OSError(f"cannot lock {self.path}: held by another process for 10 min")
+        else:
             import fcntl
 
             fcntl.flock(self.fh.fileno(), fcntl.LOCK_EX)
-        except ImportError:  # pragma: no cover - not POSIX
-            pass
         return self
 
     def __exit__(self, *exc) -> None:
-        self.fh.close()  # closing releases the lock
+        if os.name == "nt":
+            import msvcrt
+
+            self.fh.seek(0)
+            msvcrt.locking(self.fh.fileno(), msvcrt.LK_UNLCK, 1)
+        self.fh.close()  # closing releases the POSIX lock
 
 
 def _materialize(src: str, digest: str) -> str:
@@ -194,11 +221,29 @@ def _missing_package(exc: ImportError) -> str | None:
     missing = (exc.name or "").split(".")[0]
     if missing not in ("numpy",):
         return None
-    exe = os.path.join(sys.prefix, "bin", "python3")  # an embedded one: not sys.executable
-    exe = exe if os.path.exists(exe) else "python3"
     return (f"the Python package {missing} is missing: this FMU needs CPython >= 3.10 with "
-            f"numpy (and numba for speed); install it with `{exe} -m pip install {missing}` "
+            f"numpy (and numba for speed); install it with `{pip_command(missing)}` "
             f"(Python {sys.version.split()[0]} at {sys.prefix}): {exc}")
+
+
+def pip_command(package: str) -> str:
+    """``PYTHON -m pip install PACKAGE`` for the Python running this code.
+
+    PYTHON is the interpreter of ``sys.prefix`` (an embedded Python's ``sys.executable`` is
+    the host program): ``bin/python3`` on POSIX; on Windows ``Scripts\\python.exe`` (a venv)
+    or ``python.exe`` (python.org's layout); else ``python3`` (Windows: ``py``).  Quoted when
+    its path has a space.  ``dablib_fmi.fmi.logic.pip_command`` is the same for the package's
+    own messages (this loader cannot import the package before numpy is checked).
+    """
+    if os.name == "nt":
+        names = [os.path.join(sys.prefix, "Scripts", "python.exe"),
+                 os.path.join(sys.prefix, "python.exe")]
+    else:
+        names = [os.path.join(sys.prefix, "bin", "python3")]
+    exe = next((n for n in names if os.path.isfile(n)), "py" if os.name == "nt" else "python3")
+    if " " in exe:
+        exe = f'"{exe}"'
+    return f"{exe} -m pip install {package}"
 
 
 def _unavailable(model: str, message: str, fmi3: bool = False) -> type:

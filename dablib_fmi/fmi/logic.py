@@ -33,6 +33,7 @@ import gc
 import json
 import os
 import re
+import sys
 import weakref
 from typing import Any, ClassVar
 
@@ -514,11 +515,26 @@ def _reference_engine(block: str) -> Engine:
     return Engine(block)
 
 
+def pip_command(package: str) -> str:
+    """``PYTHON -m pip install PACKAGE`` for the Python running this code: the interpreter of
+    ``sys.prefix`` (an embedded Python's ``sys.executable`` is the host program), as
+    ``pip_command`` of fmu_src/dablib_fmi_boot.py (which runs before this package imports)."""
+    if os.name == "nt":
+        names = [os.path.join(sys.prefix, "Scripts", "python.exe"),
+                 os.path.join(sys.prefix, "python.exe")]
+    else:
+        names = [os.path.join(sys.prefix, "bin", "python3")]
+    exe = next((n for n in names if os.path.isfile(n)), "py" if os.name == "nt" else "python3")
+    if " " in exe:
+        exe = f'"{exe}"'
+    return f"{exe} -m pip install {package}"
+
+
 def _interpreted_reason() -> str:
     """The warning of an FMU that runs without numba."""
     why = NUMBA_ERROR or "DABLIB_FMI_JIT=0"
     return (f"numba is not available ({why}): the model runs interpreted, about "
-            f"{INTERPRETED_SLOWDOWN} times slower; install it with `python3 -m pip install numba`")
+            f"{INTERPRETED_SLOWDOWN} times slower; install it with `{pip_command('numba')}`")
 
 
 class DGenLogic:

@@ -63,14 +63,18 @@ def _cache_key() -> str:
 
 def cache_folder() -> str | None:
     """The folder numba caches the kernels in: ``$NUMBA_CACHE_DIR/<cache key>`` (default
-    ``$XDG_CACHE_HOME`` or ``~/.cache``, then ``dablib-fmi/numba/<cache key>``); a bundled copy
-    of the package (an FMU's) caches apart, since its machine code names its own modules.
-    None when nothing is compiled (no numba)."""
+    ``$XDG_CACHE_HOME`` or ``~/.cache``; Windows: ``%LOCALAPPDATA%``, then
+    ``dablib-fmi/numba/<cache key>``); a bundled copy of the package (an FMU's) caches apart,
+    since its machine code names its own modules.  None when nothing is compiled (no numba)."""
     if not JIT:
         return None
-    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
-        "dablib-fmi", "numba")
+    if os.name == "nt":  # where fmu_src/dablib_fmi_boot.py's user_cache() puts the model copy
+        user = os.environ.get("LOCALAPPDATA") or os.path.join(os.path.expanduser("~"),
+                                                              "AppData", "Local")
+    else:
+        user = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
+                                                                ".cache")
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(user, "dablib-fmi", "numba")
     sub = _DIGEST if _PKG_NAME == "dablib_fmi" else f"{_PKG_NAME}-{_DIGEST}"
     return os.path.join(base, sub)
 

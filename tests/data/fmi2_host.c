@@ -17,7 +17,16 @@
  * (after "init -> STATUS" of fmi2ExitInitializationMode); the exit code is then 0.
  * FMI2_HOST_LOGGING=1 instantiates with loggingOn; FMI2_HOST_URI overrides the URI.
  */
+#ifdef _WIN32
+#include "fmi_host_win.h" /* the Windows build (issue 18) */
+#else
 #include <dlfcn.h>
+#define HOST_FMI2_PLATFORM "linux64"
+#define HOST_FMI3_PLATFORM "x86_64-linux"
+#define HOST_LIB_EXT ".so"
+#define HOST_SEP '/'
+#define HOST_ARGS(argc, argv) ((void)0)
+#endif
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -49,12 +58,15 @@ static void logger(void *env, const char *name, int status, const char *cat, con
 
 static void file_uri(char *out, size_t n, const char *dir)
 {
-    static const char keep[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789/._~-";
-    size_t o = (size_t)snprintf(out, n, "file://");
+    static const char keep[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789/._~-:";
     char path[8300], abs[8192];
     snprintf(path, sizeof path, "%s/resources", realpath(dir, abs) ? abs : dir);
+    /* Windows: file:///C:/dir/resources (RFC 8089), the path's '\' made '/' */
+    size_t o = (size_t)snprintf(out, n, path[0] == '/' ? "file://" : "file:///");
     for (const unsigned char *p = (const unsigned char *)path; *p && o + 4 < n; ++p) {
-        if (strchr(keep, *p)) out[o++] = (char)*p;
+        if (*p == '\\') out[o++] = '/';
+        else if (strchr(keep, *p) && (*p != ':' || p == (const unsigned char *)path + 1))
+            out[o++] = (char)*p;
         else o += (size_t)snprintf(out + o, n - o, "%%%02X", *p);
     }
     out[o] = '\0';
@@ -62,9 +74,11 @@ static void file_uri(char *out, size_t n, const char *dir)
 
 int main(int argc, char **argv)
 {
+    HOST_ARGS(argc, argv);
     if (argc < 5) { fprintf(stderr, "usage: %s DIR ID N VR_OUT [VR_INT VALUE]\n", argv[0]); return 2; }
     char path[8192], uri[30000];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", argv[1], argv[2]);
+    snprintf(path, sizeof path, "%s/binaries/" HOST_FMI2_PLATFORM "/%s" HOST_LIB_EXT, argv[1],
+             argv[2]);
     file_uri(uri, sizeof uri, argv[1]);
     if (getenv("FMI2_HOST_URI")) snprintf(uri, sizeof uri, "%s", getenv("FMI2_HOST_URI"));
     void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);

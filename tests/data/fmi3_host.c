@@ -13,7 +13,16 @@
  * fmi3Status of the first failing call, 14 if fmi3InstantiateCoSimulation returned NULL.
  * FMI3_HOST_LOGGING=1 instantiates with loggingOn.
  */
+#ifdef _WIN32
+#include "fmi_host_win.h" /* the Windows build (issue 18) */
+#else
 #include <dlfcn.h>
+#define HOST_FMI2_PLATFORM "linux64"
+#define HOST_FMI3_PLATFORM "x86_64-linux"
+#define HOST_LIB_EXT ".so"
+#define HOST_SEP '/'
+#define HOST_ARGS(argc, argv) ((void)0)
+#endif
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -55,11 +64,13 @@ static void read_token(const char *dir, char *out, size_t n)
 
 int main(int argc, char **argv)
 {
+    HOST_ARGS(argc, argv);
     if (argc < 5) { fprintf(stderr, "usage: %s DIR ID N VR_OUT [VR_INT32 VALUE]\n", argv[0]); return 2; }
     char path[8300], abs[8192], resources[8300], token[256];
     const char *dir = realpath(argv[1], abs) ? abs : argv[1];
-    snprintf(path, sizeof path, "%s/binaries/x86_64-linux/%s.so", dir, argv[2]);
-    snprintf(resources, sizeof resources, "%s/resources/", dir);
+    snprintf(path, sizeof path, "%s/binaries/" HOST_FMI3_PLATFORM "/%s" HOST_LIB_EXT, dir,
+             argv[2]);
+    snprintf(resources, sizeof resources, "%s%cresources%c", dir, HOST_SEP, HOST_SEP);
     read_token(dir, token, sizeof token);
     void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!lib) { printf("dlopen: %s\n", dlerror()); return 2; }
