@@ -205,38 +205,40 @@ def test_without_numba_on_windows_the_warning_names_python_exe(winpy, fmu_dist, 
 
 
 # ---- what a colleague on Windows does ----
-@pytest.mark.parametrize("fmi", [2, 3])
-def test_a_windows_colleague_runs_the_fmus(winpy, fmu_dist, fmi3_dist, tmp_path, fmi):
-    """ACT.fmu and DGen.fmu copied into a folder with a space, '%' and 'ä', run by fmpy from a
-    fresh Windows venv holding only the FMU's requirements.txt and fmpy (offline, from the
-    wheel cache), with an empty user cache: the Linux core's bits, cold and then warm.
-    Prints the first-instantiate times under Wine (docs/fmu.md)."""
+def test_a_windows_colleague_runs_the_fmus(winpy, fmu_dist, fmi3_dist, tmp_path):
+    """ACT.fmu and DGen.fmu, FMI 2.0 and 3.0, copied into a folder with a space, '%' and 'ä',
+    run by fmpy from a fresh Windows venv holding only the FMU's requirements.txt and fmpy
+    (offline, from the wheel cache), with an empty user cache: the Linux core's bits, cold
+    (the first run compiles the kernels) and warm.  Prints the times under Wine (docs/fmu.md).
+    The FMI 2.0 and 3.0 FMUs carry one bundle: one model copy and one kernel cache."""
     folder = tmp_path / _ODD
-    dist = fmu_dist if fmi == 2 else fmi3_dist
-    fmus = {n: windows_fmu(dist / f"{n}.fmu", fmi, tmp_path / "win")[0] for n in ("ACT", "DGen")}
-    folder.mkdir(exist_ok=True)
-    for name, fmu in fmus.items():
-        shutil.copy(fmu, folder / f"{name}.fmu")
-    with zipfile.ZipFile(folder / "ACT.fmu") as zf:
+    folder.mkdir()
+    for fmi, dist in ((2, fmu_dist), (3, fmi3_dist)):
+        for name in ("ACT", "DGen"):
+            fmu, _ = windows_fmu(dist / f"{name}.fmu", fmi, tmp_path / f"win{fmi}")
+            shutil.copy(fmu, folder / f"{name}{fmi}.fmu")
+    with zipfile.ZipFile(folder / "ACT2.fmu") as zf:
         (folder / "requirements.txt").write_bytes(zf.read("resources/requirements.txt"))
     venv = winpy.venv(folder / "venv", "-r", wine.winpath(folder / "requirements.txt"), "fmpy")
-    probe = venv.run(["-c", "import dablib_fmi"], check=False)
+    probe = venv.run(["-c", "import dablib_fmi"], cwd=folder, check=False)
     assert "No module named 'dablib_fmi'" in probe.stderr  # no install, no checkout
     local = folder / "home ä" / "AppData" / "Local"  # an empty user cache: the first run is cold
-    for name in ("ACT", "DGen"):
-        spec, ref = _case(name)
-        for k in range(2):
-            spec = dict(spec, unzipdir=wine.winpath(folder / f"{name} unpacked ä% {k}"),
-                        env={"LOCALAPPDATA": wine.winpath(local)})
-            t0 = time.perf_counter()
-            got = run_host(venv, folder / f"{name}.fmu", fmi, spec, folder / f"run {name} {k}")
-            wall = time.perf_counter() - t0
-            assert "error" not in got, got
-            assert _bits(_floats(got["rows"])) == _bits(ref), name
-            t = got["times"]
-            print(f"under Wine, FMI {fmi}.0 {name} run {k + 1} ({'cold' if k == 0 else 'warm'}):"
-                  f" instantiate {t['instantiate']:.2f} s, initialise {t['initialise']:.2f} s, "
-                  f"first step {t['first_step']:.2f} s, process {wall:.1f} s")
+    for fmi in (2, 3):
+        for name in ("ACT", "DGen"):
+            spec, ref = _case(name)
+            for k in range(2):
+                spec = dict(spec, env={"LOCALAPPDATA": wine.winpath(local)},
+                            unzipdir=wine.winpath(folder / f"{name}{fmi} unpacked ä% {k}"))
+                t0 = time.perf_counter()
+                got = run_host(venv, folder / f"{name}{fmi}.fmu", fmi, spec,
+                               folder / f"run {name}{fmi} {k}")
+                wall = time.perf_counter() - t0
+                assert "error" not in got, got
+                assert _bits(_floats(got["rows"])) == _bits(ref), (name, fmi)
+                t = got["times"]
+                print(f"under Wine, FMI {fmi}.0 {name} run {k + 1}: instantiate "
+                      f"{t['instantiate']:.2f} s, initialise {t['initialise']:.2f} s, first "
+                      f"step {t['first_step']:.2f} s, process {wall:.1f} s")
     copies = list((local / "dablib-fmi" / "models").glob("*/_dablib_fmi_*"))
     assert len(copies) == 1  # the model copy went to %LOCALAPPDATA%\dablib-fmi\models
     assert list((local / "dablib-fmi" / "numba").glob("*/kernel.*.py311.nbi"))

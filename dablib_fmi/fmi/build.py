@@ -273,10 +273,12 @@ Benchmark Library (DABLib v1.22), built with {flavour.library}. {e(what)}</p>
 {e(", ".join(REQUIREMENTS.split()))} (numba for speed: without it the model runs interpreted,
 much slower, and the FMU logs a warning). Install them with
 <code>python3 -m pip install numpy numba</code>
-(or <code>{flavour.library} deploy -f {e(spec.name)}.fmu</code>).
+(or <code>{flavour.library} deploy -f {e(spec.name)}.fmu</code>; Windows: python.org's Python,
+then <code>py -m pip install numpy numba</code>).
 The FMU carries the dablib-fmi {e(__version__)} model sources it was built from: no
 dablib-fmi install and no source checkout are needed. On first use the sources are copied
-once into <code>~/.cache/dablib-fmi/models/</code> (<code>$XDG_CACHE_HOME</code> if set), so
+once into <code>~/.cache/dablib-fmi/models/</code> (<code>$XDG_CACHE_HOME</code> if set;
+Windows: <code>%LOCALAPPDATA%\\dablib-fmi\\models\\</code>), so
 that numba's compiled kernels are reused from the second instantiation on. Native (C/C++)
 hosts load libpython themselves (see docs/fmu.md of dablib-fmi; <code>DABLIB_FMI_LIBPYTHON</code>
 overrides it). Linux x86-64. Parameter errors are reported at {fmi}ExitInitializationMode with
