@@ -204,6 +204,39 @@ def test_without_numba_on_windows_the_warning_names_python_exe(winpy, fmu_dist, 
     assert "install it with `C:\\py311\\python.exe -m pip install numba`" in warnings[0]
 
 
+# ---- the user cache on Windows ----
+def test_concurrent_first_uses_on_windows_copy_once(winpy, fmu_dist, tmp_path):
+    """Four Windows processes make the first use of one FMU at the same instant: the
+    msvcrt.locking lock lets one copy the model into %LOCALAPPDATA%\\dablib-fmi\\models, the
+    others find it complete; every one gets the same folder, whose digest is the FMU's."""
+    with zipfile.ZipFile(fmu_dist / "DGen.fmu") as zf:
+        zf.extractall(tmp_path / "fmu")
+    res = tmp_path / "fmu" / "resources"
+    digest = json.loads((res / "dablib_fmi_build.json").read_text())["digest"]
+    local = tmp_path / "Local ä%"
+    code = ("import os, sys, time; os.environ['LOCALAPPDATA'] = sys.argv[4]; "
+            "sys.path.insert(0, sys.argv[1]); import dablib_fmi_boot as b; "
+            "time.sleep(max(0.0, float(sys.argv[3]) - time.time())); "
+            f"print(b._materialize(sys.argv[2], {digest!r}))")
+    start = f"{time.time() + 15.0}"  # after every wine process has started
+    procs = [subprocess.Popen(["wine", wine.PYTHON, "-c", code, wine.winpath(res),
+                               wine.winpath(res / f"_dablib_fmi_{digest}"), start,
+                               wine.winpath(local)], env=wine.wine_env(),
+                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, encoding="utf-8")
+             for _ in range(4)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0] * 4, outs
+    models = local / "dablib-fmi" / "models"
+    target = models / digest / f"_dablib_fmi_{digest}"
+    assert {o.strip() for o, _ in outs} == {wine.winpath(target)}, outs
+    assert sorted(p.name for p in models.iterdir()) == [digest, f"{digest}.lock"]
+    assert (models / digest / "COMPLETE").read_text().strip() == digest
+    from test_fmu_portable import _digest
+
+    assert _digest(target) == digest
+
+
 # ---- what a colleague on Windows does ----
 def test_a_windows_colleague_runs_the_fmus(winpy, fmu_dist, fmi3_dist, tmp_path):
     """ACT.fmu and DGen.fmu, FMI 2.0 and 3.0, copied into a folder with a space, '%' and 'ä',
