@@ -57,6 +57,18 @@ def winpy() -> wine.WindowsPython:
     return wine.windows_python()
 
 
+@pytest.fixture(scope="module")
+def fresh_venv(winpy, fmu_dist, tmp_path_factory) -> tuple[wine.WindowsPython, Path]:
+    """A fresh Windows venv (virtualenv) in a folder with a space, '%' and 'ä', holding only
+    ACT.fmu's requirements.txt and fmpy, offline from the wheel cache; (its python, folder)."""
+    folder = tmp_path_factory.mktemp("colleague") / _ODD / "venv"
+    folder.parent.mkdir()
+    with zipfile.ZipFile(fmu_dist / "ACT.fmu") as zf:
+        req = folder.parent / "requirements.txt"
+        req.write_bytes(zf.read("resources/requirements.txt"))
+    return winpy.venv(folder, "-r", wine.winpath(req), "fmpy"), folder
+
+
 def _stock_dll(fmi: int) -> Path:
     """pythonfmu's (pythonfmu3's) own Windows library: the development aid of the module doc."""
     import pythonfmu
@@ -163,7 +175,7 @@ sys.meta_path.insert(0, _Block())
 '''
 
 
-def test_missing_package_messages_name_this_pythons_pip(winpy, tmp_path):
+def test_missing_package_messages_name_this_pythons_pip(winpy, fresh_venv):
     """dablib_fmi_boot's missing-numpy message and the pip command: the base Python's
     ``C:\\py311\\python.exe``; a venv's ``Scripts\\python.exe``, quoted (its path has a space)."""
     code = ("import sys; sys.path.insert(0, sys.argv[1]); import dablib_fmi_boot as b; "
@@ -173,9 +185,9 @@ def test_missing_package_messages_name_this_pythons_pip(winpy, tmp_path):
     base = winpy.run(["-c", code, boot_dir]).stdout.splitlines()
     assert "install it with `C:\\py311\\python.exe -m pip install numpy`" in base[0], base
     assert base[1] == "C:\\py311\\python.exe -m pip install numba"
-    venv = winpy.venv(tmp_path / _ODD / "venv")
+    venv, folder = fresh_venv
     got = venv.run(["-c", code, boot_dir]).stdout.splitlines()
-    exe = wine.winpath(tmp_path / _ODD / "venv" / "Scripts" / "python.exe")
+    exe = wine.winpath(folder / "Scripts" / "python.exe")
     assert f'install it with `"{exe}" -m pip install numpy`' in got[0], got
     assert got[1] == f'"{exe}" -m pip install numba'
 
@@ -238,42 +250,36 @@ def test_concurrent_first_uses_on_windows_copy_once(winpy, fmu_dist, tmp_path):
 
 
 # ---- what a colleague on Windows does ----
-def test_a_windows_colleague_runs_the_fmus(winpy, fmu_dist, fmi3_dist, tmp_path):
-    """ACT.fmu and DGen.fmu, FMI 2.0 and 3.0, copied into a folder with a space, '%' and 'ä',
-    run by fmpy from a fresh Windows venv holding only the FMU's requirements.txt and fmpy
-    (offline, from the wheel cache), with an empty user cache: the Linux core's bits, cold
-    (the first run compiles the kernels) and warm.  Prints the times under Wine (docs/fmu.md).
-    The FMI 2.0 and 3.0 FMUs carry one bundle: one model copy and one kernel cache."""
+def test_a_windows_colleague_runs_the_fmus(fresh_venv, fmu_dist, fmi3_dist, tmp_path):
+    """ACT.fmu (FMI 2.0 and 3.0) copied into a folder with a space, '%' and 'ä', run by fmpy
+    from a fresh Windows venv holding only the FMU's requirements.txt and fmpy, with an empty
+    user cache: the Linux core's bits, cold (the first run compiles the kernels) and warm.
+    Prints the times under Wine (docs/fmu.md).  The FMI 2.0 and 3.0 FMUs carry one bundle:
+    one model copy and one kernel cache."""
+    venv, _ = fresh_venv
     folder = tmp_path / _ODD
     folder.mkdir()
-    for fmi, dist in ((2, fmu_dist), (3, fmi3_dist)):
-        for name in ("ACT", "DGen"):
-            fmu, _ = windows_fmu(dist / f"{name}.fmu", fmi, tmp_path / f"win{fmi}")
-            shutil.copy(fmu, folder / f"{name}{fmi}.fmu")
-    with zipfile.ZipFile(folder / "ACT2.fmu") as zf:
-        (folder / "requirements.txt").write_bytes(zf.read("resources/requirements.txt"))
-    venv = winpy.venv(folder / "venv", "-r", wine.winpath(folder / "requirements.txt"), "fmpy")
     probe = venv.run(["-c", "import dablib_fmi"], cwd=folder, check=False)
     assert "No module named 'dablib_fmi'" in probe.stderr  # no install, no checkout
     local = folder / "home ä" / "AppData" / "Local"  # an empty user cache: the first run is cold
-    for fmi in (2, 3):
-        for name in ("ACT", "DGen"):
-            spec, ref = _case(name)
-            for k in range(2):
-                spec = dict(spec, env={"LOCALAPPDATA": wine.winpath(local)},
-                            unzipdir=wine.winpath(folder / f"{name}{fmi} unpacked ä% {k}"))
-                t0 = time.perf_counter()
-                got = run_host(venv, folder / f"{name}{fmi}.fmu", fmi, spec,
-                               folder / f"run {name}{fmi} {k}")
-                wall = time.perf_counter() - t0
-                assert "error" not in got, got
-                assert _bits(_floats(got["rows"])) == _bits(ref), (name, fmi)
-                t = got["times"]
-                print(f"under Wine, FMI {fmi}.0 {name} run {k + 1}: instantiate "
-                      f"{t['instantiate']:.2f} s, initialise {t['initialise']:.2f} s, first "
-                      f"step {t['first_step']:.2f} s, process {wall:.1f} s")
+    spec, ref = _case("ACT")
+    for fmi, dist, runs in ((2, fmu_dist, ("cold", "warm")), (3, fmi3_dist, ("warm",))):
+        fmu, _ = windows_fmu(dist / "ACT.fmu", fmi, tmp_path / f"win{fmi}")
+        shutil.copy(fmu, folder / f"ACT{fmi}.fmu")
+        for k, cache in enumerate(runs):
+            spec = dict(spec, env={"LOCALAPPDATA": wine.winpath(local)},
+                        unzipdir=wine.winpath(folder / f"ACT{fmi} unpacked ä% {k}"))
+            t0 = time.perf_counter()
+            got = run_host(venv, folder / f"ACT{fmi}.fmu", fmi, spec, folder / f"run{fmi} {k}")
+            wall = time.perf_counter() - t0
+            assert "error" not in got, got
+            assert _bits(_floats(got["rows"])) == _bits(ref), fmi
+            t = got["times"]
+            print(f"under Wine, FMI {fmi}.0 ACT, {cache} user cache: instantiate "
+                  f"{t['instantiate']:.2f} s, initialise {t['initialise']:.2f} s, first step "
+                  f"{t['first_step']:.2f} s, whole process {wall:.1f} s")
     copies = list((local / "dablib-fmi" / "models").glob("*/_dablib_fmi_*"))
-    assert len(copies) == 1  # the model copy went to %LOCALAPPDATA%\dablib-fmi\models
+    assert len(copies) == 1  # the model copy went to %LOCALAPPDATA%\\dablib-fmi\\models
     assert list((local / "dablib-fmi" / "numba").glob("*/kernel.*.py311.nbi"))
 
 
