@@ -15,16 +15,7 @@
  * HOST_STRICT=1 fails on any status other than fmi3OK, as Reference-FMUs' fmusim does
  * (otherwise fmi3Warning passes); HOST_FREE_TWICE=1 calls fmi3FreeInstance twice at the end.
  */
-#ifdef _WIN32
-#include "fmi_host_win.h" /* the Windows build (issue 18) */
-#else
-#include <dlfcn.h>
-#define HOST_FMI2_PLATFORM "linux64"
-#define HOST_FMI3_PLATFORM "x86_64-linux"
-#define HOST_LIB_EXT ".so"
-#define HOST_SEP '/'
-#define HOST_ARGS(argc, argv) ((void)0)
-#endif
+#include "host_platform.h" /* dlopen or LoadLibraryExW */
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -67,13 +58,12 @@ static void read_token(const char *dir, char *out, size_t n)
 
 int main(int argc, char **argv)
 {
-    HOST_ARGS(argc, argv);
     if (argc < 5) { fprintf(stderr, "usage: %s DIR ID N VR_OUT [VR_INT32 VALUE]\n", argv[0]); return 2; }
+    argv = host_argv(argc, argv);
     char path[8300], abs[8192], resources[8300], token[256];
     const char *dir = realpath(argv[1], abs) ? abs : argv[1];
-    snprintf(path, sizeof path, "%s/binaries/" HOST_FMI3_PLATFORM "/%s" HOST_LIB_EXT, dir,
-             argv[2]);
-    snprintf(resources, sizeof resources, "%s%cresources%c", dir, HOST_SEP, HOST_SEP);
+    snprintf(path, sizeof path, "%s/binaries/" HOST_BIN3 "/%s" HOST_EXT, dir, argv[2]);
+    snprintf(resources, sizeof resources, "%s/resources/", dir);
     read_token(dir, token, sizeof token);
     if (getenv("FMI3_HOST_TOKEN")) snprintf(token, sizeof token, "%s", getenv("FMI3_HOST_TOKEN"));
     const char *strict = getenv("HOST_STRICT");
