@@ -19,9 +19,11 @@
 from __future__ import annotations
 
 import ctypes
+import functools
 import importlib
 import importlib.util
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -34,7 +36,16 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("DABLIB_SHARED_DATA", REPO.parent / "shared" / "data"))
 
-# ---- optional packages ----------------------------------------------------------------------
+# ---- optional dependencies ------------------------------------------------------------------
+#: system libraries that optional packages load on import (top-level module -> soname)
+NATIVE = {"ecospy": "libtbb.so.12"}
+#: Debian packages that provide them (for the skip message)
+_APT = {"libtbb.so.12": "libtbb12"}
+#: modules whose distribution has another name
+_DIST = {"distributed": "dask", "xdist": "pytest-xdist", "yaml": "pyyaml"}
+_SONAME = re.compile(r"(lib[\w+.-]*?\.so(?:\.\d+)*): cannot open shared object file")
+
+
 def installed(module: str) -> bool:
     """True if ``module`` is installed (found on the path), whether or not it imports."""
     if module in sys.modules:
@@ -45,21 +56,90 @@ def installed(module: str) -> bool:
         return False
 
 
-def require(module: str, *, native: str | None = None) -> ModuleType:
-    """Import the optional package ``module`` or skip the calling test, naming it.
+@functools.cache
+def loadable(soname: str) -> bool:
+    """True if the system library ``soname`` (e.g. ``"libtbb.so.12"``) can be loaded."""
+    try:
+        ctypes.CDLL(soname)
+    except OSError:
+        return False
+    return True
 
-    Skips only when the package is not installed, or when ``native`` (a shared library the
-    package loads, e.g. ``"libtbb.so.12"``) is not on the system.  Any other exception on
-    import propagates: a broken install fails.
-    """
+
+@functools.cache
+def _extras_of(module: str) -> tuple[str, ...]:
+    """The extras of pyproject.toml (as installed) that bring ``module``, e.g. ("test",)."""
+    from importlib.metadata import PackageNotFoundError, metadata
+
+    from packaging.requirements import Requirement  # a dependency of pytest
+
+    try:
+        reqs = metadata("dablib-fmi").get_all("Requires-Dist") or []
+    except PackageNotFoundError:
+        return ()
+    top = module.split(".")[0]
+    dist = _DIST.get(top, top).replace("_", "-").lower()
+    found = []
+    for text in reqs:
+        req = Requirement(text)
+        extra = re.search(r"extra == \"([\w-]+)\"", str(req.marker or ""))
+        if extra and req.name.replace("_", "-").lower() == dist:
+            found.append(extra.group(1))
+    return tuple(found)
+
+
+def missing(module: str, native: str | None = None) -> str | None:
+    """Why the optional dependency ``module`` cannot be used here, naming what is missing (the
+    package, or the system library ``native`` it loads; :data:`NATIVE` lists the known ones),
+    or None when it is there.  Imports nothing."""
     if not installed(module):
-        pytest.skip(f"optional package {module!r} is not installed")
-    if native is not None:
-        try:
-            ctypes.CDLL(native)
-        except OSError:
-            pytest.skip(f"{module!r} needs the system library {native}, which is not installed")
-    return importlib.import_module(module)
+        extras = _extras_of(module)
+        hint = f" (extra {', '.join(extras)})" if extras else ""
+        return f"optional package {module!r} is not installed{hint}"
+    lib = native or NATIVE.get(module.split(".")[0])
+    if lib is not None and not loadable(lib):
+        apt = f" (Debian: apt-get install {_APT[lib]})" if lib in _APT else ""
+        return f"{module!r} needs the system library {lib}, which is not installed{apt}"
+    return None
+
+
+def require(module: str, *, native: str | None = None) -> ModuleType:
+    """Import the optional dependency ``module`` or skip, naming what is missing.
+
+    Works at module level (the whole module skips), in fixtures and in tests.  Skips only when
+    the package is not installed or a system library it loads is not on the system
+    (``native``, :data:`NATIVE`, or an import that fails with "lib….so: cannot open shared
+    object file").  Any other exception on import propagates: a broken install fails.
+    """
+    why = missing(module, native)
+    if why is not None:
+        pytest.skip(why, allow_module_level=True)
+    try:
+        return importlib.import_module(module)
+    except (ImportError, OSError) as exc:
+        lib = _SONAME.search(str(exc))
+        if lib is None or loadable(lib.group(1)):
+            raise
+        pytest.skip(f"{module!r} needs the system library {lib.group(1)}, which is not "
+                    "installed", allow_module_level=True)
+
+
+def require_tool(name: str) -> str:
+    """The path of the program ``name`` on PATH, or skip naming it."""
+    path = shutil.which(name)
+    if path is None:
+        pytest.skip(f"the program {name!r} is not on PATH", allow_module_level=True)
+    return path
+
+
+def pytest_runtest_setup(item) -> None:
+    """``@pytest.mark.requires("pyarrow", ...)``: skip, naming what is missing, unless every
+    optional dependency named is there (:func:`missing`)."""
+    for mark in item.iter_markers("requires"):
+        for module in mark.args:
+            why = missing(module)
+            if why is not None:
+                pytest.skip(why)
 
 
 @pytest.fixture()

@@ -11,6 +11,8 @@ import ast
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "dablib_fmi"
 
@@ -43,6 +45,7 @@ def test_wheel_lists_every_subpackage_and_fmu_src():
     assert "*.c" in conf["package-data"]["dablib_fmi_fmu_src"]
 
 
+@pytest.mark.requires("pythonfmu")
 def test_the_bundled_parts_import_alone(tmp_path):
     """The files an FMU carries import under a private name with no other dablib_fmi."""
     import subprocess

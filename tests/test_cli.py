@@ -60,6 +60,7 @@ def test_console_script_argparse_errors_exit_2(tmp_path):
     assert r.returncode == 2 and "--mode" in r.stderr
 
 
+@pytest.mark.requires("matplotlib")
 def test_plot_writes_png(tmp_path):
     csv = tmp_path / "run.csv"
     assert main(["dgen", "--fault", "none", "--mode", "abrupt-small", "--t-stop", "5",

@@ -14,7 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
+from conftest import require
 
 FMU_SRC = Path(__file__).resolve().parent.parent / "fmu_src"
 NOTICE = "compiling the model kernel, first use on this machine"
@@ -34,7 +34,7 @@ print(json.dumps(dict(cached=not kernel_cache_cold(),
 
 
 def _construct(**env: str) -> dict:
-    pytest.importorskip("pythonfmu")
+    require("pythonfmu")
     out = subprocess.run([sys.executable, "-c", _CHILD.format(src=str(FMU_SRC))],
                          env=dict(os.environ, **env), capture_output=True, text=True,
                          check=True, timeout=120)
@@ -43,7 +43,7 @@ def _construct(**env: str) -> dict:
 
 def test_empty_cache_logs_the_compile_notice(tmp_path):
     """An empty NUMBA_CACHE_DIR: ACT (kernel) says it compiles, Tank (no kernel) does not."""
-    pytest.importorskip("numba")
+    require("numba")
     got = _construct(NUMBA_CACHE_DIR=str(tmp_path), DABLIB_FMI_JIT="1")
     assert got["cached"] is False
     notes = [m for m in got["act"] if NOTICE in m]
@@ -56,7 +56,7 @@ def test_empty_cache_logs_the_compile_notice(tmp_path):
 
 def test_filled_cache_and_interpreted_path_log_nothing(tmp_path):
     """After one compiled call the index files exist (no notice); interpreted, no notice."""
-    pytest.importorskip("numba")
+    require("numba")
     env = dict(NUMBA_CACHE_DIR=str(tmp_path), DABLIB_FMI_JIT="1")
     code = ("from dablib_fmi import dgen; from dablib_fmi.model import kernel_cache_cold as c;"
             "assert c(); dgen(1, 'abrupt-large', t_stop=1.0); assert not c()")
@@ -84,7 +84,7 @@ def test_fmu_shows_the_notice_with_logging_off(fmus, tmp_path):
     """Through ACT.fmu (its shim), debug logging off, a cold cache: the host's logger gets the
     notice as fmi2Warning (1) and the call that delivers it, the first after fmi2Instantiate,
     returns fmi2Warning (FMI 2.0 §2.1.3).  Nothing is compiled (no initialisation)."""
-    pytest.importorskip("numba")
+    require("numba")
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cold"), DABLIB_FMI_JIT="1")
     out = subprocess.run([sys.executable, "-c", _FMU_CHILD, str(fmus["ACT"])], env=env,
                          capture_output=True, text=True, check=True, timeout=300)

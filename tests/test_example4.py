@@ -159,6 +159,7 @@ def test_bad_arguments(kwargs, message):
         run_example4(**kwargs)
 
 
+@pytest.mark.requires("matplotlib")
 def test_example_script_fast(tmp_path, capsys):
     spec = importlib.util.spec_from_file_location("_ex4", ROOT / "examples/example4_plant.py")
     mod = importlib.util.module_from_spec(spec)
@@ -365,6 +366,7 @@ def test_missing_fmu_file_is_named(dist, tmp_path):
         write_example4_ssp(tmp_path / "Example4.ssp", tmp_path)
 
 
+@pytest.mark.requires("fmpy")
 def test_missing_ssp_file_is_named(tmp_path):
     with pytest.raises(SspError, match=r"nowhere\.ssp does not exist"):
         run_fmpy(tmp_path / "nowhere.ssp", 1.0)

@@ -69,6 +69,7 @@ def test_example_is_documented_script(name):
 # --------------------------------------------------------------------------------------------
 
 
+@pytest.mark.requires("matplotlib")
 def test_example1(tmp_path, capsys):
     rc, out = run("example1_act", tmp_path, capsys, "--data", str(DATA))
     assert rc == 0
@@ -90,6 +91,7 @@ def test_example1(tmp_path, capsys):
     assert value(out, "mean F' 8-14.9 s", 1) == 0.62  # the figure value, printed beside it
 
 
+@pytest.mark.requires("matplotlib")
 def test_example1_without_recorded_run(tmp_path, capsys):
     rc, out = run("example1_act", tmp_path, capsys, "--data", str(tmp_path / "missing"))
     assert rc == 0
@@ -115,6 +117,7 @@ def _ex2_rows(out: str) -> dict[str, str]:
     return rows
 
 
+@pytest.mark.requires("matplotlib")
 def test_example2_fast(tmp_path, capsys):
     rc, out = run("example2_validation", tmp_path, capsys, "--data", str(DATA))
     assert rc == 0
@@ -133,6 +136,7 @@ def test_example2_fast(tmp_path, capsys):
     assert is_png(tmp_path / "example2_validation.png")
 
 
+@pytest.mark.requires("matplotlib")
 def test_example2_full_hour_baselines(tmp_path, capsys):
     """The full hour: the naive baselines of examples.md §2 / data README come out as stated."""
     rc = load("example2_validation").main(["--data", str(DATA), "--out", str(tmp_path)])
@@ -161,6 +165,7 @@ def test_example2_missing_data(tmp_path):
 # --------------------------------------------------------------------------------------------
 
 
+@pytest.mark.requires("matplotlib")
 def test_example3_fast(tmp_path, capsys):
     rc, out = run("example3_dgen", tmp_path, capsys)
     assert rc == 0
@@ -197,6 +202,7 @@ FIG33 = {"t_dt": 25, "t_drt": 20, "r_fd": 0.1989, "r_td": 0.6984, "fs_d": 1, "t_
          "t_irt": -1, "r_fi": 0, "r_ti": 0.09786, "r_mi": 0.1993, "fs_i": 0.804, "dacc": 0.25}
 
 
+@pytest.mark.requires("matplotlib")
 def test_example5(tmp_path, capsys):
     rc, out = run("example5_picalc", tmp_path, capsys)
     assert rc == 0

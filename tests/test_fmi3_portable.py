@@ -22,11 +22,11 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from conftest import native_host, require
 
-fmpy = pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu3")
+fmpy = require("fmpy")
+require("pythonfmu3")
 
-from conftest import native_host  # noqa: E402
 from test_fmu import PARAMS, _bits, _outs, _reference  # noqa: E402
 from test_fmu_native import _libpython, _unpack  # noqa: E402
 from test_fmu_portable import (  # noqa: E402

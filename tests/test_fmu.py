@@ -568,8 +568,9 @@ def test_native_host_without_python(fmus, tmp_path):
 
 # ---- third-party importers ----
 def _require_importer(module: str) -> None:
-    """libcosimpy / ecospy (test extra); ecospy also needs Debian's libtbb12 (.ci/run)."""
-    require(module, native="libtbb.so.12" if module == "ecospy" else None)
+    """libcosimpy / ecospy (importers extra); ecospy also needs Debian's libtbb12 (conftest
+    NATIVE; .ci/run installs both where it can)."""
+    require(module)
 
 
 def _fmpy_reference(path: Path, t_stop: float = 20.0) -> np.ndarray:

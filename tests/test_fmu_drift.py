@@ -78,6 +78,7 @@ def _load_like_pythonfmu(stub: Path) -> tuple[dict, list[dict]]:
 
 @pytest.mark.parametrize("stub", STUBS, ids=[s.stem for s in STUBS])
 @pytest.mark.parametrize("boot_kind", ["bind_slave", "older boot"])
+@pytest.mark.requires("pythonfmu")
 def test_slave_text_defines_no_class_in_its_namespace(stub, boot_kind, monkeypatch):
     """pythonfmu's loader keeps every class in the locals of its re-run: there must be none.
 

@@ -23,11 +23,11 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from conftest import native_host, require
 
-fmpy = pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu")
+fmpy = require("fmpy")
+require("pythonfmu")
 
-from conftest import native_host  # noqa: E402
 from fmpy import read_model_description  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import native_host, require
 
-pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu")
+require("fmpy")
+require("pythonfmu")
 
-from conftest import native_host  # noqa: E402
 from test_fmu import PARAMS, Runner, _bits, _inputs, _outs, _reference  # noqa: E402
 
 from dablib_fmi import dgen  # noqa: E402

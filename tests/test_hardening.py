@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require
 
 from dablib_fmi import Engine, FaultSchedule, Inputs, act, dgen
 from dablib_fmi.sim.engine import channel_seeds
@@ -103,6 +104,7 @@ def test_cli_benchmark_refuses_seeds(tmp_path, args, message):
 
 
 @pytest.mark.parametrize("seed", [2**31, 2**63, -1, "7", 1.5, True])
+@pytest.mark.requires("pyarrow", "jsonschema")
 def test_scenario_file_refuses_seeds(tmp_path, seed):
     _scenario_file(tmp_path, noise_seed=seed)
     for cmd in (["hidden", "--scenarios", "scen.json", "--out", "h"],
@@ -110,6 +112,7 @@ def test_scenario_file_refuses_seeds(tmp_path, seed):
         refused(tmp_path, cmd, f"noise_seed: {SEED_RANGE}")
 
 
+@pytest.mark.requires("pythonfmu")
 def test_fmu_variable_table_declares_the_seed_range():
     from dablib_fmi.fmi.build import model_description
     from dablib_fmi.fmi.variables import FMUS
@@ -125,7 +128,7 @@ def test_fmu_variable_table_declares_the_seed_range():
 # ---- the FMU engine: DGen.fmu built once for this module ----
 @pytest.fixture(scope="module")
 def dgen_fmu(tmp_path_factory) -> Path:
-    pytest.importorskip("fmpy")
+    require("fmpy")
     from dablib_fmi.fmi.build import build_all
 
     (path,) = build_all(tmp_path_factory.mktemp("fmu"), ("DGen",))
@@ -234,6 +237,7 @@ def test_cli_benchmark_sizes_leave_no_manifest(tmp_path, args, message, engine):
     (2**64, "<= 1e+06 s"),
     (2.5, "scenario 's1': t_stop = 2.5 s is not a whole number of output intervals"),
 ])
+@pytest.mark.requires("pyarrow", "jsonschema")
 def test_cli_hidden_sizes_leave_no_manifest_and_no_key(tmp_path, t_stop, message):
     _scenario_file(tmp_path, t_stop=t_stop)
     refused(tmp_path, ["hidden", "--scenarios", "scen.json", "--out", "h"], message)
@@ -288,6 +292,7 @@ def one_error_line(err: str) -> str:
     return lines[0]
 
 
+@pytest.mark.requires("pyarrow", "jsonschema")
 def test_out_is_a_directory(tmp_path):
     (tmp_path / "x.csv").mkdir()
     refused(tmp_path, ["dgen", "--fault", "1", "--mode", "abrupt-large", "--t-stop", "5",
@@ -302,6 +307,7 @@ def test_out_is_a_directory(tmp_path):
             "--key 'k.json' is a directory")
 
 
+@pytest.mark.requires("pyarrow", "jsonschema")
 def test_read_only_file_system(tmp_path):
     scen = _scenario_file(tmp_path)
     res = in_tmpfs(tmp_path, "ro,size=64k", [
@@ -348,6 +354,7 @@ def test_full_disk_benchmark_leaves_a_resumable_set(tmp_path):
     assert r["files"] == ["set/manifest.json"]  # the commit log, no .part file
 
 
+@pytest.mark.requires("jsonschema")
 def test_enospc_in_process_names_the_target(tmp_path, monkeypatch, capsys):
     """os.write-level ENOSPC (monkeypatched) while a run file is committed."""
     import errno
@@ -470,6 +477,7 @@ def _free_port() -> int:
     ("tcp://127.0.0.1:{port}", "--scheduler: cannot connect to the Dask scheduler at "
                                "tcp://127.0.0.1:{port}: Connection refused"),
 ])
+@pytest.mark.requires("pyarrow", "jsonschema")
 def test_cli_scheduler_refused_before_any_file(tmp_path, address, message):
     port = _free_port()
     _scenario_file(tmp_path)
@@ -481,7 +489,7 @@ def test_cli_scheduler_refused_before_any_file(tmp_path, address, message):
 
 def test_scheduler_lost_mid_run_exits_2_and_resumes(tmp_path):
     """A real scheduler and worker; the scheduler is killed once the first run is committed."""
-    pytest.importorskip("distributed")
+    require("distributed")
     import os
     import signal
     import time

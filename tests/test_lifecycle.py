@@ -17,6 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from conftest import require
 
 from dablib_fmi import lifecycle
 from dablib_fmi.workbench.manifest import load_manifest
@@ -119,6 +120,7 @@ def _running_workers(proc: subprocess.Popen, n: int):
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["KILL", "TERM"])
+@pytest.mark.requires("pyarrow")
 def test_benchmark_jobs2_killed_leaves_no_orphans(cli, tmp_path, sig):
     out = tmp_path / "set"
     proc = cli.start("benchmark", "--out", str(out), "--jobs", "2", *LONG)
@@ -179,8 +181,8 @@ def test_sigkill_during_dgen_csv_write_part_swept_by_next_write(cli, tmp_path):
 
 
 def _fmu_available() -> None:
-    pytest.importorskip("fmpy")
-    pytest.importorskip("pythonfmu")
+    require("fmpy")
+    require("pythonfmu")
     try:
         from dablib_fmi.fmi.host import default_fmu
 
@@ -242,6 +244,7 @@ def test_stale_fmu_folders_of_dead_pids_only_are_swept(tmp_path):
         f"dablib_fmi_fmu_{os.getpid()}_x2", "dablib_fmi_fmu_other"]
 
 
+@pytest.mark.requires("pyarrow")
 def test_second_writer_on_the_same_out_exits_2_naming_the_holder(cli, tmp_path):
     out = tmp_path / "set"
     a = cli.start("benchmark", "--out", str(out), "--jobs", "1", *LONG)

@@ -12,10 +12,14 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
+from conftest import require
 
-from dablib_fmi import parsers as P
+require("hypothesis")
+
+from hypothesis import assume, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from dablib_fmi import parsers as P  # noqa: E402
 
 settings.register_profile("dablib", max_examples=300, deadline=None)
 settings.load_profile("dablib")

@@ -16,18 +16,26 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
-from test_workbench import EX_IV, example_iv, write_csv
+from conftest import require
 
-from dablib_fmi.cli import main
-from dablib_fmi.workbench import schemas
-from dablib_fmi.workbench.hidden import key_schedules, load_answer_key, parse_scenarios
-from dablib_fmi.workbench.manifest import iter_run_files, load_manifest
-from dablib_fmi.workbench.scoring import read_decisions
+require("hypothesis")
+require("jsonschema")
+pa = require("pyarrow")
 
-pa = pytest.importorskip("pyarrow")
 import pyarrow.parquet as pq  # noqa: E402
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from test_workbench import EX_IV, example_iv, write_csv  # noqa: E402
+
+from dablib_fmi.cli import main  # noqa: E402
+from dablib_fmi.workbench import schemas  # noqa: E402
+from dablib_fmi.workbench.hidden import (  # noqa: E402
+    key_schedules,
+    load_answer_key,
+    parse_scenarios,
+)
+from dablib_fmi.workbench.manifest import iter_run_files, load_manifest  # noqa: E402
+from dablib_fmi.workbench.scoring import read_decisions  # noqa: E402
 
 SMALL = ["--faults", "13", "--modes", "incipient", "--t-stop", "10", "--engine", "core",
          "--jobs", "1", "--no-progress"]

@@ -349,6 +349,7 @@ def test_hidden_data_without_labels_and_separate_key(tmp_path, capsys):
     assert res["moments"]["t_dm"] == 706.0  # t_from + t_dt, last leading edge (f18 + 5 s)
 
 
+@pytest.mark.requires("jsonschema")
 def test_hidden_json_scenario_file(tmp_path):
     sc = tmp_path / "s.json"
     sc.write_text(json.dumps({"scenario": [{"name": "a", "t_stop": 50, "noise_seed": 4,
@@ -413,6 +414,7 @@ def check(got: dict, expected: dict) -> None:
 K, T01, FS_EXV = EXV_K, EXV_T, EXV_FS  # the grid and fault strength of PI-spec §6.1 (conftest.py)
 
 
+@pytest.mark.requires("jsonschema")
 def test_score_example_i(tmp_path):
     from dablib_fmi.workbench.picalc import example_v_signals
 
@@ -426,6 +428,7 @@ def test_score_example_i(tmp_path):
                 "fs_i": 0.804, "dacc": 0.25})
 
 
+@pytest.mark.requires("jsonschema")
 def test_score_examples_ii_and_iii(tmp_path):
     d = pulse(30, 70)
     got = score_files(tmp_path, T01, FS_EXV, decisions_for(T01, d, pid=d), "--t-on", "0",
@@ -462,6 +465,7 @@ EX_IV = {"t_dt": 29, "t_drt": -1, "r_fd": 0.0332779, "r_td": 0.951505, "fs_d": 0
          "fs_i": 0.5, "dacc": 1}
 
 
+@pytest.mark.requires("jsonschema")
 def test_score_example_iv_step_i(tmp_path, capsys):
     t, fs, dec = example_iv()
     got = score_files(tmp_path, t, fs, dec, "--fault", "16", "--mode", "abrupt-medium")
@@ -498,6 +502,7 @@ EDGE = [  # PI-spec §6.6: (fs, dd, extra decisions, t_on, expected)
 
 
 @pytest.mark.parametrize("case", EDGE, ids=[c[0] for c in EDGE])
+@pytest.mark.requires("jsonschema")
 def test_score_edge_cases(tmp_path, case):
     name, fs, dd, extra, t_on, expected = case
     k = np.arange(21)
@@ -624,6 +629,7 @@ BAD_SCENARIOS = [
 
 @pytest.mark.parametrize("text, suffix, message", BAD_SCENARIOS,
                          ids=[m for _, _, m in BAD_SCENARIOS])
+@pytest.mark.requires("jsonschema")
 def test_bad_scenario_files(tmp_path, capsys, text, suffix, message):
     sc = tmp_path / f"scen{suffix}"
     sc.write_text(text)
@@ -636,6 +642,7 @@ def test_bad_scenario_files(tmp_path, capsys, text, suffix, message):
     assert sorted(tmp_path.iterdir()) == before
 
 
+@pytest.mark.requires("jsonschema")
 def test_hidden_refuses_key_inside_data_dir_and_engine_fmu_for_custom(tmp_path, capsys):
     sc = tmp_path / "s.toml"
     sc.write_text(TOML)
@@ -673,6 +680,7 @@ def _bad_decisions(tmp_path: Path):
     return t, fs, cases
 
 
+@pytest.mark.requires("jsonschema")
 def test_bad_decision_files(tmp_path, capsys):
     t, fs, cases = _bad_decisions(tmp_path)
     run = tmp_path / "run.csv"

@@ -81,8 +81,10 @@ FMU_SRC = _find_fmu_src()
 #: trailing ``/`` takes every module below the folder).
 BUNDLE = ("__init__.py", "version.py", "parsers.py", "model/", "sim/", "fmi/__init__.py",
           "fmi/logic.py", "fmi/slave.py", "fmi/slave3.py", "fmi/plant.py", "fmi/variables.py")
-#: resources/requirements.txt of every FMU: what the host's Python needs (interface.md §2.1).
-REQUIREMENTS = "numpy>=1.24\nnumba>=0.59\n"
+#: resources/requirements.txt of every FMU: what the host's Python needs (interface.md §2.1),
+#: the range tested: the same specifiers as pyproject.toml's dependencies
+#: (tests/test_versions.py checks both and runs the lowest versions admitted).
+REQUIREMENTS = "numpy>=1.26.4\nnumba>=0.68,<0.69\n"
 _PKG_DIR = Path(__file__).resolve().parents[1]
 INNER_LIB = "libpythonfmu-export.so"
 #: DefaultExperiment of every FMU [s].
