@@ -18,6 +18,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 import importlib
@@ -124,12 +125,19 @@ def require(module: str, *, native: str | None = None) -> ModuleType:
                     "installed", allow_module_level=True)
 
 
-def require_tool(name: str) -> str:
-    """The path of the program ``name`` on PATH, or skip naming it."""
+def require_tool(name: str, what: str = "") -> str:
+    """The path of the program ``name`` on PATH (``what`` it is for the message), or skip
+    naming it."""
     path = shutil.which(name)
     if path is None:
-        pytest.skip(f"the program {name!r} is not on PATH", allow_module_level=True)
+        pytest.skip(f"{what + ': ' if what else ''}the program {name!r} is not on PATH",
+                    allow_module_level=True)
     return path
+
+
+def require_cc() -> str:
+    """The C compiler of the FMU build and the test hosts (``$CC``, default ``cc``), or skip."""
+    return require_tool(os.environ.get("CC", "cc"), "no C compiler")
 
 
 def pytest_runtest_setup(item) -> None:
@@ -177,9 +185,7 @@ def native_host(folder: Path, source: str = "fmi2_host.c") -> Path:
     """``folder/<stem>``: the C host tests/data/``source`` (fmi2_host.c or fmi3_host.c) compiled
     with ``$CC`` (default ``cc``), a host that runs an unpacked FMU without any Python of its own.
     Skips the calling test when there is no C compiler."""
-    cc = shutil.which(os.environ.get("CC", "cc"))
-    if cc is None:
-        pytest.skip("no C compiler for the native test host")
+    cc = require_cc()
     exe = folder / Path(source).stem
     subprocess.run([cc, "-O1", "-o", str(exe), str(REPO / "tests" / "data" / source), "-ldl"],
                    check=True)
@@ -234,23 +240,80 @@ def fmu_cache_dir(tmp_path_factory):
         yield path
 
 
+# ---- made once per test run, shared by the pytest-xdist workers -----------------------------
+def run_root(tmp_path_factory) -> Path:
+    """The temporary folder of this test run: shared by every pytest-xdist worker (the parent
+    of the worker's base folder), or the session's base folder without xdist."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+
+@contextlib.contextmanager
+def _file_lock(path: Path):
+    """An exclusive lock on ``path`` between processes (``fcntl.flock``; the tests run on
+    Linux, a stand-in without locking elsewhere, where xdist workers are not used)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    with open(path, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def shared_folder(tmp_path_factory, name: str, make) -> Path:
+    """``run_root/name``, filled by ``make(folder)`` once per test run, also across
+    pytest-xdist workers (a file lock; the recipe of xdist's documentation): the first caller
+    makes it, the others wait and get the same folder.  A failure of ``make`` fails every
+    caller with the same message; a skip is not recorded."""
+    root = run_root(tmp_path_factory)
+    out, ok, failed = root / name, root / f"{name}.ok", root / f"{name}.failed"
+    with _file_lock(root / f"{name}.lock"):
+        if failed.exists():
+            pytest.fail(failed.read_text(), pytrace=False)
+        if not ok.exists():
+            shutil.rmtree(out, ignore_errors=True)
+            out.mkdir()
+            try:
+                make(out)
+            except (Exception, pytest.fail.Exception) as exc:
+                failed.write_text(f"{name}: {getattr(exc, 'msg', None) or repr(exc)}")
+                raise
+            ok.touch()
+    return out
+
+
+def _build(out: Path, *args: str) -> None:
+    """``build_fmu.py *args --out out`` in a subprocess, as a user would; fails with its log."""
+    proc = subprocess.run([sys.executable, str(REPO / "build_fmu.py"), *args, "--out",
+                           str(out)], capture_output=True, text=True, cwd=REPO)
+    if proc.returncode != 0:
+        pytest.fail(f"build_fmu.py {' '.join(args)} failed (exit {proc.returncode}):\n"
+                    f"{proc.stdout}\n{proc.stderr}", pytrace=False)
+
+
 @pytest.fixture(scope="session")
 def fmu_dist(tmp_path_factory, fmu_cache_dir) -> Path:
-    """All FMUs (``build_fmu.py --out DIR``) and Example4.ssp, built once per session.
+    """All FMUs (``build_fmu.py --out DIR``) and Example4.ssp, built once per test run
+    (:func:`shared_folder`: one build for all xdist workers).  Tests only read it.
 
     The same files are placed where the code's first-use build would put them
     (``$DABLIB_FMI_FMU_DIR/<source digest>/``), so that path does not build again.
     """
     require("fmpy")
     require("pythonfmu")
-    out = tmp_path_factory.mktemp("dist")
-    proc = subprocess.run([sys.executable, str(REPO / "build_fmu.py"), "--out", str(out)],
-                          capture_output=True, text=True, cwd=REPO)
-    if proc.returncode != 0:
-        pytest.fail(f"build_fmu.py failed (exit {proc.returncode}):\n{proc.stdout}\n"
-                    f"{proc.stderr}", pytrace=False)
-    if not (out / "Example4.ssp").is_file():
-        pytest.fail(f"build_fmu.py wrote no Example4.ssp:\n{proc.stdout}", pytrace=False)
+    require_cc()
+
+    def make(out: Path) -> None:
+        _build(out)
+        if not (out / "Example4.ssp").is_file():
+            pytest.fail(f"build_fmu.py wrote no Example4.ssp in {out}", pytrace=False)
+
+    out = shared_folder(tmp_path_factory, "dist", make)
     from dablib_fmi.digest import model_digest
 
     cached = fmu_cache_dir / model_digest()
@@ -262,16 +325,44 @@ def fmu_dist(tmp_path_factory, fmu_cache_dir) -> Path:
 
 @pytest.fixture(scope="session")
 def fmi3_dist(tmp_path_factory) -> Path:
-    """The FMI 3.0 FMUs (``build_fmu.py --fmi 3 --out DIR``), built once per session."""
+    """The FMI 3.0 FMUs (``build_fmu.py --fmi 3 --out DIR``), built once per test run."""
     require("pythonfmu3")
     require("fmpy")
-    out = tmp_path_factory.mktemp("fmi3")
-    proc = subprocess.run([sys.executable, str(REPO / "build_fmu.py"), "--fmi", "3", "--out",
-                           str(out)], capture_output=True, text=True, cwd=REPO)
-    if proc.returncode != 0:
-        pytest.fail(f"build_fmu.py --fmi 3 failed:\n{proc.stdout}\n{proc.stderr}",
-                    pytrace=False)
-    return out
+    require_cc()
+    return shared_folder(tmp_path_factory, "fmi3", lambda out: _build(out, "--fmi", "3"))
+
+
+# ---- fresh virtual environments -------------------------------------------------------------
+def installed_versions(*names: str) -> list[str]:
+    """``name==version`` of each distribution as installed here."""
+    from importlib.metadata import version
+
+    return [f"{n}=={version(n)}" for n in names]
+
+
+def make_venv(path: Path, *requirements: str) -> Path:
+    """A new venv at ``path`` with ``requirements`` (pip, from the registry or pip's cache);
+    returns its python."""
+    subprocess.run([sys.executable, "-m", "venv", str(path)], check=True, timeout=300)
+    py = path / "bin" / "python"
+    if requirements:
+        proc = subprocess.run([str(py), "-m", "pip", "install", "-q", *requirements],
+                              capture_output=True, text=True, timeout=1200, cwd=path)
+        if proc.returncode != 0:
+            pytest.fail(f"pip install {' '.join(requirements)} failed:\n{proc.stdout}"
+                        f"{proc.stderr}", pytrace=False)
+    return py
+
+
+@pytest.fixture(scope="session")
+def colleague_python(tmp_path_factory) -> Path:
+    """A colleague's fresh venv with only numpy, numba and fmpy (the versions of this
+    environment), made once per test run and shared by the FMI 2.0 and 3.0 tests (they only
+    run it)."""
+    require("fmpy")
+    folder = shared_folder(tmp_path_factory, "colleague", lambda out: make_venv(
+        out / "venv", *installed_versions("numpy", "numba", "fmpy")))
+    return folder / "venv" / "bin" / "python"
 
 
 def pytest_collection_modifyitems(config, items) -> None:

@@ -42,9 +42,7 @@ from test_fmu_portable import (  # noqa: E402
     _env,
     _floats,
     _host,
-    _make_venv,
     _other_version_site,
-    _versions,
 )
 
 from dablib_fmi.sim.engine import DEFAULT_SEEDS  # noqa: E402
@@ -213,10 +211,10 @@ def test_fmi3_no_python_is_a_logged_error_naming_the_variable(fmi3_dist, host3, 
 
 # ---- what a colleague does ----
 @pytest.fixture(scope="module")
-def colleague3_python(tmp_path_factory) -> Path:
-    """A fresh venv with only numpy, numba and fmpy (the versions of this environment)."""
-    return _make_venv(tmp_path_factory.mktemp("colleague3") / "venv",
-                      *_versions("numpy", "numba", "fmpy"))
+def colleague3_python(colleague_python) -> Path:
+    """The colleague's fresh venv with only numpy, numba and fmpy (conftest colleague_python,
+    one per test run, shared with the FMI 2.0 tests)."""
+    return colleague_python
 
 
 @pytest.mark.slow

@@ -39,11 +39,9 @@ UNPACK_DIRS = ["sp ace", "pct%20dir", "pct%dir", "Messungen_ä",
 
 
 @pytest.fixture(scope="module")
-def act(tmp_path_factory) -> Path:
-    """ACT.fmu built from this work tree."""
-    from dablib_fmi.fmi.build import build_all
-
-    return build_all(tmp_path_factory.mktemp("dist"), ("ACT",))[0]
+def act(fmus) -> Path:
+    """ACT.fmu built from this work tree (the session build, conftest fmu_dist)."""
+    return fmus["ACT"]
 
 
 @pytest.fixture(scope="module")
@@ -253,13 +251,11 @@ def test_instance_in_error_says_so_until_reset(host, plain, vr, reference):
     assert rows[4][2] == reference[0].split()[1]
 
 
-def test_plant_fmu_refused_step_changes_nothing(tmp_path):
+def test_plant_fmu_refused_step_changes_nothing(fmus):
     """The Example IV plant FMUs follow the same rule (FMPy as the host)."""
     from fmpy.fmi2 import FMU2Slave
 
-    from dablib_fmi.fmi.build import build_all
-
-    path = build_all(tmp_path, ("Tank",))[0]
+    path = fmus["Tank"]
     md = read_model_description(str(path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     unzip = fmpy.extract(str(path))
@@ -324,14 +320,12 @@ print("survived")
 """
 
 
-def test_fmpy_default_logger_survives_an_ended_fmu_session(act, tmp_path):
+def test_fmpy_default_logger_survives_an_ended_fmu_session(act, fmus):
     """A host crash (segfault in fmi2DoStep): fmpy's native logger proxy keeps one pointer per
     process to the Python logger it wraps; FmuSession once registered its own there, so after
     the session any FMU run with fmpy's default callbacks logged through a freed ctypes
     closure.  Fresh process: an ended session, then Tank.fmu twice with freeLibrary between."""
-    from dablib_fmi.fmi.build import build_all
-
-    tank = build_all(tmp_path, ("Tank",))[0]
+    tank = fmus["Tank"]
     proc = subprocess.run([sys.executable, "-c", _SESSION_THEN_FMPY, str(act), str(tank)],
                           capture_output=True, text=True, timeout=600,
                           env={**os.environ, "PYTHONPATH": PYTHONPATH})

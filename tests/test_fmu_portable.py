@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import native_host, require
+from conftest import installed_versions, make_venv, native_host, require
 
 require("fmpy")
 require("pythonfmu")
@@ -438,29 +438,8 @@ def test_deserialized_own_state_still_restores(fmus):
     ref.close()
 
 
-# ---- fresh virtual environments (packages from pip's configured local wheels) ----
-def _versions(*names: str) -> list[str]:
-    from importlib.metadata import version
-
-    return [f"{n}=={version(n)}" for n in names]
-
-
-def _make_venv(path: Path, *requirements: str) -> Path:
-    """A new venv at ``path`` with ``requirements``; returns its python."""
-    subprocess.run([sys.executable, "-m", "venv", str(path)], check=True, timeout=300)
-    py = path / "bin" / "python"
-    if requirements:
-        proc = subprocess.run([str(py), "-m", "pip", "install", "-q", *requirements],
-                              capture_output=True, text=True, timeout=1200, cwd=path)
-        assert proc.returncode == 0, proc.stdout + proc.stderr
-    return py
-
-
-@pytest.fixture(scope="module")
-def colleague_python(tmp_path_factory) -> Path:
-    """A fresh venv with only numpy, numba and fmpy (the versions of this environment)."""
-    return _make_venv(tmp_path_factory.mktemp("colleague") / "venv",
-                      *_versions("numpy", "numba", "fmpy"))
+# ---- fresh virtual environments: conftest.make_venv; the colleague's venv is conftest's
+# session fixture colleague_python (one per test run, shared with test_fmi3_portable) ----
 
 
 # ---- item 7: `dablib-fmi build` from a wheel ----
@@ -484,12 +463,12 @@ def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
             "dablib_fmi_fmu_src/dablib_fmi_shim_common.h",  # both shims include it
             "dablib_fmi_fmu_src/dablib_fmi_shim3.c",
             "dablib_fmi_fmu_src/fmi3/dablib_fmi_act_slave3.py"} <= names
-    py = _make_venv(tmp_path / "venv")
+    py = make_venv(tmp_path / "venv")
     proc = subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", str(wheel)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     proc = subprocess.run([str(py), "-m", "pip", "install", "-q",
-                           *_versions("numpy", "numba", "pythonfmu", "fmpy")],
+                           *installed_versions("numpy", "numba", "pythonfmu", "fmpy")],
                           capture_output=True, text=True, timeout=1200)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = tmp_path / "elsewhere"

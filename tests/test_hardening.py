@@ -125,14 +125,10 @@ def test_fmu_variable_table_declares_the_seed_range():
         assert 'min="0" max="2147483647"' in xml[i:xml.index("</ScalarVariable>", i)]
 
 
-# ---- the FMU engine: DGen.fmu built once for this module ----
+# ---- the FMU engine: DGen.fmu of the session build (conftest fmu_dist) ----
 @pytest.fixture(scope="module")
-def dgen_fmu(tmp_path_factory) -> Path:
-    require("fmpy")
-    from dablib_fmi.fmi.build import build_all
-
-    (path,) = build_all(tmp_path_factory.mktemp("fmu"), ("DGen",))
-    return path
+def dgen_fmu(fmus) -> Path:
+    return fmus["DGen"]
 
 
 @pytest.mark.parametrize("seed", [1, 12345, 2**31 - 2, 2**31 - 1])

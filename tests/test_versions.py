@@ -18,7 +18,7 @@ from importlib.metadata import version
 
 import numpy as np
 import pytest
-from conftest import REPO, require
+from conftest import REPO, make_venv, require
 from packaging.requirements import Requirement
 from packaging.version import Version
 
@@ -91,12 +91,7 @@ def test_lowest_admitted_versions_reproduce_the_reference(tmp_path):
     from dablib_fmi.fmi.build import REQUIREMENTS
 
     pins = [f"{n}=={_floor(s)}" for n, s in _ranges(REQUIREMENTS.splitlines()).items()]
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
-    py = venv / "bin" / "python"
-    proc = subprocess.run([str(py), "-m", "pip", "install", "-q", *pins], capture_output=True,
-                          text=True, timeout=1200, cwd=tmp_path)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    py = make_venv(tmp_path / "venv", *pins)
     env = {k: v for k, v in os.environ.items()
            if not k.startswith(("PYTHON", "NUMBA", "DABLIB_FMI_JIT"))}
     env.update(PYTHONPATH=str(REPO), NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"))
