@@ -1,7 +1,8 @@
 """dablib-fmi: the DAMADICS Actuator Benchmark Library (DABLib v1.22) in Python.
 
 Bit-exact re-implementation of the DABLib blocks (Act, ExtAct, ProcAct, DGen, CorDGen and
-their components), a performance-index calculator (PICalc) and FMI 2.0 co-simulation FMUs.
+their components), a performance-index calculator (PICalc) and FMI 2.0 and FMI 3.0
+co-simulation FMUs.
 
 Quick use::
 

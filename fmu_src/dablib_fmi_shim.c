@@ -1,7 +1,7 @@
 /*
  * dablib-fmi FMI 2.0 co-simulation shim around the pythonfmu 0.7.0 native wrapper.
  *
- * Built by dablib_fmi/fmu_build.py as binaries/linux64/<modelIdentifier>.so; the stock
+ * Built by dablib_fmi/fmi/build.py as binaries/linux64/<modelIdentifier>.so; the stock
  * pythonfmu wrapper is shipped beside it as libpythonfmu-export.so and loaded from here.
  * Every FMI call is forwarded to it, with these corrections:
  *

@@ -6,7 +6,10 @@ The value parsers themselves are covered by generated cases in tests/test_parser
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import os
 import shutil
 import socket
 import subprocess
@@ -25,14 +28,37 @@ SEED_RANGE = "must be an integer in 0..2147483647"
 
 
 def cli(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    """The command line in a process of its own (``python -m dablib_fmi``)."""
     return subprocess.run([sys.executable, "-m", "dablib_fmi", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=timeout)
 
 
+def cli_in_process(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    """``cli.main(args)`` in this process, in ``cwd``: its exit code (argparse's SystemExit
+    included), stdout and stderr.  The same code path as the console script without the ~1 s
+    start of a Python process; an exception that main lets through fails the test."""
+    from dablib_fmi.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = main(list(args))
+            except SystemExit as exc:  # argparse: usage errors exit 2
+                rc = exc.code
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(list(args), rc, out.getvalue(), err.getvalue())
+
+
 def refused(cwd: Path, args: list[str], message: str) -> str:
-    """Run the CLI in ``cwd``: exit 2, ``message`` in one stderr line, no traceback, no file."""
+    """Run the CLI in ``cwd`` (in process): exit 2, ``message`` in one stderr line, no
+    traceback, no file.  (The console script's own process: test_cli.py, and the tmpfs and
+    resume cases below.)"""
     before = sorted(p.name for p in cwd.iterdir())
-    r = cli(*args, cwd=cwd)
+    r = cli_in_process(*args, cwd=cwd)
     assert r.returncode == 2, (r.returncode, r.stderr)
     assert message in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
