@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from conftest import require
 
 FMU_SRC = Path(__file__).resolve().parent.parent / "fmu_src"
@@ -54,6 +55,7 @@ def test_empty_cache_logs_the_compile_notice(tmp_path):
     assert list(tmp_path.rglob("*.nbi")) == []  # nothing was compiled
 
 
+@pytest.mark.integration
 def test_filled_cache_and_interpreted_path_log_nothing(tmp_path):
     """After one compiled call the index files exist (no notice); interpreted, no notice."""
     require("numba")

@@ -160,6 +160,7 @@ def test_bad_arguments(kwargs, message):
 
 
 @pytest.mark.requires("matplotlib")
+@pytest.mark.slow
 def test_example_script_fast(tmp_path, capsys):
     spec = importlib.util.spec_from_file_location("_ex4", ROOT / "examples/example4_plant.py")
     mod = importlib.util.module_from_spec(spec)

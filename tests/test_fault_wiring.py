@@ -5,7 +5,7 @@ spec says the effect is visible only in ExtAct's extra outputs, ``Engine`` where
 held) and asserts a value that is known without this code: a spec value (core-actuator.md §7.6,
 §7.2, §7.1; blocks.md §4, §5, §9.3, §17), or a hand derivation from the spec's equations written
 out next to the assertion.  Each test fails when its fault's input is wired to 0 in the kernel;
-tests/mutation_check.py proves that for every entry of every fault (table in tests/README.md).
+tests/mutation_check.py proves that for every entry of every fault (tests/mutation-results.md).
 
 Set-up unless stated (the §7.6 one): Act, noise off (``noise=False`` = Act's "Disable noise"),
 CV = 0.5, P1 = 3.5 MPa, P2 = 2.6 MPa, T1 = 20 °C, Pz = 600 kPa (Act's constant), ode4,

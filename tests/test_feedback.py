@@ -75,6 +75,7 @@ def test_dgen_progress_bar_on_a_terminal_only(tmp_path):
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
 
 
+@pytest.mark.integration
 def test_compile_notice_when_the_cache_is_cold_on_a_terminal(tmp_path):
     cold = tmp_path / "numba-cache"
     cold.mkdir()

@@ -174,6 +174,7 @@ def test_fmi3_builds_of_one_fmu_in_one_process_each_run_their_own(fmi3_dist, tmp
 
 
 # ---- the native FMI 3.0 host: libpython with no path of the build machine ----
+@pytest.mark.integration
 def test_fmi3_native_host_finds_libpython(fmi3_dist, host3, tmp_path):
     """``env -i``: the venv's python3 on PATH supplies libpython, home and site-packages;
     DABLIB_FMI_LIBPYTHON with /usr/bin first on PATH; both equal the core bit for bit, from
@@ -199,6 +200,7 @@ def test_fmi3_native_host_finds_libpython(fmi3_dist, host3, tmp_path):
     ({"PATH": "/usr/bin:/bin", "DABLIB_FMI_LIBPYTHON": "/nonexistent/libpython3.so"},
      "cannot load libpython '/nonexistent/libpython3.so' named by DABLIB_FMI_LIBPYTHON"),
 ])
+@pytest.mark.integration
 def test_fmi3_no_python_is_a_logged_error_naming_the_variable(fmi3_dist, host3, tmp_path, env,
                                                               message):
     folder = _unpack(fmi3_dist / "ACT.fmu", tmp_path / "act")
@@ -218,6 +220,7 @@ def colleague3_python(colleague_python) -> Path:
 
 
 @pytest.mark.slow
+@pytest.mark.integration
 def test_a_colleague_runs_the_fmi3_fmus(fmi3_dist, tmp_path, colleague3_python, host3):
     """ACT.fmu and DGen.fmu (FMI 3.0) copied into a folder with a space, '%' and 'ä', run from
     a fresh venv with only numpy, numba and fmpy, with fmpy and the native host under

@@ -534,6 +534,7 @@ def test_consecutive_fmpy_processes_exit_cleanly(doc_dir):
     assert codes == [0] * n
 
 
+@pytest.mark.integration
 def test_native_host_without_python(fmus, tmp_path):
     """A C host with no Python in it: the FMU loads libpython and runs, errors are fmi2Error."""
     host = native_host(tmp_path)

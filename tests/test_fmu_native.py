@@ -27,6 +27,8 @@ from conftest import native_host, require
 
 fmpy = require("fmpy")
 require("pythonfmu")
+#: every test runs the FMU in a native host or a fresh process with its own libpython
+pytestmark = pytest.mark.integration
 
 from fmpy import read_model_description  # noqa: E402
 

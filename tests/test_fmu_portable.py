@@ -444,6 +444,7 @@ def test_deserialized_own_state_still_restores(fmus):
 
 # ---- item 7: `dablib-fmi build` from a wheel ----
 @pytest.mark.slow
+@pytest.mark.integration
 def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
     src = tmp_path / "src"  # a copy: setuptools writes build/ into the source tree
     for part in ("dablib_fmi", "fmu_src"):
@@ -524,6 +525,7 @@ def _colleague_cases() -> tuple[dict, dict]:
 
 
 @pytest.mark.slow
+@pytest.mark.integration
 def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
     venv_bin = colleague_python.parent
     folder = tmp_path / _ODD

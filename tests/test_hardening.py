@@ -509,6 +509,8 @@ def test_cli_scheduler_refused_before_any_file(tmp_path, address, message):
                 message.format(port=port))
 
 
+@pytest.mark.slow
+@pytest.mark.integration
 def test_scheduler_lost_mid_run_exits_2_and_resumes(tmp_path):
     """A real scheduler and worker; the scheduler is killed once the first run is committed."""
     require("distributed")

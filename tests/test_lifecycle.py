@@ -157,6 +157,7 @@ def _dgen_caught_writing_csv(cli: Cli, tmp_path: Path) -> tuple[subprocess.Popen
     return proc, part, out
 
 
+@pytest.mark.slow
 def test_sigterm_during_dgen_csv_write_leaves_no_part(cli, tmp_path):
     proc, part, out = _dgen_caught_writing_csv(cli, tmp_path)
     os.kill(proc.pid, signal.SIGTERM)
@@ -166,6 +167,7 @@ def test_sigterm_during_dgen_csv_write_leaves_no_part(cli, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["tmpdir"]
 
 
+@pytest.mark.slow
 def test_sigkill_during_dgen_csv_write_part_swept_by_next_write(cli, tmp_path):
     proc, part, out = _dgen_caught_writing_csv(cli, tmp_path)
     os.kill(proc.pid, signal.SIGKILL)

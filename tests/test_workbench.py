@@ -231,6 +231,8 @@ def dask_cluster(tmp_path):
                 p.wait()
 
 
+@pytest.mark.slow
+@pytest.mark.integration
 def test_consistency_dask_cluster_gives_the_same_files_and_resumes(dask_cluster, subset, tmp_path,
                                                                    capsys):
     out = tmp_path / "dask"
