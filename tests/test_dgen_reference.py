@@ -113,7 +113,15 @@ def assert_bits_equal(got, ref: dict[str, np.ndarray], n_rows: int, label: str) 
         )
 
 
-@pytest.mark.parametrize("fault, mode, solver", CASES, ids=IDS)
+def _param(case: tuple[int, str, str]):
+    """The 48 fault scenarios are ``slow`` as a group (about 1 s each, 50 s together): the dev
+    loop (-m "not slow and not integration") compares NO FAULT in full and the ode5 prefixes;
+    README command 2 and CI compare all 49 files."""
+    return pytest.param(*case, id=IDS[CASES.index(case)],
+                        marks=() if case[0] == 0 else pytest.mark.slow)
+
+
+@pytest.mark.parametrize("fault, mode, solver", [_param(c) for c in CASES])
 def test_dgen_equals_reference(reference_dir, fault, mode, solver):
     """DGen (public ``dgen``) over 0 ... 1000 s equals the reference file in every bit."""
     ref = read_reference(reference_dir / _name(fault, mode, solver))

@@ -34,6 +34,11 @@ def noisy():
     return run_example4(150.0, noise=True).data
 
 
+#: the noisy run (another 150 s single-process loop) is paid only by slow tests: the dev loop
+#: (-m "not slow and not integration") checks Example IV on the clean run
+NOISY = pytest.param("noisy", marks=pytest.mark.slow)
+
+
 def _at(d: np.ndarray, t: float) -> int:
     return round(t / STEP)
 
@@ -69,7 +74,7 @@ FIG32_RECOVERY_F = ((50.0, 0.09), (61.0, 0.2), (71.0, 0.3), (82.0, 0.4), (91.0, 
                     (100.0, 0.48))
 
 
-@pytest.mark.parametrize("which", ["clean", "noisy"])
+@pytest.mark.parametrize("which", ["clean", NOISY])
 def test_recovery_flow_follows_figure32_readings(which, request):
     """F' at the times the spec read it off Figure 32, within the spec's recovery band +-0.06."""
     d = request.getfixturevalue(which)
@@ -77,7 +82,7 @@ def test_recovery_flow_follows_figure32_readings(which, request):
         assert d["F_meas"][_at(d, t)] == pytest.approx(f, abs=0.06), t
 
 
-@pytest.mark.parametrize("which", ["clean", "noisy"])
+@pytest.mark.parametrize("which", ["clean", NOISY])
 def test_recovery_flow_at_80s_against_figure32(which, request):
     """F'(80 s): the spec's band 0.40 +- 0.06 is NOT used: it is wrong (docs/model-notes.md,
     "Where the specification was wrong", item 3).  Figure 32 itself, read pixel by pixel
@@ -88,7 +93,7 @@ def test_recovery_flow_at_80s_against_figure32(which, request):
     assert checks(d)["F_80"] == pytest.approx(0.35, abs=0.02)
 
 
-@pytest.mark.parametrize("which", ["clean", "noisy"])
+@pytest.mark.parametrize("which", ["clean", NOISY])
 def test_end_state_and_equilibrium(which, request):
     d = request.getfixturevalue(which)
     c = checks(d)
@@ -100,6 +105,7 @@ def test_end_state_and_equilibrium(which, request):
     assert c["equilibrium_gap"] <= 0.05
 
 
+@pytest.mark.slow
 def test_bounds_and_span1_quirk(noisy, clean):
     assert np.all((noisy["h"] >= 0.0) & (noisy["h"] <= 2.0))
     for name in ("CV_noisy", "X_meas", "F_meas", "PV_meas", "P1_meas", "P2_meas", "T1_meas",
@@ -120,7 +126,7 @@ def test_pipes_by_hand():
     assert pipes(20.5, 2.0) == (3_479_500.0, 2_272_050.0)
 
 
-@pytest.mark.parametrize("which", ["clean", "noisy"])
+@pytest.mark.parametrize("which", ["clean", NOISY])
 def test_memory_breaks_the_algebraic_loop(which, request):
     """P1, P2 at t_k use the total flow of t_(k-1) (Memory, initial output 0), with the
     installations of examples.md §4 Setup written out here."""
@@ -132,7 +138,7 @@ def test_memory_breaks_the_algebraic_loop(which, request):
     assert np.array_equal(d["P2"][k], 2.2e6 + 10000.0 * (h + 5.0) + 100.0 * f_prev)
 
 
-@pytest.mark.parametrize("which", ["clean", "noisy"])
+@pytest.mark.parametrize("which", ["clean", NOISY])
 def test_total_flow_with_closed_bypass(which, request):
     """F = Fv + Fv3 with f18 = 0: Xb = 1, so Kv = 19.75 (1 - Xb) = 0 and Fv3 = 0 exactly
     (blocks.md §6 notes, §15.2, §15.4); F is the ProcAct flow Fv bit for bit, and the valve
@@ -143,6 +149,7 @@ def test_total_flow_with_closed_bypass(which, request):
     assert d["F"][: _at(d, 20.0)].min() >= 40.0  # valve wide open: F' clipped at 1
 
 
+@pytest.mark.slow
 def test_noise_streams_use_example4_seeds(noisy):
     tr = ProcTran(2.0, 568478435)
     got = [tr.measure(k * STEP, noisy["h"][k]) for k in range(50)]
@@ -337,6 +344,7 @@ def test_consistency_masters_agree(fmpy_rows, cosim_rows):
         assert diff <= tol, f"{name}: {diff}"
 
 
+@pytest.mark.slow
 def test_consistency_fmpy_noise_on_aligned_with_core(ssp, noisy):
     """ProcTran FMUs draw one sample per 0.0025 s: the noise streams line up with the core."""
     rows = run_fmpy(ssp, 20.0)

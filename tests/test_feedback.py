@@ -59,6 +59,7 @@ def _run_on_pty(args: list[str], env: dict, until: str | None = None, timeout: f
     return (None if until else rc), "".join(chunks)
 
 
+@pytest.mark.slow
 def test_dgen_progress_bar_on_a_terminal_only(tmp_path):
     env = dict(os.environ)
     args = ["dgen", "--fault", "4", "--mode", "incipient", "--t-stop", "3000"]

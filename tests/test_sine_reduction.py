@@ -101,6 +101,7 @@ def test_grid_constants() -> None:
     assert f2i(SINE_OMEGA * (K_FIRST * GRID_STEP)) >> 32 == HI_LO + 1
 
 
+@pytest.mark.slow
 def test_grid_strided() -> None:
     """Every 13th step of the default grid, all six stage classes: >= 10 million arguments."""
     cnt, bad, first = _run_grid(13)

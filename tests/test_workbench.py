@@ -114,6 +114,7 @@ def test_run_files_are_the_dgen_data_with_labels(subset):
     assert not read_run(subset / "runs" / "none-abrupt-small_seed0.parquet")["f"].any()
 
 
+@pytest.mark.slow
 def test_consistency_jobs_2_gives_identical_files(subset, tmp_path):
     out = tmp_path / "j2"
     assert bench(out, "--jobs", "2", "--csv") == 0
@@ -145,6 +146,7 @@ def test_resume_regenerates_only_missing_or_damaged_runs(subset, tmp_path, capsy
 
 
 @pytest.mark.usefixtures("pyarrow")
+@pytest.mark.slow
 def test_resume_after_a_real_kill(tmp_path):
     out = tmp_path / "killed"
     args = ["benchmark", "--out", str(out), "--faults", "4,17", "--modes", "incipient",
@@ -516,6 +518,7 @@ def test_score_edge_cases(tmp_path, case):
     check(got, expected)
 
 
+@pytest.mark.slow
 def test_score_directory_summary_s1_ff_forms(subset, tmp_path, capsys):
     dec_dir = tmp_path / "dec"
     dec_dir.mkdir()
