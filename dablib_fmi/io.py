@@ -30,6 +30,23 @@ def _about(exc: OSError, target: Path, tmp: str | None = None) -> OSError:
     return exc
 
 
+def _hold_sigterm():
+    """Block SIGTERM for this thread (``signal.pthread_sigmask``); the mask to restore, or None
+    where there is no such call (Windows)."""
+    import signal
+
+    if not hasattr(signal, "pthread_sigmask"):
+        return None
+    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+
+
+def _release_sigterm(held) -> None:
+    if held is not None:
+        import signal
+
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
 @contextmanager
 def atomic_path(target: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``target``; rename it to ``target`` on success.
@@ -44,15 +61,24 @@ def atomic_path(target: str | os.PathLike) -> Iterator[Path]:
     target = Path(target)
     if target.parent and not target.parent.exists():
         raise ValueError(f"output directory {str(target.parent)!r} does not exist")
+    # SIGTERM is held from before the .part file exists until the try below that removes it:
+    # a SIGTERM that arrives just after mkstemp (the writer preempted there, as on a loaded
+    # machine) is raised inside that try, never between the file's creation and its clean-up.
+    held = _hold_sigterm()
     try:
-        sweep_stale_parts(target.parent, target.name)
-        fd, tmp = tempfile.mkstemp(prefix=part_prefix(target.name), suffix=".part",
-                                   dir=target.parent)
-    except OSError as exc:
-        raise _about(exc, target) from None
-    os.close(fd)
-    tmp_path = Path(tmp)
+        try:
+            sweep_stale_parts(target.parent, target.name)
+            fd, tmp = tempfile.mkstemp(prefix=part_prefix(target.name), suffix=".part",
+                                       dir=target.parent)
+        except OSError as exc:
+            raise _about(exc, target) from None
+        os.close(fd)
+        tmp_path = Path(tmp)
+    except BaseException:
+        _release_sigterm(held)
+        raise
     try:
+        _release_sigterm(held)  # a SIGTERM that came meanwhile is raised here
         yield tmp_path
         umask = os.umask(0)
         os.umask(umask)
