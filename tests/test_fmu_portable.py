@@ -440,6 +440,8 @@ def test_deserialized_own_state_still_restores(fmus):
 
 # ---- fresh virtual environments: conftest.make_venv; the colleague's venv is conftest's
 # session fixture colleague_python (one per test run, shared with test_fmi3_portable) ----
+#: the former names, for modules that import them from here
+_make_venv, _versions = make_venv, installed_versions
 
 
 # ---- item 7: `dablib-fmi build` from a wheel ----
