@@ -22,11 +22,11 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from conftest import native_host, require
 
-fmpy = pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu3")
+fmpy = require("fmpy")
+require("pythonfmu3")
 
-from conftest import native_host  # noqa: E402
 from test_fmu import PARAMS, _bits, _outs, _reference  # noqa: E402
 from test_fmu_native import _libpython, _unpack  # noqa: E402
 from test_fmu_portable import (  # noqa: E402
@@ -42,9 +42,7 @@ from test_fmu_portable import (  # noqa: E402
     _env,
     _floats,
     _host,
-    _make_venv,
     _other_version_site,
-    _versions,
 )
 
 from dablib_fmi.sim.engine import DEFAULT_SEEDS  # noqa: E402
@@ -180,6 +178,7 @@ def test_fmi3_builds_of_one_fmu_in_one_process_each_run_their_own(fmi3_dist, tmp
 
 
 # ---- the native FMI 3.0 host: libpython with no path of the build machine ----
+@pytest.mark.integration
 def test_fmi3_native_host_finds_libpython(fmi3_dist, host3, tmp_path):
     """``env -i``: the venv's python3 on PATH supplies libpython, home and site-packages;
     DABLIB_FMI_LIBPYTHON with /usr/bin first on PATH; both equal the core bit for bit, from
@@ -205,6 +204,7 @@ def test_fmi3_native_host_finds_libpython(fmi3_dist, host3, tmp_path):
     ({"PATH": "/usr/bin:/bin", "DABLIB_FMI_LIBPYTHON": "/nonexistent/libpython3.so"},
      "cannot load libpython '/nonexistent/libpython3.so' named by DABLIB_FMI_LIBPYTHON"),
 ])
+@pytest.mark.integration
 def test_fmi3_no_python_is_a_logged_error_naming_the_variable(fmi3_dist, host3, tmp_path, env,
                                                               message):
     folder = _unpack(fmi3_dist / "ACT.fmu", tmp_path / "act")
@@ -217,13 +217,14 @@ def test_fmi3_no_python_is_a_logged_error_naming_the_variable(fmi3_dist, host3, 
 
 # ---- what a colleague does ----
 @pytest.fixture(scope="module")
-def colleague3_python(tmp_path_factory) -> Path:
-    """A fresh venv with only numpy, numba and fmpy (the versions of this environment)."""
-    return _make_venv(tmp_path_factory.mktemp("colleague3") / "venv",
-                      *_versions("numpy", "numba", "fmpy"))
+def colleague3_python(colleague_python) -> Path:
+    """The colleague's fresh venv with only numpy, numba and fmpy (conftest colleague_python,
+    one per test run, shared with the FMI 2.0 tests)."""
+    return colleague_python
 
 
 @pytest.mark.slow
+@pytest.mark.integration
 def test_a_colleague_runs_the_fmi3_fmus(fmi3_dist, tmp_path, colleague3_python, host3):
     """ACT.fmu and DGen.fmu (FMI 3.0) copied into a folder with a space, '%' and 'ä', run from
     a fresh venv with only numpy, numba and fmpy, with fmpy and the native host under

@@ -534,6 +534,7 @@ def test_consecutive_fmpy_processes_exit_cleanly(doc_dir):
     assert codes == [0] * n
 
 
+@pytest.mark.integration
 def test_native_host_without_python(fmus, tmp_path):
     """A C host with no Python in it: the FMU loads libpython and runs, errors are fmi2Error."""
     host = native_host(tmp_path)
@@ -568,8 +569,9 @@ def test_native_host_without_python(fmus, tmp_path):
 
 # ---- third-party importers ----
 def _require_importer(module: str) -> None:
-    """libcosimpy / ecospy (test extra); ecospy also needs Debian's libtbb12 (.ci/run)."""
-    require(module, native="libtbb.so.12" if module == "ecospy" else None)
+    """libcosimpy / ecospy (importers extra); ecospy also needs Debian's libtbb12 (conftest
+    NATIVE; .ci/run installs both where it can)."""
+    require(module)
 
 
 def _fmpy_reference(path: Path, t_stop: float = 20.0) -> np.ndarray:

@@ -6,7 +6,10 @@ The value parsers themselves are covered by generated cases in tests/test_parser
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import os
 import shutil
 import socket
 import subprocess
@@ -15,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require
 
 from dablib_fmi import Engine, FaultSchedule, Inputs, act, dgen
 from dablib_fmi.sim.engine import channel_seeds
@@ -24,14 +28,37 @@ SEED_RANGE = "must be an integer in 0..2147483647"
 
 
 def cli(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    """The command line in a process of its own (``python -m dablib_fmi``)."""
     return subprocess.run([sys.executable, "-m", "dablib_fmi", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=timeout)
 
 
+def cli_in_process(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    """``cli.main(args)`` in this process, in ``cwd``: its exit code (argparse's SystemExit
+    included), stdout and stderr.  The same code path as the console script without the ~1 s
+    start of a Python process; an exception that main lets through fails the test."""
+    from dablib_fmi.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = main(list(args))
+            except SystemExit as exc:  # argparse: usage errors exit 2
+                rc = exc.code
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(list(args), rc, out.getvalue(), err.getvalue())
+
+
 def refused(cwd: Path, args: list[str], message: str) -> str:
-    """Run the CLI in ``cwd``: exit 2, ``message`` in one stderr line, no traceback, no file."""
+    """Run the CLI in ``cwd`` (in process): exit 2, ``message`` in one stderr line, no
+    traceback, no file.  (The console script's own process: test_cli.py, and the tmpfs and
+    resume cases below.)"""
     before = sorted(p.name for p in cwd.iterdir())
-    r = cli(*args, cwd=cwd)
+    r = cli_in_process(*args, cwd=cwd)
     assert r.returncode == 2, (r.returncode, r.stderr)
     assert message in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
@@ -103,6 +130,7 @@ def test_cli_benchmark_refuses_seeds(tmp_path, args, message):
 
 
 @pytest.mark.parametrize("seed", [2**31, 2**63, -1, "7", 1.5, True])
+@pytest.mark.requires("pyarrow", "jsonschema")
 def test_scenario_file_refuses_seeds(tmp_path, seed):
     _scenario_file(tmp_path, noise_seed=seed)
     for cmd in (["hidden", "--scenarios", "scen.json", "--out", "h"],
@@ -110,6 +138,7 @@ def test_scenario_file_refuses_seeds(tmp_path, seed):
         refused(tmp_path, cmd, f"noise_seed: {SEED_RANGE}")
 
 
+@pytest.mark.requires("pythonfmu")
 def test_fmu_variable_table_declares_the_seed_range():
     from dablib_fmi.fmi.build import model_description
     from dablib_fmi.fmi.variables import FMUS
@@ -122,14 +151,10 @@ def test_fmu_variable_table_declares_the_seed_range():
         assert 'min="0" max="2147483647"' in xml[i:xml.index("</ScalarVariable>", i)]
 
 
-# ---- the FMU engine: DGen.fmu built once for this module ----
+# ---- the FMU engine: DGen.fmu of the session build (conftest fmu_dist) ----
 @pytest.fixture(scope="module")
-def dgen_fmu(tmp_path_factory) -> Path:
-    pytest.importorskip("fmpy")
-    from dablib_fmi.fmi.build import build_all
-
-    (path,) = build_all(tmp_path_factory.mktemp("fmu"), ("DGen",))
-    return path
+def dgen_fmu(fmus) -> Path:
+    return fmus["DGen"]
 
 
 @pytest.mark.parametrize("seed", [1, 12345, 2**31 - 2, 2**31 - 1])
@@ -234,6 +259,7 @@ def test_cli_benchmark_sizes_leave_no_manifest(tmp_path, args, message, engine):
     (2**64, "<= 1e+06 s"),
     (2.5, "scenario 's1': t_stop = 2.5 s is not a whole number of output intervals"),
 ])
+@pytest.mark.requires("pyarrow", "jsonschema")
 def test_cli_hidden_sizes_leave_no_manifest_and_no_key(tmp_path, t_stop, message):
     _scenario_file(tmp_path, t_stop=t_stop)
     refused(tmp_path, ["hidden", "--scenarios", "scen.json", "--out", "h"], message)
@@ -288,6 +314,7 @@ def one_error_line(err: str) -> str:
     return lines[0]
 
 
+@pytest.mark.requires("pyarrow", "jsonschema")
 def test_out_is_a_directory(tmp_path):
     (tmp_path / "x.csv").mkdir()
     refused(tmp_path, ["dgen", "--fault", "1", "--mode", "abrupt-large", "--t-stop", "5",
@@ -302,6 +329,7 @@ def test_out_is_a_directory(tmp_path):
             "--key 'k.json' is a directory")
 
 
+@pytest.mark.requires("pyarrow", "jsonschema")
 def test_read_only_file_system(tmp_path):
     scen = _scenario_file(tmp_path)
     res = in_tmpfs(tmp_path, "ro,size=64k", [
@@ -348,6 +376,7 @@ def test_full_disk_benchmark_leaves_a_resumable_set(tmp_path):
     assert r["files"] == ["set/manifest.json"]  # the commit log, no .part file
 
 
+@pytest.mark.requires("jsonschema")
 def test_enospc_in_process_names_the_target(tmp_path, monkeypatch, capsys):
     """os.write-level ENOSPC (monkeypatched) while a run file is committed."""
     import errno
@@ -470,6 +499,7 @@ def _free_port() -> int:
     ("tcp://127.0.0.1:{port}", "--scheduler: cannot connect to the Dask scheduler at "
                                "tcp://127.0.0.1:{port}: Connection refused"),
 ])
+@pytest.mark.requires("pyarrow", "jsonschema")
 def test_cli_scheduler_refused_before_any_file(tmp_path, address, message):
     port = _free_port()
     _scenario_file(tmp_path)
@@ -479,9 +509,11 @@ def test_cli_scheduler_refused_before_any_file(tmp_path, address, message):
                 message.format(port=port))
 
 
+@pytest.mark.slow
+@pytest.mark.integration
 def test_scheduler_lost_mid_run_exits_2_and_resumes(tmp_path):
     """A real scheduler and worker; the scheduler is killed once the first run is committed."""
-    pytest.importorskip("distributed")
+    require("distributed")
     import os
     import signal
     import time

@@ -114,6 +114,7 @@ def test_run_files_are_the_dgen_data_with_labels(subset):
     assert not read_run(subset / "runs" / "none-abrupt-small_seed0.parquet")["f"].any()
 
 
+@pytest.mark.slow
 def test_consistency_jobs_2_gives_identical_files(subset, tmp_path):
     out = tmp_path / "j2"
     assert bench(out, "--jobs", "2", "--csv") == 0
@@ -145,6 +146,7 @@ def test_resume_regenerates_only_missing_or_damaged_runs(subset, tmp_path, capsy
 
 
 @pytest.mark.usefixtures("pyarrow")
+@pytest.mark.slow
 def test_resume_after_a_real_kill(tmp_path):
     out = tmp_path / "killed"
     args = ["benchmark", "--out", str(out), "--faults", "4,17", "--modes", "incipient",
@@ -231,6 +233,8 @@ def dask_cluster(tmp_path):
                 p.wait()
 
 
+@pytest.mark.slow
+@pytest.mark.integration
 def test_consistency_dask_cluster_gives_the_same_files_and_resumes(dask_cluster, subset, tmp_path,
                                                                    capsys):
     out = tmp_path / "dask"
@@ -349,6 +353,7 @@ def test_hidden_data_without_labels_and_separate_key(tmp_path, capsys):
     assert res["moments"]["t_dm"] == 706.0  # t_from + t_dt, last leading edge (f18 + 5 s)
 
 
+@pytest.mark.requires("jsonschema")
 def test_hidden_json_scenario_file(tmp_path):
     sc = tmp_path / "s.json"
     sc.write_text(json.dumps({"scenario": [{"name": "a", "t_stop": 50, "noise_seed": 4,
@@ -413,6 +418,7 @@ def check(got: dict, expected: dict) -> None:
 K, T01, FS_EXV = EXV_K, EXV_T, EXV_FS  # the grid and fault strength of PI-spec §6.1 (conftest.py)
 
 
+@pytest.mark.requires("jsonschema")
 def test_score_example_i(tmp_path):
     from dablib_fmi.workbench.picalc import example_v_signals
 
@@ -426,6 +432,7 @@ def test_score_example_i(tmp_path):
                 "fs_i": 0.804, "dacc": 0.25})
 
 
+@pytest.mark.requires("jsonschema")
 def test_score_examples_ii_and_iii(tmp_path):
     d = pulse(30, 70)
     got = score_files(tmp_path, T01, FS_EXV, decisions_for(T01, d, pid=d), "--t-on", "0",
@@ -462,6 +469,7 @@ EX_IV = {"t_dt": 29, "t_drt": -1, "r_fd": 0.0332779, "r_td": 0.951505, "fs_d": 0
          "fs_i": 0.5, "dacc": 1}
 
 
+@pytest.mark.requires("jsonschema")
 def test_score_example_iv_step_i(tmp_path, capsys):
     t, fs, dec = example_iv()
     got = score_files(tmp_path, t, fs, dec, "--fault", "16", "--mode", "abrupt-medium")
@@ -498,6 +506,7 @@ EDGE = [  # PI-spec §6.6: (fs, dd, extra decisions, t_on, expected)
 
 
 @pytest.mark.parametrize("case", EDGE, ids=[c[0] for c in EDGE])
+@pytest.mark.requires("jsonschema")
 def test_score_edge_cases(tmp_path, case):
     name, fs, dd, extra, t_on, expected = case
     k = np.arange(21)
@@ -509,6 +518,7 @@ def test_score_edge_cases(tmp_path, case):
     check(got, expected)
 
 
+@pytest.mark.slow
 def test_score_directory_summary_s1_ff_forms(subset, tmp_path, capsys):
     dec_dir = tmp_path / "dec"
     dec_dir.mkdir()
@@ -624,6 +634,7 @@ BAD_SCENARIOS = [
 
 @pytest.mark.parametrize("text, suffix, message", BAD_SCENARIOS,
                          ids=[m for _, _, m in BAD_SCENARIOS])
+@pytest.mark.requires("jsonschema")
 def test_bad_scenario_files(tmp_path, capsys, text, suffix, message):
     sc = tmp_path / f"scen{suffix}"
     sc.write_text(text)
@@ -636,6 +647,7 @@ def test_bad_scenario_files(tmp_path, capsys, text, suffix, message):
     assert sorted(tmp_path.iterdir()) == before
 
 
+@pytest.mark.requires("jsonschema")
 def test_hidden_refuses_key_inside_data_dir_and_engine_fmu_for_custom(tmp_path, capsys):
     sc = tmp_path / "s.toml"
     sc.write_text(TOML)
@@ -673,6 +685,7 @@ def _bad_decisions(tmp_path: Path):
     return t, fs, cases
 
 
+@pytest.mark.requires("jsonschema")
 def test_bad_decision_files(tmp_path, capsys):
     t, fs, cases = _bad_decisions(tmp_path)
     run = tmp_path / "run.csv"

@@ -89,8 +89,10 @@ FMU_SRC = _find_fmu_src()
 #: The modules of the dablib_fmi package an FMU carries (paths relative to the package): the
 #: import closure of the slave modules (:data:`dablib_fmi.digest.FMU_ROOTS`).
 BUNDLE = tuple(import_closure(FMU_ROOTS))
-#: resources/requirements.txt of every FMU: what the host's Python needs (interface.md §2.1).
-REQUIREMENTS = "numpy>=1.24\nnumba>=0.59\n"
+#: resources/requirements.txt of every FMU: what the host's Python needs (interface.md §2.1),
+#: the range tested: the same specifiers as pyproject.toml's dependencies
+#: (tests/test_versions.py checks both and runs the lowest versions admitted).
+REQUIREMENTS = "numpy>=1.26.4\nnumba>=0.68,<0.69\n"
 _PKG_DIR = Path(__file__).resolve().parents[1]
 INNER_LIB = "libpythonfmu-export.so"
 #: The pythonfmu wrapper's name beside the Windows shim.
