@@ -444,6 +444,40 @@ def _commit(ds):
     ds[BL_FEEDBACK + 1] = ds[BLF_S_NEXT]
 
 
+@njit(_nrt=False)
+def _ode4_stage(xc, f, a, st, xs):
+    """ode4 stage state xs = xc + a*f[st-1] (a = h/2, h/2, h for st = 1, 2, 3; §6.1)."""
+    for j in range(6):
+        xs[j] = xc[j] + a * f[st - 1, j]
+
+
+@njit(_nrt=False)
+def _ode4_update(xc, f, h6):
+    """ode4 step xc += (h/6)*(f0 + 2 f1 + 2 f2 + f3), in this order (§6.8)."""
+    for j in range(6):
+        xc[j] = xc[j] + h6 * (f[0, j] + 2.0 * f[1, j] + 2.0 * f[2, j] + f[3, j])
+
+
+@njit(_nrt=False)
+def _ode5_stage(xc, f, ha5, st, xs):
+    """ode5 stage state xs = xc + sum_i (h*a[st, i])*f[i], summed from i = 0 (§6.9)."""
+    for j in range(6):
+        acc = f[0, j] * ha5[st, 0]
+        for i in range(1, st):
+            acc = acc + f[i, j] * ha5[st, i]
+        xs[j] = xc[j] + acc
+
+
+@njit(_nrt=False)
+def _ode5_update(xc, f, hb5):
+    """ode5 step xc += sum_i (h*b[i])*f[i], summed from i = 0 (§6.9)."""
+    for j in range(6):
+        acc = f[0, j] * hb5[0]
+        for i in range(1, 6):
+            acc = acc + f[i, j] * hb5[i]
+        xc[j] = xc[j] + acc
+
+
 def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out, row):
     """Run ``n_steps`` solver steps from step ``ist[I_STEP]``.
 
@@ -514,9 +548,7 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
             # stages at t+h/2, t+h/2, t+h; one loop so that the stage evaluation is compiled once
             tm = tk + h2
             for st in range(1, 4):
-                a = h if st == 3 else h2
-                for j in range(6):
-                    xs[j] = xc[j] + a * f[st - 1, j]
+                _ode4_stage(xc, f, h if st == 3 else h2, st, xs)
                 if st == 1:
                     _faults(tm, cfg, par, f_ext, fv)
                     _sources(tm, cfg, ist, u_held, src_t, src_u, u5)
@@ -527,25 +559,16 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
                     _sources(t_next, cfg, ist, u_held, src_t, src_u, u5)
                     sine = _mains(t_next, en, grid)
                 _evaluate(False, False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f, st, dummy)
-            for j in range(6):
-                xc[j] = xc[j] + h6 * (f[0, j] + 2.0 * f[1, j] + 2.0 * f[2, j] + f[3, j])
+            _ode4_update(xc, f, h6)
         else:
             for st in range(1, 6):
-                for j in range(6):
-                    acc = f[0, j] * ha5[st, 0]
-                    for i in range(1, st):
-                        acc = acc + f[i, j] * ha5[st, i]
-                    xs[j] = xc[j] + acc
+                _ode5_stage(xc, f, ha5, st, xs)
                 ts = t_next if st == 5 else tk + h * _C5[st]
                 fval = _faults(ts, cfg, par, f_ext, fv)
                 _sources(ts, cfg, ist, u_held, src_t, src_u, u5)
                 sine = _mains(ts, en, grid)
                 _evaluate(False, False, k, ts, xs, ds, ist, cfg, fv, u5, sine, memo, f, st, dummy)
-            for j in range(6):
-                acc = f[0, j] * hb5[0]
-                for i in range(1, 6):
-                    acc = acc + f[i, j] * hb5[i]
-                xc[j] = xc[j] + acc
+            _ode5_update(xc, f, hb5)
         _commit(ds)
         ist[I_STEP] = k + 1
         have_next = True

@@ -1,0 +1,166 @@
+"""DGen runs in lockstep lanes: one :class:`Result` per run, each equal bit for bit to :func:`dgen`.
+
+:func:`dgen_batch` groups the runs into batches of up to ``lanes`` runs and steps each batch
+with :func:`dablib_fmi.model.batch.advance_batch`.  The lanes of a batch share the solver and
+the step size; each has its own scenario (fault schedule), noise seed and horizon.  A batch
+never changes a bit: every lane is computed by the scalar kernel's component functions in the
+scalar run's order, and tests/test_batch.py checks every DGen reference file as a lane.
+
+``DABLIB_FMI_BATCH=0`` in the environment makes :func:`dgen_batch` run every lane through the
+scalar :func:`dgen` (the same results; docs/workbench.md "Lane batching").
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model import kernel as K
+from ..model.batch import advance_batch
+from ..parsers import check_memory, check_step, parse_seed, parse_t_stop
+from .blocks import DGEN_COLUMNS, dgen
+from .engine import Engine, Result
+from .scenarios import scenario
+
+__all__ = ["BatchRun", "dgen_batch", "batching_enabled", "DEFAULT_LANES", "MAX_LANES"]
+
+#: Lanes per batch by default, and the most a batch takes.
+DEFAULT_LANES = 8
+MAX_LANES = 64
+
+
+def batching_enabled() -> bool:
+    """False when ``DABLIB_FMI_BATCH=0`` (every run then goes through the scalar kernel)."""
+    return os.environ.get("DABLIB_FMI_BATCH", "1") != "0"
+
+
+@dataclass(frozen=True)
+class BatchRun:
+    """One DGen run of a batch: scenario (fault 0/None = NO FAULT, mode), horizon [s]
+    (None: the scenario's Step I horizon) and ``noise_seed`` (0 ... 2**31 - 1)."""
+
+    fault: int | str | None
+    mode: int | str
+    t_stop: float | None = None
+    noise_seed: int = 0
+
+
+def _as_run(item) -> BatchRun:
+    if isinstance(item, BatchRun):
+        return item
+    if isinstance(item, dict):
+        return BatchRun(**item)
+    if isinstance(item, (tuple, list)) and 2 <= len(item) <= 4:
+        return BatchRun(*item)
+    raise ValueError(f"runs: each run must be a BatchRun, a dict or a tuple (fault, mode[, "
+                     f"t_stop[, noise_seed]]), got {item!r}")
+
+
+def _lane(run: BatchRun, solver: str, step_size: float):
+    """(Engine at rest, t_stop, meta) of one run, every argument checked as :func:`dgen` does."""
+    sc = scenario(run.fault, run.mode)
+    t_stop = sc.horizon if run.t_stop is None else parse_t_stop(run.t_stop)
+    eng = Engine("Act", noise=True, schedule=sc.schedule, solver=solver, step_size=step_size,
+                 noise_seed=parse_seed(run.noise_seed), sources="dgen")
+    return eng, t_stop, {"scenario": sc.name, "horizon": sc.horizon}
+
+
+def _run_lanes(lanes: list, step_size: float, progress, chunk_seconds: float) -> list[Result]:
+    """Step one batch of (engine, t_stop, meta) lanes to their horizons; a Result per lane."""
+    every = check_step(step_size, 1.0)
+    n = len(lanes)
+    n_end = np.empty(n, dtype=np.int64)
+    for i, (_, t_stop, _) in enumerate(lanes):
+        n_total = round(t_stop / step_size)
+        if abs(n_total * step_size - t_stop) > 1e-9 * max(t_stop, 1.0):
+            raise ValueError(f"t_stop = {t_stop!r} s is not a multiple of step_size")
+        n_end[i] = n_total
+    n_rows = int(n_end.max()) // every + 2
+    check_memory(n * n_rows, K.N_OUT + K.N_OUT)
+    xc = np.ascontiguousarray([e.xc for e, _, _ in lanes])
+    ds = np.ascontiguousarray([e.ds for e, _, _ in lanes])
+    ist = np.ascontiguousarray([e.ist for e, _, _ in lanes])
+    cfg = np.ascontiguousarray([e.cfg for e, _, _ in lanes])
+    par = np.ascontiguousarray([e.par for e, _, _ in lanes])
+    f_ext = np.ascontiguousarray([e.f_ext for e, _, _ in lanes])
+    out = np.empty((n, n_rows, K.N_OUT))
+    rows = np.zeros(n, dtype=np.int64)
+    chunk = max(every, round(chunk_seconds / step_size) // every * every)
+    k = 0
+    k_last = int(n_end.max())
+    while k <= k_last:
+        m = min(chunk, k_last + 1 - k)
+        advance_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, m, every, out, rows)
+        k += m
+        if progress is not None:
+            for i, (_, t_stop, _) in enumerate(lanes):
+                progress(i, min(k, int(n_end[i])) * step_size, t_stop)
+    results = []
+    for i, (eng, _, meta) in enumerate(lanes):
+        res = eng.result(out[i, :rows[i]], DGEN_COLUMNS)
+        res.meta.update(meta)
+        results.append(res)
+    return results
+
+
+def dgen_batch(runs: Iterable, *, solver: str = "ode4", step_size: float = 0.0025,
+               lanes: int = DEFAULT_LANES,
+               progress: Callable[[int, float, float], None] | None = None,
+               chunk_seconds: float = 100.0) -> list[Result]:
+    """Run DGen (blocks.md §13) for several runs in lockstep lanes; one Result per run, in order.
+
+    ``runs``: :class:`BatchRun` items, dicts of its fields, or tuples ``(fault, mode[, t_stop[,
+    noise_seed]])``, e.g. ``[(13, "incipient", None, s) for s in range(1, 9)]`` for eight
+    noise realisations of one scenario.  Each Result equals ``dgen(fault, mode, t_stop,
+    solver=solver, step_size=step_size, noise_seed=noise_seed)`` bit for bit (same columns and
+    meta).  ``lanes`` (1 ... 64): runs per batch.  ``progress(index, t_now, t_stop)`` is called
+    per chunk of ``chunk_seconds`` simulated seconds and run (index into ``runs``).
+    Every run is checked before any step; a bad one raises ``ValueError`` naming it.
+    """
+    items = [_as_run(r) for r in runs]
+    if isinstance(lanes, bool) or not isinstance(lanes, (int, np.integer)) or not (
+            1 <= int(lanes) <= MAX_LANES):
+        raise ValueError(f"lanes must be an integer 1 ... {MAX_LANES}, got {lanes!r}")
+    lanes = int(lanes)
+    built = []
+    for i, run in enumerate(items):
+        try:
+            built.append(_lane(run, solver, step_size))
+        except ValueError as exc:
+            raise ValueError(f"runs[{i}] {run}: {exc}") from None
+    if not batching_enabled():
+        return [dgen(r.fault, r.mode, t, solver=solver, step_size=step_size,
+                     noise_seed=r.noise_seed,
+                     progress=None if progress is None else
+                     (lambda t_now, t_end, i=i: progress(i, t_now, t_end)))
+                for i, (r, (_, t, _)) in enumerate(zip(items, built))]
+    results: list[Result] = []
+    for start in range(0, len(built), lanes):
+        group = built[start:start + lanes]
+        sink = None
+        if progress is not None:
+            def sink(i, t_now, t_end, start=start):
+                progress(start + i, t_now, t_end)
+        results.extend(_run_lanes(group, step_size, sink, chunk_seconds))
+    return results
+
+
+def group_key(solver: str, step_size: float) -> tuple:
+    """What lanes of one batch must share (besides block Act and DGen sources)."""
+    return (solver, float(step_size))
+
+
+def batches(items: Sequence, key: Callable, lanes: int) -> list[list]:
+    """Split ``items`` into groups of equal ``key(item)`` and at most ``lanes`` items each,
+    keeping the items in their input order."""
+    by_key: dict = {}
+    for it in items:
+        by_key.setdefault(key(it), []).append(it)
+    out = []
+    for group in by_key.values():
+        for start in range(0, len(group), lanes):
+            out.append(group[start:start + lanes])
+    return out
