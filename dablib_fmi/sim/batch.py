@@ -6,8 +6,9 @@ the step size; each has its own scenario (fault schedule), noise seed and horizo
 never changes a bit: every lane is computed by the scalar kernel's component functions in the
 scalar run's order, and tests/test_batch.py checks every DGen reference file as a lane.
 
-``DABLIB_FMI_BATCH=0`` in the environment makes :func:`dgen_batch` run every lane through the
-scalar :func:`dgen` (the same results; docs/workbench.md "Lane batching").
+``DABLIB_FMI_BATCH=0`` in the environment makes :func:`dgen_batch` and :func:`run_lanes` run
+every lane alone through the scalar kernel, as :func:`dgen` does (the same results;
+docs/workbench.md "Lane batching").
 """
 
 from __future__ import annotations
@@ -20,12 +21,14 @@ import numpy as np
 
 from ..model import kernel as K
 from ..model.batch import advance_batch
+from ..model.faults import FaultSchedule
 from ..parsers import check_memory, check_step, parse_seed, parse_t_stop
-from .blocks import DGEN_COLUMNS, dgen
+from .blocks import DGEN_COLUMNS
 from .engine import Engine, Result
 from .scenarios import scenario
 
-__all__ = ["BatchRun", "dgen_batch", "batching_enabled", "DEFAULT_LANES", "MAX_LANES"]
+__all__ = ["BatchRun", "dgen_batch", "run_lanes", "batching_enabled", "DEFAULT_LANES",
+           "MAX_LANES"]
 
 #: Lanes per batch by default, and the most a batch takes.
 DEFAULT_LANES = 8
@@ -59,13 +62,40 @@ def _as_run(item) -> BatchRun:
                      f"t_stop[, noise_seed]]), got {item!r}")
 
 
+def _engine(schedule: FaultSchedule, noise_seed: int, solver: str, step_size: float) -> Engine:
+    """A DGen lane at rest: Act with DGen's sources and noise on, as :func:`dgen` builds it."""
+    return Engine("Act", noise=True, schedule=schedule, solver=solver, step_size=step_size,
+                  noise_seed=parse_seed(noise_seed), sources="dgen")
+
+
 def _lane(run: BatchRun, solver: str, step_size: float):
     """(Engine at rest, t_stop, meta) of one run, every argument checked as :func:`dgen` does."""
     sc = scenario(run.fault, run.mode)
     t_stop = sc.horizon if run.t_stop is None else parse_t_stop(run.t_stop)
-    eng = Engine("Act", noise=True, schedule=sc.schedule, solver=solver, step_size=step_size,
-                 noise_seed=parse_seed(run.noise_seed), sources="dgen")
+    eng = _engine(sc.schedule, run.noise_seed, solver, step_size)
     return eng, t_stop, {"scenario": sc.name, "horizon": sc.horizon}
+
+
+def run_lanes(lanes: Sequence[tuple[FaultSchedule, float, int]], *, solver: str = "ode4",
+              step_size: float = 0.0025,
+              progress: Callable[[int, float, float], None] | None = None,
+              chunk_seconds: float = 100.0) -> list[Result]:
+    """One lockstep batch of DGen lanes ``(schedule, t_stop [s], noise_seed)``: CorDGen with
+    one FGen segment (:func:`cordgen`); a Result (DGen columns) per lane, each bit for bit the
+    scalar run's.  ``progress(lane, t_now, t_stop)`` per chunk."""
+    built = [(_engine(sched, seed, solver, step_size), parse_t_stop(t), {})
+             for sched, t, seed in lanes]
+    if not batching_enabled():
+        return [_scalar(e, t, m, progress, i) for i, (e, t, m) in enumerate(built)]
+    return _run_lanes(built, step_size, progress, chunk_seconds)
+
+
+def _scalar(eng: Engine, t_stop: float, meta: dict, progress, i: int) -> Result:
+    """A lane run alone by the scalar kernel (what :func:`dgen` does)."""
+    sink = None if progress is None else (lambda t_now, t_end: progress(i, t_now, t_end))
+    res = eng.result(eng.run(t_stop, 1.0, progress=sink), DGEN_COLUMNS)
+    res.meta.update(meta)
+    return res
 
 
 def _run_lanes(lanes: list, step_size: float, progress, chunk_seconds: float) -> list[Result]:
@@ -132,11 +162,7 @@ def dgen_batch(runs: Iterable, *, solver: str = "ode4", step_size: float = 0.002
         except ValueError as exc:
             raise ValueError(f"runs[{i}] {run}: {exc}") from None
     if not batching_enabled():
-        return [dgen(r.fault, r.mode, t, solver=solver, step_size=step_size,
-                     noise_seed=r.noise_seed,
-                     progress=None if progress is None else
-                     (lambda t_now, t_end, i=i: progress(i, t_now, t_end)))
-                for i, (r, (_, t, _)) in enumerate(zip(items, built))]
+        return [_scalar(e, t, m, progress, i) for i, (e, t, m) in enumerate(built)]
     results: list[Result] = []
     for start in range(0, len(built), lanes):
         group = built[start:start + lanes]

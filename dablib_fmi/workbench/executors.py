@@ -11,13 +11,43 @@ import os
 import threading
 
 from ..digest import model_digest
+from ..model.faults import FaultSchedule
 from ..parsers import parse_scheduler
 from ..sim.blocks import dgen
 from ..version import __version__
 from .plans import GenConfig, RunSpec
-from .runs import execute, worker_info
+from .runs import batchable, execute_batch, worker_info
 
-__all__ = ["run_pool", "run_dask", "check_scheduler_address"]
+__all__ = ["run_pool", "run_dask", "check_scheduler_address", "plan_tasks"]
+
+
+def plan_tasks(todo: list[RunSpec], cfg: GenConfig, workers: int,
+               lanes: int | None = None) -> list[list[RunSpec]]:
+    """Group the runs into tasks: lockstep batches of up to ``lanes`` runs, or single runs.
+
+    ``lanes`` defaults to :data:`dablib_fmi.sim.batch.DEFAULT_LANES`, or 1 (no batches) with
+    ``DABLIB_FMI_BATCH=0``.  Batchable runs (:func:`runs.batchable`) are first dealt to
+    ``workers`` bins, longest first into the least loaded bin, so that batching keeps the
+    workers as evenly loaded as single runs would; each bin is then cut, longest first, into
+    batches.  Tasks are returned longest first.  Which runs share a batch changes no bit of
+    any file (every lane equals its scalar run).
+    """
+    from ..sim.batch import DEFAULT_LANES, batching_enabled
+
+    if lanes is None:
+        lanes = DEFAULT_LANES if batching_enabled() else 1
+    single = [[s] for s in todo if lanes <= 1 or not batchable(s, cfg)]
+    lanes_todo = [s for s in todo if lanes > 1 and batchable(s, cfg)]
+    bins: list[list[RunSpec]] = [[] for _ in range(max(1, workers))]
+    load = [0.0] * len(bins)
+    for s in sorted(lanes_todo, key=lambda s: -s.t_stop):
+        i = min(range(len(bins)), key=lambda j: load[j])
+        bins[i].append(s)
+        load[i] += s.t_stop
+    tasks = single
+    for b in bins:
+        tasks += [b[i:i + lanes] for i in range(0, len(b), lanes)]
+    return sorted(tasks, key=lambda t: -sum(s.t_stop for s in t))
 
 _QUEUE = None  # progress queue of a pool worker (set by _init_pool_worker)
 
@@ -32,12 +62,12 @@ def _init_pool_worker(queue, parent_pid: int) -> None:
     _QUEUE = queue
 
 
-def _pool_task(spec: RunSpec, cfg: GenConfig) -> dict:
+def _pool_task(specs: list[RunSpec], cfg: GenConfig) -> list[dict]:
     sink = _QUEUE.put if _QUEUE is not None else None
-    return execute(spec, cfg, sink)
+    return execute_batch(specs, cfg, sink)
 
 
-def _dask_task(spec: RunSpec, cfg: GenConfig, topic: str | None) -> dict:
+def _dask_task(specs: list[RunSpec], cfg: GenConfig, topic: str | None) -> list[dict]:
     sink = None
     if topic:
         from distributed import get_worker
@@ -47,7 +77,7 @@ def _dask_task(spec: RunSpec, cfg: GenConfig, topic: str | None) -> dict:
         def sink(item):
             worker.log_event(topic, item)
 
-    return execute(spec, cfg, sink)
+    return execute_batch(specs, cfg, sink)
 
 
 
@@ -57,8 +87,13 @@ def run_pool(todo: list[RunSpec], cfg: GenConfig, n: int, commit, prog) -> None:
 
     ctx = multiprocessing.get_context("spawn")
     queue = ctx.Queue() if prog.enabled else None
+    tasks = plan_tasks(todo, cfg, n)
     if cfg.engine == "core" and any(s.kind == "dgen" for s in todo):
         dgen(0, "abrupt-small", 1.0)  # compile or load the kernel once, before the workers
+    if any(len(t) > 1 for t in tasks):
+        from ..sim.batch import run_lanes
+
+        run_lanes([(FaultSchedule(), 1.0, 0)] * 2)  # and the batch kernel
     stop = threading.Event()
     drainer = None
     if queue is not None:
@@ -77,12 +112,13 @@ def run_pool(todo: list[RunSpec], cfg: GenConfig, n: int, commit, prog) -> None:
     ex = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_pool_worker,
                              initargs=(queue, os.getpid()))
     try:
-        futs = {ex.submit(_pool_task, spec, cfg): spec for spec in todo}
+        futs = {ex.submit(_pool_task, task, cfg): task for task in tasks}
         pending = set(futs)
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
-                commit(futs[fut], fut.result())
+                for spec, res in zip(futs[fut], fut.result()):
+                    commit(spec, res)
     except BaseException:
         for p in list((getattr(ex, "_processes", None) or {}).values()):
             p.terminate()  # our own workers (interrupt or a failed run): stop them now
@@ -161,17 +197,21 @@ def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog) ->
             client.subscribe_topic(topic, lambda event: prog.update(*event[1]))
         token = uuid.uuid4().hex[:8]
         futs = {}
-        for spec in todo:
-            fut = client.submit(_dask_task, spec, cfg, topic, key=f"dablib-fmi-{spec.run_id}-"
-                                f"{token}", pure=False, priority=int(spec.t_stop), retries=0)
-            futs[fut.key] = (fut, spec)
+        workers = sum(client.nthreads().values()) or len(info)
+        for task in plan_tasks(todo, cfg, workers):
+            fut = client.submit(_dask_task, task, cfg, topic, key=f"dablib-fmi-"
+                                f"{task[0].run_id}{'+' if len(task) > 1 else ''}-{token}",
+                                pure=False, priority=int(sum(s.t_stop for s in task)),
+                                retries=0)
+            futs[fut.key] = (fut, task)
         try:
             for fut in as_completed([f for f, _ in futs.values()], loop=client.loop):
                 try:
                     res = fut.result()
                 except (CancelledError, CommClosedError, TimeoutError) as exc:
                     raise _lost(address, exc) from None
-                commit(futs[fut.key][1], res)
+                for spec, r in zip(futs[fut.key][1], res):
+                    commit(spec, r)
         except BaseException as exc:
             if not isinstance(exc, ConnectionError):  # with the scheduler gone, nothing to do
                 client.cancel([f for f, _ in futs.values()])

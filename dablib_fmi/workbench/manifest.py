@@ -41,9 +41,9 @@ from ..io import (
 )
 from ..lifecycle import LOCK_NAME, check_unlocked, dir_lock
 from ..version import __version__
-from .executors import check_scheduler_address, run_dask, run_pool
+from .executors import check_scheduler_address, plan_tasks, run_dask, run_pool
 from .plans import GenConfig, RunSpec
-from .runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute
+from .runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute_batch
 from .schemas import MANIFEST_SCHEMA, check, member
 
 __all__ = ["MANIFEST", "GenerationReport", "generate", "preflight", "load_manifest",
@@ -330,8 +330,9 @@ def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifes
         else:
             n = min(jobs or _cpu_count(), len(todo_lpt))
             if n <= 1:
-                for spec in todo_lpt:
-                    commit(spec, execute(spec, cfg, _direct_sink(prog)))
+                for task in plan_tasks(todo_lpt, cfg, 1):
+                    for spec, res in zip(task, execute_batch(task, cfg, _direct_sink(prog))):
+                        commit(spec, res)
             else:
                 run_pool(todo_lpt, cfg, n, commit, prog)
     finally:

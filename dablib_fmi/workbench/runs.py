@@ -13,7 +13,7 @@ import os
 import platform
 import socket
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +21,14 @@ import numpy as np
 from ..digest import model_digest
 from ..fmi.host import default_fmu, fmu_info, run_dgen_fmu
 from ..model.faults import FaultSchedule
+from ..sim.batch import run_lanes
 from ..sim.blocks import dgen, run_cordgen
+from ..sim.scenarios import scenario
 from ..version import __version__
 from .plans import GenConfig, RunSpec
 
 __all__ = ["COLUMNS", "LABEL_COLUMNS", "SIGNAL_COLUMNS", "worker_info", "execute",
+           "batchable", "execute_batch",
            "encode_table", "read_run", "read_csv_table"]
 
 #: Signal columns: (name, unit, description).  Spans: blocks.md §4.2.
@@ -103,7 +106,60 @@ def execute(spec: RunSpec, cfg: GenConfig, sink: Callable | None = None) -> dict
                                       noise_seed=spec.seed, progress=progress)
     else:  # pragma: no cover - plans are built by this package
         raise ValueError(f"unknown run kind {spec.kind!r}")
+    return _package(spec, cfg, data, fault_col, fmu_guid, t0, time.perf_counter() - t0)
+
+
+def batchable(spec: RunSpec, cfg: GenConfig) -> bool:
+    """True if ``spec`` can run as a lane of a batch (:func:`execute_batch`): the core engine,
+    a Step I DGen run or a CorDGen run with at most one FGen segment, not as wired."""
+    if cfg.engine != "core":
+        return False
+    if spec.kind == "dgen":
+        return True
+    return spec.kind == "cordgen" and len(spec.faults) <= 1 and not spec.as_wired
+
+
+def execute_batch(specs: Sequence[RunSpec], cfg: GenConfig,
+                  sink: Callable | None = None) -> list[dict]:
+    """Simulate runs as the lanes of lockstep batches (:func:`dablib_fmi.sim.batch.run_lanes`)
+    and encode each run's files as :func:`execute` does: the same bytes, one dict per run.
+
+    Runs that cannot be lanes (:func:`batchable`), and a group of one, go through
+    :func:`execute`.  Progress per run as :func:`execute`'s.
+    """
+    specs = list(specs)
+    if len(specs) <= 1 or not all(batchable(s, cfg) for s in specs):
+        return [execute(s, cfg, sink) for s in specs]
+    t0 = time.perf_counter()
+    lanes = []
+    for spec in specs:
+        if spec.kind == "dgen":
+            sc = scenario(spec.fault or None, spec.mode)
+            lanes.append((sc.schedule, spec.t_stop, spec.seed))
+        else:
+            sched = (FaultSchedule.from_record(spec.faults[0]) if spec.faults
+                     else FaultSchedule())
+            lanes.append((sched, spec.t_stop, spec.seed))
+    sinks = [_throttled(sink, s.run_id) for s in specs]
+
+    def progress(i: int, t_now: float, t_stop: float) -> None:
+        if sinks[i] is not None:
+            sinks[i](t_now, t_stop)
+
+    results = run_lanes(lanes, solver=cfg.solver, step_size=cfg.step_size,
+                        progress=progress if sink is not None else None)
     sim_wall = time.perf_counter() - t0
+    out = []
+    for spec, res, (sched, _, _) in zip(specs, results, lanes):
+        fault_col = spec.fault if spec.kind == "dgen" else np.full(len(res.data), sched.fault,
+                                                                     dtype=np.int64)
+        out.append(_package(spec, cfg, res.data, fault_col, None, t0, sim_wall))
+    return out
+
+
+def _package(spec: RunSpec, cfg: GenConfig, data: np.ndarray, fault_col, fmu_guid,
+             t0: float, sim_wall: float) -> dict:
+    """The encoded files and facts of one simulated run (see :func:`execute`)."""
     labels = None
     if spec.labels:
         labels = {"scenario_id": spec.scenario_id, "run_id": spec.run_id, "fault": fault_col,
