@@ -135,20 +135,32 @@ def test_benchmark_files_equal_with_and_without_batches(tmp_path, monkeypatch, j
     """A Step I subset (f1: 3 scenarios, f13: 4, NO FAULT; 2 seeds; 6 s) written with
     batches (in process and in a 2-worker pool) has the same file hashes as without."""
     from dablib_fmi.workbench import plans
-    from dablib_fmi.workbench.executors import plan_tasks
+    from dablib_fmi.workbench.executors import batch_lanes, plan_tasks
     from dablib_fmi.workbench.manifest import generate
 
     plan = plans.step1_plan(["f1", "f13"], None, runs=2, t_stop=6.0)
     cfg = plans.GenConfig(kind="benchmark", step="1", engine="core", formats=("parquet", "csv"))
-    tasks = plan_tasks(plan, cfg, jobs)
+    monkeypatch.delenv("DABLIB_FMI_BATCH", raising=False)
+    assert batch_lanes() == 1 and batch_lanes(True) == 8
+    tasks = plan_tasks(plan, cfg, jobs, batch_lanes(True))
     assert sorted(s.run_id for t in tasks for s in t) == sorted(s.run_id for s in plan)
-    assert max(len(t) for t in tasks) > 1  # batches are used
-    generate(plan, tmp_path / "on", cfg, jobs=jobs, progress=False)
-    monkeypatch.setenv("DABLIB_FMI_BATCH", "0")
-    assert max(len(t) for t in plan_tasks(plan, cfg, jobs)) == 1
+    assert max(len(t) for t in tasks) > 1 and len(tasks) >= jobs  # batches, for every worker
+    assert max(len(t) for t in plan_tasks(plan, cfg, jobs)) == 1  # default: no batches
+    generate(plan, tmp_path / "on", cfg, jobs=jobs, progress=False, batch=True)
     generate(plan, tmp_path / "off", cfg, jobs=jobs, progress=False)
     on, off = _hashes(tmp_path / "on"), _hashes(tmp_path / "off")
     assert len(on) == 16 and on == off
+    monkeypatch.setenv("DABLIB_FMI_BATCH", "1")
+    assert batch_lanes() == 8
+
+
+def test_fmu_engine_runs_are_never_batched():
+    from dablib_fmi.workbench import plans
+    from dablib_fmi.workbench.executors import plan_tasks
+
+    plan = plans.step1_plan(["f1"], None, t_stop=6.0)
+    cfg = plans.GenConfig(kind="benchmark", step="1", engine="fmu")
+    assert [len(t) for t in plan_tasks(plan, cfg, 1, 8)] == [1] * 4
 
 
 def test_cordgen_lanes_encode_the_bytes_of_scalar_runs():

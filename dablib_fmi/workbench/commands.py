@@ -30,7 +30,7 @@ def _check_step_size(step_size: float) -> None:
 
 def _options(args: argparse.Namespace) -> dict:
     """The sub-command and its options, as recorded in the manifest."""
-    return {k: v for k, v in vars(args).items() if k != "func"}
+    return {k: v for k, v in vars(args).items() if k not in ("func", "batch")}
 
 
 def _print_report(rep, what: str) -> None:
@@ -81,7 +81,7 @@ def _benchmark(args: argparse.Namespace) -> int:
                              fmu_path=args.fmu)
     rep = manifest.generate(plan, args.out, cfg, jobs=args.jobs, scheduler=args.scheduler,
                             progress=False if args.no_progress else None,
-                            command=_options(args))
+                            command=_options(args), batch=args.batch or None)
     _print_report(rep, "benchmark")
     return 0
 
@@ -94,7 +94,7 @@ def _hidden(args: argparse.Namespace) -> int:
                           solver=args.solver, step_size=args.step_size, jobs=args.jobs,
                           scheduler=args.scheduler,
                           progress=False if args.no_progress else None,
-                          command=_options(args))
+                          command=_options(args), batch=args.batch or None)
     _print_report(rep, "hidden")
     print(f"answer key (keep it apart from the data): {rep.results['answer_key']}")
     return 0
@@ -152,6 +152,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--csv", action="store_true", help="also write CSV (same as --format both)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress display (it is shown only on a terminal anyway)")
+    p.add_argument("--batch", action="store_true",
+                   help="run the core engine's runs in lockstep batches of 8 lanes (the same "
+                        "files; or DABLIB_FMI_BATCH=1; see docs/workbench.md)")
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:

@@ -18,24 +18,33 @@ from ..version import __version__
 from .plans import GenConfig, RunSpec
 from .runs import batchable, execute_batch, worker_info
 
-__all__ = ["run_pool", "run_dask", "check_scheduler_address", "plan_tasks"]
+__all__ = ["run_pool", "run_dask", "check_scheduler_address", "plan_tasks", "batch_lanes"]
+
+
+def batch_lanes(batch: bool | None = None) -> int:
+    """Lanes per task of a data set: :data:`dablib_fmi.sim.batch.DEFAULT_LANES` with ``batch``
+    (``--batch``), 1 (every run alone) without; ``None``: batches only if the environment has
+    ``DABLIB_FMI_BATCH=1`` (docs/workbench.md "Lane batching")."""
+    from ..sim.batch import DEFAULT_LANES
+
+    if batch is None:
+        batch = os.environ.get("DABLIB_FMI_BATCH", "") == "1"
+    return DEFAULT_LANES if batch else 1
 
 
 def plan_tasks(todo: list[RunSpec], cfg: GenConfig, workers: int,
                lanes: int | None = None) -> list[list[RunSpec]]:
     """Group the runs into tasks: lockstep batches of up to ``lanes`` runs, or single runs.
 
-    ``lanes`` defaults to :data:`dablib_fmi.sim.batch.DEFAULT_LANES`, or 1 (no batches) with
-    ``DABLIB_FMI_BATCH=0``.  Batchable runs (:func:`runs.batchable`) are first dealt to
+    ``lanes`` defaults to :func:`batch_lanes` (1, no batches, unless ``DABLIB_FMI_BATCH=1``).
+    Batchable runs (:func:`runs.batchable`) are first dealt to
     ``workers`` bins, longest first into the least loaded bin, so that batching keeps the
     workers as evenly loaded as single runs would; each bin is then cut, longest first, into
     batches.  Tasks are returned longest first.  Which runs share a batch changes no bit of
     any file (every lane equals its scalar run).
     """
-    from ..sim.batch import DEFAULT_LANES, batching_enabled
-
     if lanes is None:
-        lanes = DEFAULT_LANES if batching_enabled() else 1
+        lanes = batch_lanes()
     single = [[s] for s in todo if lanes <= 1 or not batchable(s, cfg)]
     lanes_todo = [s for s in todo if lanes > 1 and batchable(s, cfg)]
     bins: list[list[RunSpec]] = [[] for _ in range(max(1, workers))]
@@ -81,13 +90,14 @@ def _dask_task(specs: list[RunSpec], cfg: GenConfig, topic: str | None) -> list[
 
 
 
-def run_pool(todo: list[RunSpec], cfg: GenConfig, n: int, commit, prog) -> None:
+def run_pool(todo: list[RunSpec], cfg: GenConfig, n: int, commit, prog,
+             lanes: int = 1) -> None:
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ctx = multiprocessing.get_context("spawn")
     queue = ctx.Queue() if prog.enabled else None
-    tasks = plan_tasks(todo, cfg, n)
+    tasks = plan_tasks(todo, cfg, n, lanes)
     if cfg.engine == "core" and any(s.kind == "dgen" for s in todo):
         dgen(0, "abrupt-small", 1.0)  # compile or load the kernel once, before the workers
     if any(len(t) > 1 for t in tasks):
@@ -159,7 +169,8 @@ def _lost(address: str, exc: BaseException) -> ConnectionError:
         "same command to resume")
 
 
-def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog) -> None:
+def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog,
+             lanes: int = 1) -> None:
     import uuid
     from concurrent.futures import CancelledError
 
@@ -198,7 +209,7 @@ def run_dask(todo: list[RunSpec], cfg: GenConfig, address: str, commit, prog) ->
         token = uuid.uuid4().hex[:8]
         futs = {}
         workers = sum(client.nthreads().values()) or len(info)
-        for task in plan_tasks(todo, cfg, workers):
+        for task in plan_tasks(todo, cfg, workers, lanes):
             fut = client.submit(_dask_task, task, cfg, topic, key=f"dablib-fmi-"
                                 f"{task[0].run_id}{'+' if len(task) > 1 else ''}-{token}",
                                 pure=False, priority=int(sum(s.t_stop for s in task)),

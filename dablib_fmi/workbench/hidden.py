@@ -266,8 +266,9 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
                     key: str | os.PathLike | None = None, formats: Sequence[str] = ("parquet",),
                     solver: str = "ode4", step_size: float = 0.0025, jobs: int | None = None,
                     scheduler: str | None = None, progress: bool | None = None,
-                    command: dict | None = None):
-    """Generate a Step II (hidden-fault) data set and its answer key.
+                    command: dict | None = None, batch: bool | None = None):
+    """Generate a Step II (hidden-fault) data set and its answer key (``batch``: as
+    :func:`~dablib_fmi.workbench.manifest.generate`).
 
     Data: ``out/data/<name>.parquet`` (or .csv) with t, CV, P1', P2', X', F', T1' only; the
     public ``out/manifest.json`` holds names, t_stop, t_on, file hashes, but no fault and no
@@ -288,11 +289,11 @@ def generate_hidden(scenario_file: str | os.PathLike, out: str | os.PathLike, *,
     with locked_out_dir(out):  # one writer at a time: the key and the data go together
         return _generate_hidden_locked(scs, out, key_path, cfg, solver=solver,
                                        step_size=step_size, jobs=jobs, scheduler=scheduler,
-                                       progress=progress, command=command)
+                                       progress=progress, command=command, batch=batch)
 
 
 def _generate_hidden_locked(scs, out: Path, key_path: Path, cfg, *, solver, step_size, jobs,
-                            scheduler, progress, command):
+                            scheduler, progress, command, batch=None):
     old = load_answer_key(key_path) if key_path.exists() else None
     old_seeds = {e["name"]: e["noise_seed"] for e in old["scenarios"]} if old else {}
     entries, plan = [], []
@@ -328,6 +329,7 @@ def _generate_hidden_locked(scs, out: Path, key_path: Path, cfg, *, solver, step
     if old is None:
         write_json(key_path, key_doc)
     report = generate(plan, out, cfg, jobs=jobs, scheduler=scheduler, progress=progress,
-                      command=command, extra={"answer_key": "kept apart (not in this directory)"})
+                      command=command, batch=batch,
+                      extra={"answer_key": "kept apart (not in this directory)"})
     report.results["answer_key"] = str(key_path)
     return report

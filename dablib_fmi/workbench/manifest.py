@@ -41,7 +41,7 @@ from ..io import (
 )
 from ..lifecycle import LOCK_NAME, check_unlocked, dir_lock
 from ..version import __version__
-from .executors import check_scheduler_address, plan_tasks, run_dask, run_pool
+from .executors import batch_lanes, check_scheduler_address, plan_tasks, run_dask, run_pool
 from .plans import GenConfig, RunSpec
 from .runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute_batch
 from .schemas import MANIFEST_SCHEMA, check, member
@@ -168,13 +168,16 @@ def _file_names(spec: RunSpec, cfg: GenConfig) -> dict[str, str]:
 def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
              jobs: int | None = None, scheduler: str | None = None,
              progress: bool | None = None, command: dict | None = None,
-             extra: dict | None = None, progress_stream=None) -> GenerationReport:
+             extra: dict | None = None, progress_stream=None,
+             batch: bool | None = None) -> GenerationReport:
     """Generate the runs of ``plan`` into ``out``; resume an interrupted set.
 
     ``jobs``: local worker processes (default: all cores; 1 = in this process).
     ``scheduler``: address of a Dask distributed scheduler (``tcp://HOST:PORT``); then the
     cluster's workers run the simulations.  ``progress``: draw the display (default: only when
-    stderr is a TTY).  ``extra``: additional top-level manifest entries.
+    stderr is a TTY).  ``extra``: additional top-level manifest entries.  ``batch``: run the
+    core engine's runs in lockstep batches (:func:`executors.plan_tasks`; default: only with
+    ``DABLIB_FMI_BATCH=1``); the files, their hashes and the manifest's records are the same.
     """
     out = Path(out)
     check_unlocked(out)  # another writer at work: say so (not that its files look foreign)
@@ -191,7 +194,7 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
         manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
         return _generate_locked(plan, out, cfg, manifest, fmu, jobs=jobs, scheduler=scheduler,
                                 progress=progress, command=command, extra=extra,
-                                progress_stream=progress_stream)
+                                progress_stream=progress_stream, lanes=batch_lanes(batch))
 
 
 @contextmanager
@@ -223,7 +226,7 @@ def locked_out_dir(out: Path) -> Iterator[Path]:
 
 def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifest: dict | None,
                      fmu: dict | None, *, jobs, scheduler, progress, command, extra,
-                     progress_stream) -> GenerationReport:
+                     progress_stream, lanes: int = 1) -> GenerationReport:
     # ---- what is already done ----
     done: dict[str, dict] = {}
     if manifest:
@@ -326,15 +329,15 @@ def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifes
         if not todo_lpt:
             pass
         elif scheduler is not None:
-            run_dask(todo_lpt, cfg, scheduler, commit, prog)
+            run_dask(todo_lpt, cfg, scheduler, commit, prog, lanes)
         else:
             n = min(jobs or _cpu_count(), len(todo_lpt))
             if n <= 1:
-                for task in plan_tasks(todo_lpt, cfg, 1):
+                for task in plan_tasks(todo_lpt, cfg, 1, lanes):
                     for spec, res in zip(task, execute_batch(task, cfg, _direct_sink(prog))):
                         commit(spec, res)
             else:
-                run_pool(todo_lpt, cfg, n, commit, prog)
+                run_pool(todo_lpt, cfg, n, commit, prog, lanes)
     finally:
         prog.close()
     flush(final=True)
