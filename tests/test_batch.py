@@ -20,6 +20,7 @@ from test_dgen_reference import (
     read_reference,
     reference_dir,  # noqa: F401 - the session fixture
 )
+from test_workbench import dask_cluster  # noqa: F401 - the Dask fixture
 
 from dablib_fmi import dgen
 from dablib_fmi.sim.batch import BatchRun, dgen_batch
@@ -181,3 +182,22 @@ def test_cordgen_lanes_encode_the_bytes_of_scalar_runs():
     got = execute_batch(specs, cfg)
     for spec, res in zip(specs, got):
         assert res["files"] == execute(spec, cfg)["files"], spec.run_id
+
+
+@pytest.mark.workbench
+@pytest.mark.integration
+def test_dask_batches_and_the_cli_flag_write_the_same_files(dask_cluster, tmp_path):  # noqa: F811
+    """`benchmark --batch` on a Dask cluster of two workers: the files of a run without."""
+    import json
+
+    from dablib_fmi.cli import main
+
+    args = ["benchmark", "--faults", "1,13", "--t-stop", "6", "--engine", "core", "--runs", "2",
+            "--csv", "--no-progress"]
+    assert main([*args, "--out", str(tmp_path / "dask"), "--scheduler", dask_cluster,
+                 "--batch"]) == 0
+    assert main([*args, "--out", str(tmp_path / "one"), "--jobs", "1"]) == 0
+    on, off = _hashes(tmp_path / "dask"), _hashes(tmp_path / "one")
+    assert len(on) == 16 and on == off
+    doc = json.loads((tmp_path / "dask" / "manifest.json").read_text())
+    assert "batch" not in doc["command"]
