@@ -130,20 +130,20 @@ def main() -> None:
         return
     res = {"solver": args.solver, "lanes": len(LANES), "t_stop": args.t_stop,
            "rounds": args.rounds, "time": timing(args.t_stop, args.rounds, args.solver)}
-    if not args.no_callgrind:
-        res["instructions"] = instructions(args.t1, args.t2, args.solver)
     print(f"{len(LANES)} DGen scenarios, {args.solver}, h = {H} s; best of {args.rounds} "
           f"interleaved rounds of {args.t_stop:g} s per scenario")
-    print(f"{'N':>3} {'CPU ns/scen-step':>17} {'wall ns/scen-step':>18} {'vs N=1':>7}"
-          + (f" {'instr/scen-step':>16} {'vs N=1':>7}" if "instructions" in res else ""))
+    print(f"{'N':>3} {'CPU ns/scen-step':>17} {'wall ns/scen-step':>18} {'vs N=1':>7}")
     t1 = res["time"][1]["cpu_ns"]
     for w in WIDTHS:
         t = res["time"][w]
-        line = f"{w:>3} {t['cpu_ns']:>17.0f} {t['wall_ns']:>18.0f} {t['cpu_ns'] / t1:>7.3f}"
-        if "instructions" in res:
-            i, i1 = res["instructions"][w], res["instructions"][1]
-            line += f" {i:>16.0f} {i / i1:>7.3f}"
-        print(line)
+        print(f"{w:>3} {t['cpu_ns']:>17.0f} {t['wall_ns']:>18.0f} {t['cpu_ns'] / t1:>7.3f}",
+              flush=True)
+    if not args.no_callgrind:
+        res["instructions"] = ins = instructions(args.t1, args.t2, args.solver)
+        print(f"callgrind, runs of {args.t2:g} s minus runs of {args.t1:g} s per scenario:")
+        print(f"{'N':>3} {'instr/scen-step':>16} {'vs N=1':>7}")
+        for w in WIDTHS:
+            print(f"{w:>3} {ins[w]:>16.0f} {ins[w] / ins[1]:>7.3f}")
     print(json.dumps(res))
 
 
