@@ -23,7 +23,7 @@ from test_dgen_reference import (
 from test_workbench import dask_cluster  # noqa: F401 - the Dask fixture
 
 from dablib_fmi import dgen
-from dablib_fmi.sim.batch import BatchRun, dgen_batch
+from dablib_fmi.sim.batch import BatchRun, dgen_batch, dgen_seeds
 
 #: Lane horizons [s], cycled over the lanes of a batch: all after the faults' start (900 s).
 HORIZONS = (1000.0, 985.0, 1000.0, 940.0, 960.0, 1000.0, 910.0, 1000.0)
@@ -81,7 +81,7 @@ def test_eight_noise_seeds_in_one_batch_equal_eight_scalar_runs():
     """f1 abrupt-large (fault from 900 s) with 8 noise seeds: one batch, every bit of 8 runs."""
     seeds = [0, 1, 2, 7, 12345, 99991, 2**30, 2**31 - 1]
     t_stop = 910.0
-    results = dgen_batch([(1, "abrupt-large", t_stop, s) for s in seeds], lanes=8)
+    results = dgen_seeds(1, "abrupt-large", seeds, t_stop, lanes=8)
     assert len(results) == 8
     firsts = set()
     for s, res in zip(seeds, results):

@@ -27,7 +27,7 @@ from .blocks import DGEN_COLUMNS
 from .engine import Engine, Result
 from .scenarios import scenario
 
-__all__ = ["BatchRun", "dgen_batch", "run_lanes", "batching_enabled", "DEFAULT_LANES",
+__all__ = ["BatchRun", "dgen_batch", "dgen_seeds", "run_lanes", "batching_enabled", "DEFAULT_LANES",
            "MAX_LANES"]
 
 #: Lanes per batch by default, and the most a batch takes.
@@ -174,19 +174,9 @@ def dgen_batch(runs: Iterable, *, solver: str = "ode4", step_size: float = 0.002
     return results
 
 
-def group_key(solver: str, step_size: float) -> tuple:
-    """What lanes of one batch must share (besides block Act and DGen sources)."""
-    return (solver, float(step_size))
-
-
-def batches(items: Sequence, key: Callable, lanes: int) -> list[list]:
-    """Split ``items`` into groups of equal ``key(item)`` and at most ``lanes`` items each,
-    keeping the items in their input order."""
-    by_key: dict = {}
-    for it in items:
-        by_key.setdefault(key(it), []).append(it)
-    out = []
-    for group in by_key.values():
-        for start in range(0, len(group), lanes):
-            out.append(group[start:start + lanes])
-    return out
+def dgen_seeds(fault: int | str | None, mode: int | str, seeds: Iterable[int],
+               t_stop: float | None = None, **options) -> list[Result]:
+    """One DGen scenario with several noise seeds, in lockstep lanes: a Result per seed, each
+    ``dgen(fault, mode, t_stop, noise_seed=seed)`` bit for bit.  ``options``: as
+    :func:`dgen_batch` (solver, step_size, lanes, progress)."""
+    return dgen_batch([BatchRun(fault, mode, t_stop, s) for s in seeds], **options)
