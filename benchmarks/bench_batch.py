@@ -12,6 +12,8 @@ Prints, for each N:
   around each run (client requests from a small C helper built with the system compiler), at
   two run lengths; the difference divided by the extra scenario-steps cancels imports, the
   kernel load and the per-run set-up.  Instruction counts do not depend on the machine's load.
+  numba's cache key includes the CPU valgrind reports, which is not the host's: the first
+  callgrind run compiles both kernels under valgrind (tens of minutes on a loaded machine).
 
 Usage: python benchmarks/bench_batch.py [--t-stop 100] [--rounds 5] [--no-callgrind]
 """
