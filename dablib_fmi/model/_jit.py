@@ -84,7 +84,8 @@ COLD_START_S = 15
 
 def kernel_cache_cold() -> bool:
     """True if the next simulation compiles the kernel: the cache folder holds no numba index
-    file (``kernel.*.pyXY.nbi``) for this Python.  A directory listing, nothing compiled."""
+    file (``kernel.*.pyXY.nbi``, not counting the batch kernel's ``kernel._steps_batch-*``)
+    for this Python.  A directory listing, nothing compiled."""
     import glob
     import sys
 
@@ -92,7 +93,8 @@ def kernel_cache_cold() -> bool:
     if folder is None:
         return False
     tag = f"py{sys.version_info.major}{sys.version_info.minor}"
-    return not glob.glob(os.path.join(glob.escape(folder), f"kernel.*.{tag}.nbi"))
+    found = glob.glob(os.path.join(glob.escape(folder), f"kernel.*.{tag}.nbi"))
+    return not [p for p in found if not os.path.basename(p).startswith("kernel._steps_batch-")]
 
 
 if JIT:

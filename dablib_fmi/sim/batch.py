@@ -1,7 +1,7 @@
 """DGen runs in lockstep lanes: one :class:`Result` per run, each equal bit for bit to :func:`dgen`.
 
 :func:`dgen_batch` groups the runs into batches of up to ``lanes`` runs and steps each batch
-with :func:`dablib_fmi.model.batch.advance_batch`.  The lanes of a batch share the solver and
+with :func:`dablib_fmi.model.kernel.advance_batch`.  The lanes of a batch share the solver and
 the step size; each has its own scenario (fault schedule), noise seed and horizon.  A batch
 never changes a bit: every lane is computed by the scalar kernel's component functions in the
 scalar run's order, and tests/test_batch.py checks every DGen reference file as a lane.
@@ -20,15 +20,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import kernel as K
-from ..model.batch import advance_batch
 from ..model.faults import FaultSchedule
 from ..parsers import check_memory, check_step, parse_seed, parse_t_stop
 from .blocks import DGEN_COLUMNS
 from .engine import Engine, Result
 from .scenarios import scenario
 
-__all__ = ["BatchRun", "dgen_batch", "dgen_seeds", "run_lanes", "batching_enabled", "DEFAULT_LANES",
-           "MAX_LANES"]
+__all__ = ["BatchRun", "dgen_batch", "dgen_seeds", "run_lanes", "batching_enabled",
+           "DEFAULT_LANES", "MAX_LANES"]
 
 #: Lanes per batch by default, and the most a batch takes.
 DEFAULT_LANES = 8
@@ -123,7 +122,7 @@ def _run_lanes(lanes: list, step_size: float, progress, chunk_seconds: float) ->
     k_last = int(n_end.max())
     while k <= k_last:
         m = min(chunk, k_last + 1 - k)
-        advance_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, m, every, out, rows)
+        K.advance_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, m, every, out, rows)
         k += m
         if progress is not None:
             for i, (_, t_stop, _) in enumerate(lanes):
