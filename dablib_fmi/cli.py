@@ -19,26 +19,43 @@ import argparse
 import sys
 from pathlib import Path
 
-from .parsers import number, parse_t_stop, seed
-
 __all__ = ["main"]
 
 
 def _dgen(args: argparse.Namespace) -> int:
     from .feedback import compile_notice, run_bar
     from .io import check_output_file, write_table
+    from .parsers import parse_t_stop
     from .sim.blocks import dgen
     from .sim.scenarios import scenario
 
     sc = scenario(args.fault, args.mode)  # refuses invalid pairs before any work
     t_stop = sc.horizon if args.t_stop is None else parse_t_stop(args.t_stop)
     out = check_output_file(args.out, "--out")  # writable, before the simulation
+    fmu = None
     if args.engine == "fmu":
-        fmu = args.fmu
-        if fmu is None and Path("dist/DGen.fmu").exists():
-            fmu = "dist/DGen.fmu"  # what `dablib-fmi build` made here
-        elif fmu is not None and not Path(fmu).exists():
-            raise ValueError(f"--fmu: file {fmu!r} does not exist")
+        try:
+            import fmpy  # noqa: F401
+
+            from .fmi.host import check_fmu, default_fmu
+        except ImportError as exc:
+            raise ValueError(f"--engine fmu needs FMPy and pythonfmu ({exc}); install them "
+                             "with pip install -e '.[fmu]', or use --engine core") from None
+        # only an FMU the user named, or the one dablib-fmi builds in its user cache
+        # (fmi.host.fmu_cache_dir): never a file that happens to lie in the working directory
+        if args.fmu is None:
+            try:
+                fmu = default_fmu("DGen")
+            except Exception as exc:  # noqa: BLE001 - any build failure means: not available
+                why = " ".join(str(exc).split())[:300]  # one line
+                raise ValueError(f"DGen.fmu could not be built here ({why}); build it with "
+                                 "`dablib-fmi build` and pass --fmu PATH, or use --engine "
+                                 "core") from None
+        else:
+            fmu = args.fmu
+        check_fmu(fmu, "DGen", "--fmu")  # one line naming the file if it is not DGen.fmu
+    elif args.fmu is not None:
+        raise ValueError("--fmu goes with --engine fmu")
     compile_notice()  # on a terminal, when the kernel is not cached yet
     bar = run_bar(t_stop, sc.name)  # on a terminal: simulated seconds
     try:
@@ -91,6 +108,10 @@ def _ssp(args: argparse.Namespace) -> int:
         raise ValueError(f"--out must end in .ssp, got {args.out!r}")
     if not out.parent.exists():
         raise ValueError(f"--out: directory {str(out.parent)!r} does not exist")
+    if args.start is not None:  # named here (fgen_parameters says "fault start")
+        from .parsers import parse_time
+
+        parse_time(args.start, "--start")
     fgen_parameters(args.fault, args.mode, args.start)  # refuses a bad scenario first
     fmus = Path(args.fmus)
     if not fmus.is_dir():
@@ -103,6 +124,8 @@ def _ssp(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
+    from .parsers import number, seed
+
     p = argparse.ArgumentParser(prog="dablib-fmi", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
 
@@ -121,8 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--step-size", type=number("--step-size"), default=0.0025,
                    help="solver step [s], 1e-5..1, must divide 1 s (default 0.0025)")
     d.add_argument("--fmu", default=None,
-                   help="DGen.fmu for --engine fmu (default: dist/DGen.fmu if present, else "
-                        "one built from the installed sources into ~/.cache/dablib-fmi/fmu)")
+                   help="DGen.fmu for --engine fmu (default: one built from the installed "
+                        "sources into ~/.cache/dablib-fmi/fmu; never one of the working "
+                        "directory unless named here)")
     d.add_argument("--out", required=True, help="output file (.csv or .parquet)")
     d.set_defaults(func=_dgen)
 
@@ -157,31 +181,54 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dablib-fmi`` console script; returns the exit code."""
-    from . import lifecycle
+    command = "?"
+    try:  # Ctrl-C at any moment, also while the modules are still being imported: exit 130
+        from . import lifecycle
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    lifecycle.install_sigterm()
-    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command = args.command
+        lifecycle.install_sigterm()
         return args.func(args)
-    except lifecycle.Terminated:
-        print(f"dablib-fmi {args.command}: terminated (SIGTERM); no partial output was kept",
-              file=sys.stderr)
-        return lifecycle.EXIT_TERMINATED
-    except ValueError as exc:
-        print(f"dablib-fmi {args.command}: error: {exc}", file=sys.stderr)
+    except ValueError as exc:  # one line, whatever the message (a library's may hold several)
+        print(f"dablib-fmi {command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except OSError as exc:  # read-only or full file system, ...: one line, path and reason
         where = f"{str(exc.filename)!r}: " if exc.filename is not None else ""
-        print(f"dablib-fmi {args.command}: error: {where}{exc.strerror or exc}",
+        print(f"dablib-fmi {command}: error: {where}{exc.strerror or exc}",
               file=sys.stderr)
         return 2
     except RuntimeError as exc:  # e.g. an FMU that failed (its log is in the message)
-        print(f"dablib-fmi {args.command}: failed: {exc}", file=sys.stderr)
+        print(f"dablib-fmi {command}: failed: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("dablib-fmi: interrupted; no partial output was kept", file=sys.stderr)
+        if argv is None:  # the process's command line: make sure the exit code is 130
+            _exit_interrupted()
         return 130
+    except BaseException as exc:
+        lifecycle = sys.modules.get(f"{__package__}.lifecycle")
+        if lifecycle is None or not isinstance(exc, lifecycle.Terminated):
+            raise
+        print(f"dablib-fmi {command}: terminated (SIGTERM); no partial output was kept",
+              file=sys.stderr)
+        return lifecycle.EXIT_TERMINATED
+
+
+def _exit_interrupted() -> None:
+    """End the process with code 130 now (the clean-up of the interrupted command has run).
+
+    A Ctrl-C that lands inside C code which runs Python through ``PyRun_*`` (numba, llvmlite
+    while the kernel loads) marks the interpreter "interrupted", and Python would then end
+    the process by SIGINT (-2) although the interrupt was handled; ``os._exit`` keeps 130."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(130)
 
 
 if __name__ == "__main__":

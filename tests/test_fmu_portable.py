@@ -385,7 +385,7 @@ def _blob(fmus, name: str) -> bytes:
     ("other GUID", "a state of guid '{00000000-0000-0000-0000-000000000000}'"),
     ("other version", "a state of version '0.0.1', this FMU has version"),
     ("other tag", "format tag 'something else'"),
-    ("shape", "engine state array 0 has the shape"),
+    ("shape", "engine state array 0 (xc): 5 values, expected a list of 6"),
 ])
 def test_deserialize_refuses_states_of_others(fmus, case, message):
     target = "ExtAct" if case == "ACT into ExtAct" else "ACT"
@@ -482,6 +482,8 @@ def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
     assert {"dablib_fmi_fmu_src/dablib_fmi_shim.c", "dablib_fmi_fmu_src/dablib_fmi_boot.py",
             "dablib_fmi_fmu_src/dablib_fmi_act_slave.py",
             "dablib_fmi_fmu_src/dablib_fmi_shim_common.h",  # both shims include it
+            "dablib_fmi_fmu_src/dablib_fmi_shim_posix.h",  # and it one of its platform parts
+            "dablib_fmi_fmu_src/dablib_fmi_shim_win32.h",
             "dablib_fmi_fmu_src/dablib_fmi_shim3.c",
             "dablib_fmi_fmu_src/fmi3/dablib_fmi_act_slave3.py"} <= names
     py = _make_venv(tmp_path / "venv")

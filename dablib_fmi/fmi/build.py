@@ -9,10 +9,16 @@ slave of ``fmu_src/`` with pythonfmu and then rewrites the FMU:
   and a GUID derived from the sources (identical sources give the same GUID);
 * binaries/linux64/<id>.so is the native shim ``fmu_src/dablib_fmi_shim.c`` (compiled here
   with the C compiler ``$CC`` or ``cc``; it includes ``dablib_fmi_shim_common.h``, the code it
-  shares with the FMI 3.0 shim) in front of pythonfmu's wrapper, which gives fmi2Error
-  for refused parameters and always passes errors to the host's logger;
-* resources/ carries the dablib_fmi sources the slaves need (:data:`BUNDLE`: the model, the
-  simulation and the FMI slave runtime, not the workbench) as the package folder
+  shares with the FMI 3.0 shim, on its POSIX part) in front of pythonfmu's wrapper, which
+  gives fmi2Error for refused parameters and always passes errors to the host's logger;
+* binaries/win64/<id>.dll is the same shim for Windows (its Win32 part), cross-compiled with
+  mingw-w64 (``$CC_WIN64``, default ``x86_64-w64-mingw32-gcc``) in front of pythonfmu's
+  win64 wrapper, shipped beside it as ``pythonfmu-export.dll``.  Without that compiler the
+  FMUs are Linux-only: the build says so in one line and in ``dablib_fmi_build.json``
+  (``"platforms"``, ``"windows"``);
+* resources/ carries the dablib_fmi sources the slaves need (:data:`BUNDLE`, the import
+  closure of the slave modules: the model, the simulation and the FMI slave runtime, not the
+  workbench) as the package folder
   ``_dablib_fmi_<digest>/``, the loader ``dablib_fmi_boot.py`` that imports it under that
   private name (interface.md §2.1), ``dablib_fmi_build.json`` (model, version, digest) and
   ``requirements.txt`` (the host's needs, pythonfmu's ``deploy`` convention);
@@ -45,7 +51,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..digest import model_digest
+from ..digest import FMU_ROOTS, import_closure, model_digest
 from ..io import write_zip
 from ..version import __version__
 from .ssp import SSP_FMUS, write_example4_ssp
@@ -53,13 +59,16 @@ from .ssp_faults import FAULT_FMUS, write_fault_sets
 from .variables import BUILD_INFO, DISPLAY_UNITS, FMUS, UNITS, FmuSpec
 
 __all__ = ["BUNDLE", "FMI2", "FMU_NAMES", "FMU_SRC", "REQUIREMENTS", "Flavour", "build_all",
-           "build_fmu", "bundle_digest", "bundle_files", "compile_shim", "model_description",
+           "build_fmu", "bundle_digest", "bundle_files", "compile_shim", "compile_shim_windows",
+           "model_description", "windows_compiler",
            "main", "stage_resources", "write_fmu"]
 
 FMU_NAMES = tuple(FMUS)
 SHIM_SOURCE = "dablib_fmi_shim.c"
 #: The C code both shims include (libpython discovery, the resource path).
 SHIM_HEADER = "dablib_fmi_shim_common.h"
+#: Its platform parts (POSIX, Win32): every header a shim may include.
+SHIM_HEADERS = (SHIM_HEADER, "dablib_fmi_shim_posix.h", "dablib_fmi_shim_win32.h")
 BOOT_SOURCE = "dablib_fmi_boot.py"
 
 
@@ -77,14 +86,19 @@ def _find_fmu_src() -> Path:
 #: The slave sources, the loader and the native shim (fmu_src/ at the top of the project,
 #: installed by a wheel as the data package ``dablib_fmi_fmu_src``).
 FMU_SRC = _find_fmu_src()
-#: The parts of the dablib_fmi package an FMU carries (paths relative to the package; a
-#: trailing ``/`` takes every module below the folder).
-BUNDLE = ("__init__.py", "version.py", "parsers.py", "model/", "sim/", "fmi/__init__.py",
-          "fmi/logic.py", "fmi/slave.py", "fmi/slave3.py", "fmi/plant.py", "fmi/variables.py")
+#: The modules of the dablib_fmi package an FMU carries (paths relative to the package): the
+#: import closure of the slave modules (:data:`dablib_fmi.digest.FMU_ROOTS`).
+BUNDLE = tuple(import_closure(FMU_ROOTS))
 #: resources/requirements.txt of every FMU: what the host's Python needs (interface.md §2.1).
 REQUIREMENTS = "numpy>=1.24\nnumba>=0.59\n"
 _PKG_DIR = Path(__file__).resolve().parents[1]
 INNER_LIB = "libpythonfmu-export.so"
+#: The pythonfmu wrapper's name beside the Windows shim.
+INNER_DLL = "pythonfmu-export.dll"
+#: The mingw-w64 C compiler for the Windows shims (``$CC_WIN64`` overrides it).
+CC_WIN64 = "x86_64-w64-mingw32-gcc"
+#: The Windows binaries folder beside each Linux one (FMI 2.0, FMI 3.0).
+WINDOWS_PLATFORM = {"linux64": "win64", "x86_64-linux": "x86_64-windows"}
 #: DefaultExperiment of every FMU [s].
 DEFAULT_EXPERIMENT = {"startTime": "0", "stopTime": "1500", "stepSize": "1"}
 _LOG_STATUSES = ("Warning", "Discard", "Error", "Fatal")
@@ -100,14 +114,7 @@ def _boot():
 
 def bundle_files() -> dict[str, bytes]:
     """The package sources an FMU carries, ``{path relative to dablib_fmi/: bytes}``."""
-    files: dict[str, bytes] = {}
-    for part in BUNDLE:
-        paths = sorted((_PKG_DIR / part).rglob("*.py")) if part.endswith("/") else [
-            _PKG_DIR / part]
-        for path in paths:
-            if "__pycache__" not in path.parts:
-                files[path.relative_to(_PKG_DIR).as_posix()] = path.read_bytes()
-    return files
+    return {rel: (_PKG_DIR / rel).read_bytes() for rel in BUNDLE}
 
 
 def bundle_digest() -> str:
@@ -215,8 +222,9 @@ def model_description(spec: FmuSpec, guid: str) -> bytes:
     return finish_xml(root)
 
 
-def _doc_html(spec: FmuSpec, flavour: Flavour) -> str:
-    """documentation/index.html of one FMU."""
+def _doc_html(spec: FmuSpec, flavour: Flavour, windows: bool = False) -> str:
+    """documentation/index.html of one FMU (``windows``: it carries the Windows binaries)."""
+    platforms = "Linux x86-64 and Windows x86-64" if windows else "Linux x86-64"
     e = html.escape
     fmi = f"fmi{flavour.fmi}"
     rows = []
@@ -265,7 +273,7 @@ dablib-fmi install and no source checkout are needed. On first use the sources a
 once into <code>~/.cache/dablib-fmi/models/</code> (<code>$XDG_CACHE_HOME</code> if set), so
 that numba's compiled kernels are reused from the second instantiation on. Native (C/C++)
 hosts load libpython themselves (see docs/fmu.md of dablib-fmi; <code>DABLIB_FMI_LIBPYTHON</code>
-overrides it). Linux x86-64. Parameter errors are reported at {fmi}ExitInitializationMode with
+overrides it). {platforms}. Parameter errors are reported at {fmi}ExitInitializationMode with
 {fmi}Error and a log message.</p>
 <h2>Example</h2>
 <pre>{e(example)}</pre>
@@ -295,6 +303,49 @@ def compile_shim(work: Path, source: str = SHIM_SOURCE) -> Path:
     return out
 
 
+def windows_compiler() -> str | None:
+    """The mingw-w64 compiler for the Windows shims (``$CC_WIN64`` or
+    ``x86_64-w64-mingw32-gcc``), or None if there is none."""
+    return shutil.which(os.environ.get("CC_WIN64") or CC_WIN64)
+
+
+def compile_shim_windows(work: Path, source: str = SHIM_SOURCE) -> Path | None:
+    """The shim ``fmu_src/<source>`` cross-compiled for Windows x86-64 into ``work`` (once per
+    folder), or None without a mingw-w64 compiler.  winpthreads and libgcc are linked
+    statically: the DLL needs only KERNEL32, ADVAPI32 and msvcrt."""
+    out = work / (Path(source).stem + ".dll")
+    if out.exists():
+        return out
+    cc = windows_compiler()
+    if cc is None:
+        return None
+    src = FMU_SRC / source
+    cmd = [cc, "-shared", "-O2", "-Wall", "-Wextra", "-s", "-o", str(out), src.name,
+           "-static", "-static-libgcc", "-lpthread", "-lpsapi"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=src.parent)
+    if proc.returncode != 0:
+        raise RuntimeError(f"cross-compiling {src.name} for Windows with {cc} failed:\n"
+                           f"{proc.stderr}")
+    return out
+
+
+_SAID_LINUX_ONLY = False
+
+
+def _windows_info(dll: Path | None) -> dict:
+    """What ``dablib_fmi_build.json`` records about the platforms (and says once per process
+    when the FMUs are Linux-only)."""
+    global _SAID_LINUX_ONLY
+    if dll is not None:
+        return {"platforms": ["linux", "windows"]}
+    why = (f"no mingw-w64 compiler ({os.environ.get('CC_WIN64') or CC_WIN64} not found; set "
+           "CC_WIN64): Linux-only FMUs")
+    if not _SAID_LINUX_ONLY:
+        print(f"dablib-fmi build: {why}", file=sys.stderr)
+        _SAID_LINUX_ONLY = True
+    return {"platforms": ["linux"], "windows": f"not built: {why}"}
+
+
 def _registered2(xml: bytes) -> list[tuple]:
     """(name, value reference, causality) of the variables in pythonfmu's modelDescription."""
     return [(sv.get("name"), sv.get("valueReference"), sv.get("causality"))
@@ -319,12 +370,17 @@ class Flavour:
     def version(self) -> str:
         return str(importlib.import_module(self.library).__version__)
 
+    @property
+    def windows(self) -> str:
+        """The binaries/ folder of the Windows shim beside :attr:`platform`."""
+        return WINDOWS_PLATFORM[self.platform]
+
 
 FMI2 = Flavour("2", "pythonfmu", FMU_SRC, "", "linux64", SHIM_SOURCE, model_description,
                _registered2)
 
 
-def stage_resources(spec: FmuSpec, stage: Path, **info: str) -> list[Path]:
+def stage_resources(spec: FmuSpec, stage: Path, **info) -> list[Path]:
     """Write what resources/ of an FMU carries beside the slave into ``stage``: the bundled
     package ``_dablib_fmi_<digest>/`` (:func:`bundle_files`), ``dablib_fmi_build.json`` (model,
     version, digest, model digest and ``info``) and ``requirements.txt``; returns them with
@@ -348,10 +404,11 @@ def stage_resources(spec: FmuSpec, stage: Path, **info: str) -> list[Path]:
     return [meta, req, FMU_SRC / BOOT_SOURCE, bundle]
 
 
-def _library_build(spec: FmuSpec, flavour: Flavour, work: Path,
-                   project_files: list[Path]) -> dict[str, bytes]:
+def _library_build(spec: FmuSpec, flavour: Flavour, work: Path, project_files: list[Path],
+                   windows: bool = False) -> dict[str, bytes]:
     """Run the library's builder on the slave (restoring sys.path); the FMU's files, without
-    the binaries of other platforms (nothing here tests them; docs/fmu.md)."""
+    the binaries of other platforms than Linux (and Windows with ``windows``; nothing here
+    tests the others: docs/fmu.md)."""
     builder = importlib.import_module(flavour.library).FmuBuilder
     script = flavour.slaves / f"{spec.module}{flavour.suffix}.py"
     saved = list(sys.path)
@@ -362,15 +419,17 @@ def _library_build(spec: FmuSpec, flavour: Flavour, work: Path,
         sys.path[:] = saved
     with zipfile.ZipFile(raw) as zf:
         return {n: zf.read(n) for n in zf.namelist() if not n.endswith("/") and (
-            not n.startswith("binaries/") or n.startswith(f"binaries/{flavour.platform}/"))}
+            not n.startswith("binaries/") or n.startswith(f"binaries/{flavour.platform}/")
+            or (windows and n.startswith(f"binaries/{flavour.windows}/")))}
 
 
 def _source_uuid(spec: FmuSpec, flavour: Flavour, members: dict[str, bytes]) -> str:
     """GUID / instantiationToken from the FMU's sources: identical sources, identical id."""
     h = hashlib.sha256()
     h.update(flavour.model_description(spec, "{GUID}"))
-    for name in (flavour.shim, SHIM_HEADER):
-        h.update((FMU_SRC / name).read_bytes())
+    for name in (flavour.shim, *SHIM_HEADERS):
+        path = FMU_SRC / name
+        h.update(path.read_bytes() if path.exists() else b"")
     for name in sorted(members):
         if name.startswith(("resources/", "documentation/")):
             h.update(name.encode() + b"\0" + members[name])
@@ -381,9 +440,10 @@ def _source_uuid(spec: FmuSpec, flavour: Flavour, members: dict[str, bytes]) -> 
 def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
               validate: bool = True, flavour: Flavour = FMI2) -> Path:
     """Build one FMU into ``out_dir`` (see the module docstring); returns its path."""
+    dll = compile_shim_windows(work, flavour.shim)
     project = stage_resources(spec, work / f"{spec.name}-fmi{flavour.fmi}-info",
-                              **{flavour.library: flavour.version()})
-    members = _library_build(spec, flavour, work, project)
+                              **{flavour.library: flavour.version()}, **_windows_info(dll))
+    members = _library_build(spec, flavour, work, project, windows=dll is not None)
     got = flavour.registered(members.pop("modelDescription.xml"))
     want = [(v.name, str(i), v.causality) for i, v in enumerate(spec.variables)]
     want += [(n, str(len(want) + i), c) for i, (n, c) in enumerate(flavour.extra)]
@@ -395,7 +455,13 @@ def build_fmu(spec: FmuSpec, out_dir: Path, shim: Path, work: Path, *,
         raise RuntimeError(f"{flavour.library} produced no {so}")
     members[f"binaries/{flavour.platform}/{INNER_LIB}"] = members.pop(so)
     members[so] = shim.read_bytes()  # the shim in front, the library's wrapper beside it
-    members["documentation/index.html"] = _doc_html(spec, flavour).encode("utf-8")
+    if dll is not None:
+        win = f"binaries/{flavour.windows}/{spec.name}.dll"
+        if win not in members:
+            raise RuntimeError(f"{flavour.library} produced no {win}")
+        members[f"binaries/{flavour.windows}/{INNER_DLL}"] = members.pop(win)
+        members[win] = dll.read_bytes()
+    members["documentation/index.html"] = _doc_html(spec, flavour, dll is not None).encode("utf-8")
     members["modelDescription.xml"] = flavour.model_description(
         spec, _source_uuid(spec, flavour, members))
     return write_fmu(out_dir / f"{spec.name}.fmu", members, validate=validate)

@@ -35,13 +35,21 @@ from ..io import (
     atomic_path,
     check_output_dir,
     json_safe,
+    nonempty_path,
     read_json_document,
     sha256_file,
     write_json,
 )
 from ..lifecycle import LOCK_NAME, check_unlocked, dir_lock
 from ..version import __version__
-from .executors import batch_lanes, check_scheduler_address, plan_tasks, run_dask, run_pool
+from .executors import (
+    batch_lanes,
+    check_scheduler_address,
+    connect_dask,
+    plan_tasks,
+    run_dask,
+    run_pool,
+)
 from .plans import GenConfig, RunSpec
 from .runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute_batch
 from .schemas import MANIFEST_SCHEMA, check, member
@@ -50,6 +58,8 @@ __all__ = ["MANIFEST", "GenerationReport", "generate", "preflight", "load_manife
            "iter_run_files", "locked_out_dir"]
 
 MANIFEST = "manifest.json"
+#: The folder of the run files of each kind of set (a symbolic link there is refused).
+SUBDIRS = {"benchmark": "runs", "hidden": "data"}
 _PART = re.compile(r"^\..+\.part$")
 _FORMAT_ID = "dablib-fmi/data-set-manifest"
 
@@ -62,14 +72,19 @@ def _now() -> str:
 def load_manifest(out: str | os.PathLike) -> dict:
     """Read ``DIR/manifest.json``, checked against :data:`schemas.MANIFEST_SCHEMA`.
 
-    ValueError if it is missing, not a dablib-fmi manifest, of the wrong structure or types,
-    or lists a file path that is absolute, holds ``..`` or resolves outside ``DIR``.
+    ValueError if it is missing, not a regular file, not a dablib-fmi manifest, of the wrong
+    structure or types (NaN and infinities included), or lists a file other than
+    ``<subdir>/<run_id>.<fmt>`` (absolute, with ``..``, outside ``DIR`` or another run's).
     """
     path = Path(out) / MANIFEST
     m = read_json_document(path, _FORMAT_ID, "data-set manifest",
                            missing_hint=" (not a dablib-fmi data set)")
     what = f"manifest {str(path)!r}"
     check(m, MANIFEST_SCHEMA, what)
+    subdir = m["config"].get("subdir", SUBDIRS[m["kind"]])
+    if subdir != SUBDIRS[m["kind"]]:
+        raise ValueError(f"{what}: config.subdir must be {SUBDIRS[m['kind']]!r} for a "
+                         f"{m['kind']!r} set, got {subdir!r}")
     seen: set[str] = set()
     for i, rec in enumerate(m["runs"]):
         if rec["run_id"] in seen:
@@ -77,6 +92,10 @@ def load_manifest(out: str | os.PathLike) -> dict:
         seen.add(rec["run_id"])
         for fmt, f in rec["files"].items():
             member(out, f["path"], f"{what}: runs[{i}].files.{fmt}")
+            want = f"{subdir}/{rec['run_id']}.{fmt}"
+            if f["path"] != want:  # each run has exactly its own file
+                raise ValueError(f"{what}: runs[{i}].files.{fmt}: path {f['path']!r} is not "
+                                 f"the run's file {want!r}; refused")
     return m
 
 
@@ -104,6 +123,7 @@ def _check_out_dir(out: Path, cfg: GenConfig, expected: set[str]) -> dict | None
         if not out.parent.exists():
             raise ValueError(f"--out: parent directory {str(out.parent)!r} does not exist")
         return None
+    _refuse_links(out, cfg)
     entries = sorted(p.name for p in out.iterdir())
     manifest = None
     if MANIFEST in entries:
@@ -149,6 +169,20 @@ def _check_out_dir(out: Path, cfg: GenConfig, expected: set[str]) -> dict | None
     return manifest
 
 
+def _refuse_links(out: Path, cfg: GenConfig) -> None:
+    """A symbolic link as ``DIR/runs`` (``DIR/data``) or ``DIR/manifest.json`` is refused:
+    the set's files would be written wherever it points."""
+    for name in (cfg.subdir, MANIFEST):
+        p = out / name
+        if p.is_symlink():
+            raise ValueError(f"--out {str(out)!r}: {name} is a symbolic link (to "
+                             f"{os.readlink(p)!r}); refused: a data set's files stay in its "
+                             "directory")
+    sub = out / cfg.subdir
+    if sub.exists() and not sub.is_dir():
+        raise ValueError(f"--out {str(out)!r}: {cfg.subdir} exists and is not a directory")
+
+
 @dataclass
 class GenerationReport:
     """What :func:`generate` did: runs generated and skipped, wall time [s], manifest path."""
@@ -169,7 +203,7 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
              jobs: int | None = None, scheduler: str | None = None,
              progress: bool | None = None, command: dict | None = None,
              extra: dict | None = None, progress_stream=None,
-             batch: bool | None = None) -> GenerationReport:
+             batch: bool | None = None, client=None) -> GenerationReport:
     """Generate the runs of ``plan`` into ``out``; resume an interrupted set.
 
     ``jobs``: local worker processes (default: all cores; 1 = in this process).
@@ -178,23 +212,32 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
     stderr is a TTY).  ``extra``: additional top-level manifest entries.  ``batch``: run the
     core engine's runs in lockstep batches (:func:`executors.plan_tasks`; default: only with
     ``DABLIB_FMI_BATCH=1``); the files, their hashes and the manifest's records are the same.
+    ``client``: a :func:`~dablib_fmi.workbench.executors.connect_dask` client of ``scheduler``
+    already checked by the caller (it is closed here); otherwise one is connected before
+    anything is written.
     """
-    out = Path(out)
-    check_unlocked(out)  # another writer at work: say so (not that its files look foreign)
-    preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
-    if scheduler is None and plan:
-        from ..feedback import compile_notice
+    try:
+        out = nonempty_path(out, "--out")  # "" would be the current directory
+        check_unlocked(out)  # another writer at work: say so (not that its files look foreign)
+        preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)  # refuse before writing
+        if scheduler is None and plan:
+            from ..feedback import compile_notice
 
-        compile_notice(progress_stream)  # on a terminal, when the kernel is not cached yet
-    fmu = None
-    if cfg.engine == "fmu" and any(s.kind == "dgen" for s in plan):
-        cfg, fmu = _prepare_fmu(cfg, local=scheduler is None)
-    with locked_out_dir(out):
-        # again under the lock: another writer may have changed the set in the meantime
-        manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
-        return _generate_locked(plan, out, cfg, manifest, fmu, jobs=jobs, scheduler=scheduler,
-                                progress=progress, command=command, extra=extra,
-                                progress_stream=progress_stream, lanes=batch_lanes(batch))
+            compile_notice(progress_stream)  # on a terminal, when the kernel is not cached yet
+        fmu = None
+        if cfg.engine == "fmu" and any(s.kind == "dgen" for s in plan):
+            cfg, fmu = _prepare_fmu(cfg, local=scheduler is None)
+        with locked_out_dir(out):
+            # again under the lock: another writer may have changed the set in the meantime
+            manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
+            return _generate_locked(plan, out, cfg, manifest, fmu, jobs=jobs, scheduler=scheduler,
+                                    progress=progress, command=command, extra=extra,
+                                    progress_stream=progress_stream, lanes=batch_lanes(batch),
+                                    client=client)
+    finally:
+        if client is not None:
+            with suppress(Exception):
+                client.close()  # idempotent: _generate_locked closes it too
 
 
 @contextmanager
@@ -226,7 +269,7 @@ def locked_out_dir(out: Path) -> Iterator[Path]:
 
 def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifest: dict | None,
                      fmu: dict | None, *, jobs, scheduler, progress, command, extra,
-                     progress_stream, lanes: int = 1) -> GenerationReport:
+                     progress_stream, lanes: int = 1, client=None) -> GenerationReport:
     # ---- what is already done ----
     done: dict[str, dict] = {}
     if manifest:
@@ -247,7 +290,24 @@ def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifes
             done.pop(spec.run_id, None)
             todo.append(spec)
 
+    # ---- the cluster, before anything is written (no workers, another version: refused) ----
+    if client is None and scheduler is not None and todo:
+        client = connect_dask(scheduler)
+    try:
+        return _write_set(plan, out, cfg, manifest, fmu, done, todo, skipped, client,
+                          jobs=jobs, scheduler=scheduler, progress=progress, command=command,
+                          extra=extra, progress_stream=progress_stream, lanes=lanes)
+    finally:
+        if client is not None:
+            with suppress(Exception):
+                client.close()
+
+
+def _write_set(plan, out: Path, cfg: GenConfig, manifest, fmu, done: dict, todo: list,
+               skipped: list, client, *, jobs, scheduler, progress, command, extra,
+               progress_stream, lanes: int = 1) -> GenerationReport:
     # ---- start writing ----
+    _refuse_links(out, cfg)
     out.mkdir(exist_ok=True)
     (out / cfg.subdir).mkdir(exist_ok=True)
     for p in list(out.iterdir()) + list((out / cfg.subdir).iterdir()):
@@ -329,7 +389,7 @@ def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifes
         if not todo_lpt:
             pass
         elif scheduler is not None:
-            run_dask(todo_lpt, cfg, scheduler, commit, prog, lanes)
+            run_dask(todo_lpt, cfg, scheduler, commit, prog, client, lanes)
         else:
             n = min(jobs or _cpu_count(), len(todo_lpt))
             if n <= 1:
@@ -417,8 +477,10 @@ def _direct_sink(prog) -> Callable | None:
 
 
 def _prepare_fmu(cfg: GenConfig, *, local: bool) -> tuple[GenConfig, dict]:
-    """Locate DGen.fmu (``--fmu``, else ./dist/DGen.fmu, else one built from the installed
-    sources on first use), check that it runs; returns the config with the path and its facts."""
+    """Locate DGen.fmu (``--fmu``, else one built from the installed sources on first use in
+    the user cache, :func:`dablib_fmi.fmi.host.default_fmu`; never a file of the working
+    directory that was not named), check that it runs; returns the config with the path and
+    its facts."""
     try:
         import fmpy  # noqa: F401
 
@@ -428,29 +490,21 @@ def _prepare_fmu(cfg: GenConfig, *, local: bool) -> tuple[GenConfig, dict]:
                          "pip install -e '.[fmu]', or use --engine core") from None
     if cfg.fmu_path:
         path = Path(cfg.fmu_path)
-        if not path.is_file():
-            raise ValueError(f"--fmu {str(path)!r} does not exist; build it with "
-                             "'dablib-fmi build' (writes dist/DGen.fmu) or use --engine core")
-    elif Path("dist/DGen.fmu").is_file():
-        path = Path("dist/DGen.fmu")  # what `dablib-fmi build` made here (as `dablib-fmi dgen`)
     else:
         try:
             path = host.default_fmu("DGen")
         except Exception as exc:  # noqa: BLE001 - any build failure means: not available
+            why = " ".join(str(exc).split())[:300]  # one line
             raise ValueError(
-                f"DGen.fmu is not built and could not be built here ({exc}); run "
-                "'dablib-fmi build' and pass --fmu dist/DGen.fmu, or use --engine core"
+                f"DGen.fmu is not built and could not be built here ({why}); build it with "
+                "'dablib-fmi build' and pass --fmu PATH, or use --engine core"
             ) from None
-    try:
-        info = host.fmu_info(path)
-    except Exception as exc:  # noqa: BLE001
-        raise ValueError(f"{str(path)!r} is not a readable FMU: {exc}") from None
-    if info["model_identifier"] != "DGen":
-        raise ValueError(f"{str(path)!r} is {info['model_identifier']}.fmu, not DGen.fmu")
+    host.check_fmu(path, "DGen", "--fmu")  # one line naming the file if it is not DGen.fmu
+    info = host.fmu_info(path)
     if local:
         try:  # a 1 s run: the FMU loads, accepts this package and warms the kernel cache
             host.run_dgen_fmu(0, "abrupt-small", 1.0, solver=cfg.solver,
-                                    step_size=cfg.step_size, fmu_path=path)
+                              step_size=cfg.step_size, fmu_path=path)
         except host.FmuError as exc:
             raise ValueError(f"DGen.fmu {str(path)!r} does not run: {exc}; rebuild it "
                              "('dablib-fmi build') or use --engine core") from None
