@@ -19,6 +19,7 @@ from dablib_fmi.parsers import SEED_MAX
 from dablib_fmi.workbench import manifest as M
 from dablib_fmi.workbench.hidden import generate_hidden, parse_scenarios
 from dablib_fmi.workbench.plans import GenConfig, seeds_for, step1_plan
+from dablib_fmi.workbench.runs import execute
 from dablib_fmi.workbench.schemas import ANSWER_KEY_SCHEMA, check
 
 pytestmark = pytest.mark.workbench
@@ -85,8 +86,8 @@ def test_resume_regenerates_a_corrupt_file_of_the_right_size(tmp_path):
 def test_manifest_is_complete_only_with_every_planned_run(tmp_path, monkeypatch):
     """An executor that loses a run (here: a pool that commits only the first) must leave
     the manifest "incomplete"; the next call generates the missing run and completes it."""
-    def lossy_pool(todo, cfg, n, commit, prog):
-        commit(todo[0], M.execute(todo[0], cfg, None))
+    def lossy_pool(todo, cfg, n, commit, prog, lanes=1):
+        commit(todo[0], execute(todo[0], cfg, None))
 
     out = tmp_path / "set"
     plan = _plan()

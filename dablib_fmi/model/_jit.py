@@ -175,7 +175,8 @@ COLD_START_S = 15
 
 def kernel_cache_cold() -> bool:
     """True if the next simulation compiles the kernel: the cache folder holds no numba index
-    file (``kernel.*.pyXY.nbi``) for this Python.  A directory listing, nothing compiled."""
+    file (``kernel.*.pyXY.nbi``, not counting the batch kernel's ``kernel._steps_batch-*``)
+    for this Python.  A directory listing, nothing compiled."""
     import glob
     import sys
 
@@ -185,7 +186,8 @@ def kernel_cache_cold() -> bool:
     tag = f"py{sys.version_info.major}{sys.version_info.minor}"
     # stock numba (FALLBACK) puts the index files one folder down, per source folder
     pattern = os.path.join("*", "") if FALLBACK else ""
-    return not glob.glob(os.path.join(glob.escape(folder), pattern + f"kernel.*.{tag}.nbi"))
+    found = glob.glob(os.path.join(glob.escape(folder), pattern + f"kernel.*.{tag}.nbi"))
+    return not [p for p in found if not os.path.basename(p).startswith("kernel._steps_batch-")]
 
 
 def _private_api() -> str | None:

@@ -42,9 +42,16 @@ from ..io import (
 )
 from ..lifecycle import LOCK_NAME, check_unlocked, dir_lock
 from ..version import __version__
-from .executors import check_scheduler_address, connect_dask, run_dask, run_pool
+from .executors import (
+    batch_lanes,
+    check_scheduler_address,
+    connect_dask,
+    plan_tasks,
+    run_dask,
+    run_pool,
+)
 from .plans import GenConfig, RunSpec
-from .runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute
+from .runs import LABEL_COLUMNS, SIGNAL_COLUMNS, execute_batch
 from .schemas import MANIFEST_SCHEMA, check, member
 
 __all__ = ["MANIFEST", "GenerationReport", "generate", "preflight", "load_manifest",
@@ -196,15 +203,18 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
              jobs: int | None = None, scheduler: str | None = None,
              progress: bool | None = None, command: dict | None = None,
              extra: dict | None = None, progress_stream=None,
-             client=None) -> GenerationReport:
+             batch: bool | None = None, client=None) -> GenerationReport:
     """Generate the runs of ``plan`` into ``out``; resume an interrupted set.
 
     ``jobs``: local worker processes (default: all cores; 1 = in this process).
     ``scheduler``: address of a Dask distributed scheduler (``tcp://HOST:PORT``); then the
     cluster's workers run the simulations.  ``progress``: draw the display (default: only when
-    stderr is a TTY).  ``extra``: additional top-level manifest entries.  ``client``: a
-    :func:`~dablib_fmi.workbench.executors.connect_dask` client of ``scheduler`` already checked
-    by the caller (it is closed here); otherwise one is connected before anything is written.
+    stderr is a TTY).  ``extra``: additional top-level manifest entries.  ``batch``: run the
+    core engine's runs in lockstep batches (:func:`executors.plan_tasks`; default: only with
+    ``DABLIB_FMI_BATCH=1``); the files, their hashes and the manifest's records are the same.
+    ``client``: a :func:`~dablib_fmi.workbench.executors.connect_dask` client of ``scheduler``
+    already checked by the caller (it is closed here); otherwise one is connected before
+    anything is written.
     """
     try:
         out = nonempty_path(out, "--out")  # "" would be the current directory
@@ -222,7 +232,8 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
             manifest = preflight(plan, out, cfg, jobs=jobs, scheduler=scheduler)
             return _generate_locked(plan, out, cfg, manifest, fmu, jobs=jobs, scheduler=scheduler,
                                     progress=progress, command=command, extra=extra,
-                                    progress_stream=progress_stream, client=client)
+                                    progress_stream=progress_stream, lanes=batch_lanes(batch),
+                                    client=client)
     finally:
         if client is not None:
             with suppress(Exception):
@@ -258,7 +269,7 @@ def locked_out_dir(out: Path) -> Iterator[Path]:
 
 def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifest: dict | None,
                      fmu: dict | None, *, jobs, scheduler, progress, command, extra,
-                     progress_stream, client=None) -> GenerationReport:
+                     progress_stream, lanes: int = 1, client=None) -> GenerationReport:
     # ---- what is already done ----
     done: dict[str, dict] = {}
     if manifest:
@@ -285,7 +296,7 @@ def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifes
     try:
         return _write_set(plan, out, cfg, manifest, fmu, done, todo, skipped, client,
                           jobs=jobs, scheduler=scheduler, progress=progress, command=command,
-                          extra=extra, progress_stream=progress_stream)
+                          extra=extra, progress_stream=progress_stream, lanes=lanes)
     finally:
         if client is not None:
             with suppress(Exception):
@@ -294,7 +305,7 @@ def _generate_locked(plan: Sequence[RunSpec], out: Path, cfg: GenConfig, manifes
 
 def _write_set(plan, out: Path, cfg: GenConfig, manifest, fmu, done: dict, todo: list,
                skipped: list, client, *, jobs, scheduler, progress, command, extra,
-               progress_stream) -> GenerationReport:
+               progress_stream, lanes: int = 1) -> GenerationReport:
     # ---- start writing ----
     _refuse_links(out, cfg)
     out.mkdir(exist_ok=True)
@@ -378,14 +389,15 @@ def _write_set(plan, out: Path, cfg: GenConfig, manifest, fmu, done: dict, todo:
         if not todo_lpt:
             pass
         elif scheduler is not None:
-            run_dask(todo_lpt, cfg, scheduler, commit, prog, client)
+            run_dask(todo_lpt, cfg, scheduler, commit, prog, client, lanes)
         else:
             n = min(jobs or _cpu_count(), len(todo_lpt))
             if n <= 1:
-                for spec in todo_lpt:
-                    commit(spec, execute(spec, cfg, _direct_sink(prog)))
+                for task in plan_tasks(todo_lpt, cfg, 1, lanes):
+                    for spec, res in zip(task, execute_batch(task, cfg, _direct_sink(prog))):
+                        commit(spec, res)
             else:
-                run_pool(todo_lpt, cfg, n, commit, prog)
+                run_pool(todo_lpt, cfg, n, commit, prog, lanes)
     finally:
         prog.close()
     flush(final=True)
