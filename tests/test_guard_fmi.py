@@ -21,7 +21,7 @@ from types import SimpleNamespace
 import pytest
 
 from dablib_fmi.fmi import build
-from dablib_fmi.fmi.ssp import CONNECTIONS, FAULT_CONNECTIONS, NS, _ssd
+from dablib_fmi.fmi.ssp import COMPONENTS, CONNECTIONS, FAULT_CONNECTIONS, NS, _ssd
 from dablib_fmi.fmi.ssp_faults import fgen_parameters, ssv_bytes
 from dablib_fmi.fmi.variables import FMUS
 
@@ -131,7 +131,7 @@ def test_example4_ssp_bindings_values_and_types():
     """examples.md §4 'Setup' and the ProcTran table: spans Real, seeds Integer (mod 2^32 as
     signed 32-bit, blocks.md §3.3 step 1), EN and the fault selector Integer."""
     fake = defaultdict(lambda: defaultdict(lambda: SimpleNamespace(unit=None)))
-    b = _bindings(_ssd(fake))
+    b = _bindings(_ssd(fake, {n: f"resources/{m}.fmu" for n, (m, _) in COMPONENTS.items()}))
     table = {"X": (1, 43543513, 0), "F": (40, 324125, 19), "PV": (2, 568478435, 0),
              "P1": (1, 123465, 0), "P2": (1, 143534565, 0), "T1": (1, 452543, 0),
              "Pz": (1, 65487986798, 0), "CVI": (1, 647658748, 0), "Ps": (1, 5465462, 0),

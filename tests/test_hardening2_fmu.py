@@ -560,8 +560,8 @@ def _tamper(pkg: Path, kind: str, tmp: Path) -> Path:
         (pkg / "sim" / "scenarios.py").write_text("")
         return pkg / "sim" / "scenarios.py"
     if kind == "removed":
-        (pkg / "sim" / "blocks.py").unlink()
-        return pkg / "sim" / "blocks.py"
+        (pkg / "sim" / "engine.py").unlink()  # a file of the bundle (build.BUNDLE)
+        return pkg / "sim" / "engine.py"
     if kind == "added":
         (pkg / "sim" / "extra.py").write_text("X = 1\n")
         return pkg / "sim" / "extra.py"
