@@ -130,6 +130,7 @@ def _hashes(out) -> dict[str, str]:
     return {r["run_id"]: {f: d["sha256"] for f, d in r["files"].items()} for r in doc["runs"]}
 
 
+@pytest.mark.requires("pyarrow")  # the default Parquet format
 @pytest.mark.workbench
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_benchmark_files_equal_with_and_without_batches(tmp_path, monkeypatch, jobs):

@@ -35,6 +35,7 @@ def _units(root: ET.Element) -> dict[str, dict[str, str]]:
             for u in root.iterfind("UnitDefinitions/Unit")}
 
 
+@pytest.mark.requires("pythonfmu")  # the modelDescription is pythonfmu's
 @pytest.mark.parametrize("name", ["ACT", "ExtAct", "ProcAct"])
 def test_unit_definitions(name):
     """SI base units: degC is K + 273.15 (T[K] = T[degC] + 273.15); 1 t/h = 1000 kg / 3600 s;
@@ -51,6 +52,7 @@ def test_unit_definitions(name):
     assert used <= set(u)
 
 
+@pytest.mark.requires("pythonfmu")  # the modelDescription is pythonfmu's
 def test_unit_definitions_of_the_bypass():
     """ProcBV's Fv3 [m3/h]: 1 m3/h = 1/3600 m3/s."""
     u = _units(_md("ProcBV"))
@@ -59,6 +61,7 @@ def test_unit_definitions_of_the_bypass():
     assert m3h == {"m": "3", "s": "-1"}
 
 
+@pytest.mark.requires("pythonfmu")  # the modelDescription is pythonfmu's
 def test_dgen_output_variability():
     """interface.md §2: DGen's CV, P1', P2', X', F', T1' are held at 1 s (DGen's ZOH): discrete;
     f is not held: continuous; parameters fixed."""
@@ -73,6 +76,7 @@ def test_dgen_output_variability():
     assert var["noise_seed"] == ("parameter", "fixed", "Integer")
 
 
+@pytest.mark.requires("pythonfmu")  # the modelDescription is pythonfmu's
 def test_guid_is_derived_from_the_variables():
     spec = FMUS["ACT"]
     g0 = build._source_uuid(spec, build.FMI2, {})

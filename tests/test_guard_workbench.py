@@ -22,7 +22,7 @@ from dablib_fmi.workbench.plans import GenConfig, seeds_for, step1_plan
 from dablib_fmi.workbench.runs import execute
 from dablib_fmi.workbench.schemas import ANSWER_KEY_SCHEMA, check
 
-pytestmark = pytest.mark.workbench
+pytestmark = [pytest.mark.workbench, pytest.mark.requires("jsonschema")]  # workbench files
 
 CFG = GenConfig(kind="benchmark", step="1", engine="core", formats=("csv",))
 

@@ -69,6 +69,7 @@ def _loaded_by(modules: tuple[str, ...], pkg_parent: Path = ROOT, name: str = "d
     return {line.replace(os.sep, "/") for line in proc.stdout.split()}
 
 
+@pytest.mark.requires("pythonfmu", "pythonfmu3")  # the closures are measured by loading the slaves
 def test_model_digest_covers_every_module_the_entry_points_load():
     """Every source that decides the numbers of a run (everything the entry modules import;
     fmi/logic.py, workbench/runs.py and parsers.py among them) is in the model digest."""
@@ -79,6 +80,7 @@ def test_model_digest_covers_every_module_the_entry_points_load():
     assert not missing, f"sources that decide results but are not in the model digest: {missing}"
 
 
+@pytest.mark.requires("pythonfmu", "pythonfmu3")  # the closures are measured by loading the slaves
 def test_model_digest_changes_with_each_source_it_covers(tmp_path):
     """An edit of any module the entry points load changes the model digest (a mutant that
     leaves one out of the digest fails here); an edit of the CLI does not."""
@@ -99,6 +101,7 @@ def test_model_digest_changes_with_each_source_it_covers(tmp_path):
     assert digest.model_digest(copy) == before
 
 
+@pytest.mark.requires("pythonfmu", "pythonfmu3")  # the closures are measured by loading the slaves
 def test_fmu_bundle_is_what_the_slaves_load():
     """An FMU carries exactly what importing its slave modules loads (and every slave base
     that fmu_src/dablib_fmi_boot.py binds is one of them)."""
