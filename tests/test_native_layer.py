@@ -29,7 +29,6 @@ import re
 import shutil
 import subprocess
 import sys
-import sysconfig
 import time
 import zipfile
 from pathlib import Path
@@ -39,6 +38,7 @@ import pytest
 fmpy = pytest.importorskip("fmpy")
 
 from conftest import native_host  # noqa: E402
+from test_fmu_native import _libpython  # noqa: E402
 from test_fmu_portable import _core_act_default_F  # noqa: E402
 
 pytestmark = [pytest.mark.fmu, pytest.mark.integration]
@@ -92,14 +92,6 @@ def _host(hosts, v: str, folder: Path, model: str, n: int, env: dict,
 def _values(out: str) -> list[float]:
     return [float(line.split()[1]) for line in out.splitlines()
             if re.fullmatch(r"\d+ \S+", line)]
-
-
-def _libpython() -> str:
-    lib = Path(sysconfig.get_config_var("LIBDIR") or "") / (
-        sysconfig.get_config_var("INSTSONAME") or "")
-    if not lib.is_file():
-        pytest.skip("this Python has no shared libpython")
-    return str(lib)
 
 
 # ---- 1. a strict host from a cold cache, and without numba ----
