@@ -148,10 +148,11 @@ def test_benchmark_jobs2_killed_leaves_no_orphans(cli, tmp_path, sig):
 
 def _dgen_caught_writing_csv(cli: Cli, tmp_path: Path) -> tuple[subprocess.Popen, Path, Path]:
     """Start a 20 000-s dgen into ``tmp_path/run.csv``; return (process, its .part file, target)
-    as soon as the .part file of the CSV write exists."""
+    as soon as the .part file of the CSV write exists.  The write (20 001 rows) is what is
+    caught, so the solver runs with a 0.05 s step: the same file size, 1/20 of the steps."""
     out = tmp_path / "run.csv"
     proc = cli.start("dgen", "--fault", "4", "--mode", "incipient", "--t-stop", "20000",
-                     "--out", str(out))
+                     "--step-size", "0.05", "--out", str(out))
     part = wait_for(lambda: next(tmp_path.glob(".run.csv.*.part"), None), 180,
                     "the .part file of dgen's CSV write", step=0.002, proc=proc)
     return proc, part, out
