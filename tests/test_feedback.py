@@ -83,15 +83,19 @@ def test_compile_notice_when_the_cache_is_cold_on_a_terminal(tmp_path):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cold)}
     args = ["dgen", "--fault", "4", "--mode", "incipient", "--t-stop", "10", "--out",
             str(tmp_path / "a.csv")]
-    t0 = time.monotonic()
-    _, text = _run_on_pty(args, env, until=feedback.NOTICE, timeout=60)
-    assert feedback.NOTICE in text  # printed up front, before the compilation
-    assert time.monotonic() - t0 < 60
-    piped = subprocess.Popen([sys.executable, "-m", "dablib_fmi", *args], env=env,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             start_new_session=True)
+    # the same command into a pipe, started first and running beside the terminal one
+    piped = subprocess.Popen([sys.executable, "-m", "dablib_fmi", *args[:-1],
+                              str(tmp_path / "b.csv")], env=env, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, start_new_session=True)
     try:
-        time.sleep(8)  # long enough to have printed it (the notice precedes any compilation)
+        t0 = time.monotonic()
+        _, text = _run_on_pty(args, env, until=feedback.NOTICE, timeout=60)
+        shown_after = time.monotonic() - t0
+        assert feedback.NOTICE in text  # printed up front, before the compilation
+        assert shown_after < 60
+        # the piped process has had twice the time the terminal one needed to print it
+        time.sleep(max(0.0, t0 + max(3.0, 2.0 * shown_after) - time.monotonic()))
+        assert piped.poll() is None, "the piped run ended before the compilation was over"
     finally:
         os.killpg(piped.pid, signal.SIGKILL)
         _, err = piped.communicate(timeout=30)
