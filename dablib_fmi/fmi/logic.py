@@ -152,6 +152,8 @@ class SlaveLogic:
         self._engine: Engine | None = None
         self._running = False
         self._terminated = False
+        #: ((solver step, communication step, its type), solver steps): the last step checked
+        self._step_checked: tuple = (None, 0)
         self._v: dict[str, Any] = {v.name: v.start for v in self.spec.variables}
         for v in self.spec.variables:
             if v.start is None:
@@ -401,14 +403,19 @@ class SlaveLogic:
                             ("communicationStepSize", step_size)):
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 return self._refuse(f"{call}: {name} = {value!r} s must be a finite number")
-        try:
-            n = check_step(h, step_size, "communication step size")
-            if n > MAX_STEPS:
-                raise ValueError(f"communication step size = {step_size!r} s is too long: at "
-                                 f"most {MAX_STEPS} steps of step_size = {h!r} s "
-                                 f"({MAX_STEPS * h:.6g} s) per {self.CALLS['do_step']}")
-        except ValueError as exc:
-            return self._refuse(str(exc))
+        key = (h, step_size, type(step_size))
+        if key == self._step_checked[0]:  # a fixed-step master repeats the same step
+            n = self._step_checked[1]
+        else:
+            try:
+                n = check_step(h, step_size, "communication step size")
+                if n > MAX_STEPS:
+                    raise ValueError(f"communication step size = {step_size!r} s is too long: "
+                                     f"at most {MAX_STEPS} steps of step_size = {h!r} s "
+                                     f"({MAX_STEPS * h:.6g} s) per {self.CALLS['do_step']}")
+            except ValueError as exc:
+                return self._refuse(str(exc))
+            self._step_checked = (key, n)
         if abs(current_time - now) > 1e-9 * max(1.0, abs(current_time)):
             return self._refuse(f"communication point {current_time!r} s does not match the "
                                 f"FMU time {now!r} s")

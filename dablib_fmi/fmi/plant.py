@@ -22,7 +22,7 @@ from ..model.faults import N_FAULTS, FaultSchedule
 from ..model.noise import GEN_STATE_MAX, GEN_STATE_MIN
 from ..sim.engine import check_step
 from ..sim.example4 import PController, Tank, pipes
-from ..sim.process import ProcTran, fsel, proc_bv, proc_f7, proc_f16, proc_f18
+from ..sim.process import ProcTran, fsel, nfsel, proc_bv, proc_f7, proc_f16, proc_f18
 from .slave import FmuSlave
 
 __all__ = ["PlantModel", "MODELS", "PlantSlave"]
@@ -96,9 +96,12 @@ class _ProcTran(PlantModel):
         return {"y": self.y}
 
     def step(self, v, n, h):
+        # the inputs are held over the step: the fault value is selected once
+        fs = nfsel([v[name] for name in _F], self.tran.fault)
+        tran, x, dt = self.tran, v["x"], self.h
         for _ in range(n):
             self.k += 1
-            self.y = self._sample(v)
+            self.y = tran.sample(self.k * dt, x, fs)
 
 
 class _Tank(PlantModel):

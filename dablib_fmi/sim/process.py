@@ -101,7 +101,11 @@ class ProcTran:
 
     def measure(self, t: float, x: float, f=None) -> float:
         """Measurement in [0, 1] of the physical value ``x`` at time ``t`` [s]."""
-        fs = nfsel(f, self.fault) if f is not None else 0.0
+        return self.sample(t, x, nfsel(f, self.fault) if f is not None else 0.0)
+
+    def sample(self, t: float, x: float, fs: float) -> float:
+        """:meth:`measure` with the selected fault value ``fs`` = NFSel(f, fault) given: a
+        host that holds f over several samples selects it once."""
         noise = 0.0
         if self.enabled:
             z, self._state = draw_normal(self._state)
