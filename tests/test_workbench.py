@@ -216,15 +216,20 @@ def dask_cluster(tmp_path):
         address = json.loads(sched_file.read_text())["address"]
         for i in range(2):
             procs.append(subprocess.Popen(
-                dask + ["worker", address, "--nthreads", "1", "--no-dashboard",
+                dask + ["worker", address, "--nthreads", "1", "--no-dashboard", "--no-nanny",
                         "--name", f"w{i}", "--local-directory", str(tmp_path / f"w{i}")],
                 env=env, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         with Client(address, timeout="30s") as client:
             client.wait_for_workers(2, timeout=90)
         yield address
     finally:
+        # the workers run without a nanny (one process each, nothing left behind by a kill):
+        # killed at once, not shut down gracefully (seconds each, not the test's point)
         for p in reversed(procs):
-            p.terminate()
+            if p is procs[0]:
+                p.terminate()
+            else:
+                p.kill()
         for p in reversed(procs):
             try:
                 p.wait(timeout=15)
