@@ -10,7 +10,7 @@ path on exactly those arguments, formed as kernel.py forms them:
 
 The exhaustive run (every argument of the k_rem_pio2 range, t 5242.88-86 400 s, ~45 s) is
 marked ``slow`` and runs in CI with the rest (deselect it with ``-m 'not slow'``); beside it
-every 13th step (15 million arguments) plus random and near-m*pi/8 arguments of the fast range
+every 61st step (3.2 million arguments) plus random and near-m*pi/8 arguments of the fast range
 are checked.
 The argument counts are those of the measured note (shared/notes/sine-reduction.md):
 64,925,695 for ode4, 162,314,237 for ode5.
@@ -101,11 +101,11 @@ def test_grid_constants() -> None:
     assert f2i(SINE_OMEGA * (K_FIRST * GRID_STEP)) >> 32 == HI_LO + 1
 
 
-@pytest.mark.slow
 def test_grid_strided() -> None:
-    """Every 13th step of the default grid, all six stage classes: >= 10 million arguments."""
-    cnt, bad, first = _run_grid(13)
-    assert cnt.sum() >= 10_000_000
+    """Every 61st step of the default grid, all six stage classes: >= 3 million arguments
+    (the quick loop's share of the exhaustive run below, which the full run adds)."""
+    cnt, bad, first = _run_grid(61)
+    assert cnt.sum() >= 3_000_000
     assert bad.sum() == 0, (bad, first)
 
 
