@@ -512,7 +512,8 @@ def test_cli_scheduler_refused_before_any_file(tmp_path, address, message):
 @pytest.mark.slow
 @pytest.mark.integration
 def test_scheduler_lost_mid_run_exits_2_and_resumes(tmp_path):
-    """A real scheduler and worker; the scheduler is killed once the first run is committed."""
+    """A real scheduler and worker; the scheduler is killed once the first run is committed
+    (the worker holds the later runs until then)."""
     require("distributed")
     import os
     import signal
@@ -537,8 +538,27 @@ def test_scheduler_lost_mid_run_exits_2_and_resumes(tmp_path):
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from distributed import Client
 
+        def hold_after_the_first():
+            """In the worker: the first task runs, later ones wait (to be cut off), so the
+            scheduler is killed between the first commit and the last, however fast."""
+            import time as _time
+
+            from dablib_fmi.workbench import executors as _ex
+
+            real, calls = _ex.execute_batch, []
+
+            def held(specs, cfg, sink):
+                calls.append(1)
+                if len(calls) == 1:
+                    return real(specs, cfg, sink)
+                _time.sleep(120)
+                raise RuntimeError("not cut off")
+
+            _ex.execute_batch = held
+
         with Client(address, timeout="30s") as client:
             client.wait_for_workers(1, timeout=90)
+            client.run(hold_after_the_first)
         args = ["benchmark", "--faults", "1", "--modes", "abrupt-large", "--runs", "6",
                 "--t-stop", "600", "--engine", "core", "--no-reference", "--no-progress",
                 "--format", "csv", "--out", "set"]
