@@ -145,30 +145,44 @@ def test_resume_regenerates_only_missing_or_damaged_runs(subset, tmp_path, capsy
     assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "runs"]
 
 
+#: ``dablib-fmi ARGS`` in which every run after the first waits (writing ``HELD`` first) to
+#: be killed: the kill lands between the first commit and the last, however fast the machine.
+_HOLD_AFTER_FIRST = """
+import pathlib, sys, time
+from dablib_fmi.workbench import manifest
+real, calls = manifest.execute_batch, []
+def held(*args):
+    calls.append(1)
+    if len(calls) > 1:
+        pathlib.Path(sys.argv[1]).write_text("held")
+        time.sleep(120)
+    return real(*args)
+manifest.execute_batch = held
+from dablib_fmi.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
 @pytest.mark.usefixtures("pyarrow")
 @pytest.mark.slow
 def test_resume_after_a_real_kill(tmp_path):
     out = tmp_path / "killed"
+    held = tmp_path / "HELD"
     args = ["benchmark", "--out", str(out), "--faults", "4,17", "--modes", "incipient",
             "--t-stop", "2500", "--engine", "core", "--jobs", "1"]
-    proc = subprocess.Popen([sys.executable, "-m", "dablib_fmi", *args],
+    proc = subprocess.Popen([sys.executable, "-c", _HOLD_AFTER_FIRST, str(held), *args],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                if load_manifest(out)["runs"]:
-                    break
-            except (ValueError, OSError):
-                pass
+        deadline = time.monotonic() + 120
+        while not held.exists() and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.05)
-        else:
-            pytest.fail("no run completed within 60 s")
+        if not held.exists():
+            pytest.fail(f"the second run did not start within 120 s (exit {proc.poll()})")
     finally:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
     m = load_manifest(out)
-    assert m["status"] == "incomplete" and 1 <= len(m["runs"]) < 3
+    assert m["status"] == "incomplete" and len(m["runs"]) == 1  # the first run, committed
     assert main(args) == 0
     m = load_manifest(out)
     assert m["status"] == "complete" and len(m["runs"]) == 3
