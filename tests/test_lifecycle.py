@@ -25,8 +25,10 @@ from dablib_fmi.workbench.manifest import load_manifest
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="signals, /proc and flock as on Linux")
 
-# 4 runs of 3000 s: long enough (~10 s of simulation each) to be caught in the middle
-LONG = ["--faults", "4", "--modes", "incipient", "--t-stop", "3000", "--runs", "4",
+# 4 runs of 30 000 s (~10 s of simulation each even on a fast idle machine; 3000-s runs took
+# ~0.7 s there, which a test's own start-up of further CLI processes could outlast): every test
+# that starts them kills them early, so their length costs nothing
+LONG = ["--faults", "4", "--modes", "incipient", "--t-stop", "30000", "--runs", "4",
         "--no-reference", "--engine", "core", "--no-progress"]
 
 
