@@ -340,17 +340,46 @@ def installed_versions(*names: str) -> list[str]:
     return [f"{n}=={version(n)}" for n in names]
 
 
-def make_venv(path: Path, *requirements: str) -> Path:
-    """A new venv at ``path`` with ``requirements`` (pip, from the registry or pip's cache);
-    returns its python."""
-    subprocess.run([sys.executable, "-m", "venv", str(path)], check=True, timeout=300)
+def uv_binary() -> str | None:
+    """The ``uv`` program of the ``uv`` package (in the ``test`` extra), or None without it."""
+    try:
+        from uv import find_uv_bin
+    except ImportError:
+        return None
+    try:
+        return find_uv_bin()
+    except FileNotFoundError:  # the package without its binary
+        return None
+
+
+def _run_or_fail(cmd: list[str], what: str, timeout: float, cwd: Path) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=cwd)
+    if proc.returncode != 0:
+        pytest.fail(f"{what} failed (exit {proc.returncode}):\n{proc.stdout}{proc.stderr}",
+                    pytrace=False)
+
+
+def make_venv(path: Path, *requirements: str, pip: bool = False) -> Path:
+    """A new venv at ``path`` of this Python, holding only ``requirements`` (from the registry
+    or the installer's cache) and, if ``pip``, pip; returns its python.
+
+    With uv (the ``test`` extra, :func:`uv_binary`): ``uv venv`` and ``uv pip install``, which
+    link the packages from uv's cache instead of unpacking every wheel again (the colleague's
+    numpy, numba and fmpy: about 1.5 s warm, 40 s with pip).  Without uv: ``python -m venv``
+    and pip, as before (the venv then always has pip)."""
+    uv = uv_binary()
     py = path / "bin" / "python"
+    if uv is None:
+        _run_or_fail([sys.executable, "-m", "venv", str(path)], "python -m venv", 300,
+                     path.parent)
+        install = [str(py), "-m", "pip", "install", "-q"]
+    else:
+        _run_or_fail([uv, "venv", "-q", "--no-project", "--python", sys.executable,
+                      *(["--seed"] if pip else []), str(path)], "uv venv", 300, path.parent)
+        install = [uv, "pip", "install", "-q", "--python", str(py)]
     if requirements:
-        proc = subprocess.run([str(py), "-m", "pip", "install", "-q", *requirements],
-                              capture_output=True, text=True, timeout=1200, cwd=path)
-        if proc.returncode != 0:
-            pytest.fail(f"pip install {' '.join(requirements)} failed:\n{proc.stdout}"
-                        f"{proc.stderr}", pytrace=False)
+        _run_or_fail([*install, *requirements], f"installing {' '.join(requirements)}", 1200,
+                     path)
     return py
 
 

@@ -468,13 +468,12 @@ def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
             "dablib_fmi_fmu_src/dablib_fmi_shim_win32.h",
             "dablib_fmi_fmu_src/dablib_fmi_shim3.c",
             "dablib_fmi_fmu_src/fmi3/dablib_fmi_act_slave3.py"} <= names
-    py = make_venv(tmp_path / "venv")
+    # the dependencies from make_venv (uv's cache where uv is installed), our wheel with pip,
+    # as a user installs it
+    py = make_venv(tmp_path / "venv", *installed_versions("numpy", "numba", "pythonfmu", "fmpy"),
+                   pip=True)
     proc = subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", str(wheel)],
                           capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    proc = subprocess.run([str(py), "-m", "pip", "install", "-q",
-                           *installed_versions("numpy", "numba", "pythonfmu", "fmpy")],
-                          capture_output=True, text=True, timeout=1200)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = tmp_path / "elsewhere"
     out.mkdir()
