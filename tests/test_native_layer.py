@@ -103,16 +103,19 @@ def test_strict_host_runs_every_fmu_from_a_cold_cache(hosts, unpacked, fmu_files
     """HOST_STRICT=1 (any status but OK stops the host, as fmusim does), a fresh HOME (cold
     numba cache, no FMU source copy), env -i: every FMU runs, the compile notice is logged
     with status Warning, and ACT's F equals the core's.  Before: rc 11 at the first FMU
-    (fmi2SetupExperiment / fmi3EnterInitializationMode returned Warning)."""
+    (fmi2SetupExperiment / fmi3EnterInitializationMode returned Warning).  The four FMUs
+    carry one bundle and one kernel: only the first compiles, the others load its cache."""
     env = {"PATH": f"{VENV_BIN}:/usr/bin:/bin", "HOME": str(tmp_path), "HOST_STRICT": "1"}
-    noticed = False
+    noticed = []
     for name in NAMES:
         proc = _host(hosts, v, unpacked[v][name], name, 2, env)
         assert proc.returncode == 0, f"{name}: {proc.stdout}{proc.stderr}"
-        noticed |= bool(re.search(r"status=1: \w+: compiling the model kernel", proc.stdout))
+        if re.search(r"status=1: \w+: compiling the model kernel", proc.stdout):
+            noticed.append(name)
         if name == "ACT":
             assert _values(proc.stdout) == _core_act_default_F(fmu_files[v]["ACT"], 2)
-    assert noticed, "the first FMU on a cold cache logs the compile notice (status Warning)"
+    # the first FMU on a cold cache logs the compile notice (status Warning), no other
+    assert noticed == [NAMES[0]], noticed
 
 
 def _fmusim() -> str | None:
@@ -288,10 +291,10 @@ def test_a_python3_that_never_answers_is_given_up_in_time(hosts, unpacked, v, tm
     t0 = time.monotonic()
     proc = _host(hosts, v, unpacked[v]["ACT"], "ACT", 1,
                  {"PATH": f"{fake}:/usr/bin:/bin", "HOME": str(tmp_path),
-                  "DABLIB_FMI_PYTHON_TIMEOUT": "2"}, timeout=120)
+                  "DABLIB_FMI_PYTHON_TIMEOUT": "0.5"}, timeout=120)
     assert time.monotonic() - t0 < 60
     assert proc.returncode == 14, proc.stdout + proc.stderr
-    assert "the python3 on PATH did not answer within 2 s (it was stopped); set " \
+    assert "the python3 on PATH did not answer within 0.5 s (it was stopped); set " \
            "DABLIB_FMI_LIBPYTHON" in proc.stdout
 
 
