@@ -352,11 +352,13 @@ def uv_binary() -> str | None:
         return None
 
 
-def _run_or_fail(cmd: list[str], what: str, timeout: float, cwd: Path) -> None:
+def _run(cmd: list[str], timeout: float, cwd: Path) -> str | None:
+    """None if ``cmd`` succeeds, else why not (its exit code and output)."""
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=cwd)
-    if proc.returncode != 0:
-        pytest.fail(f"{what} failed (exit {proc.returncode}):\n{proc.stdout}{proc.stderr}",
-                    pytrace=False)
+    if proc.returncode == 0:
+        return None
+    what = " ".join([Path(cmd[0]).name, *cmd[1:3]])
+    return f"{what} ...: exit {proc.returncode}\n{proc.stdout}{proc.stderr}"
 
 
 def make_venv(path: Path, *requirements: str, pip: bool = False) -> Path:
@@ -365,21 +367,29 @@ def make_venv(path: Path, *requirements: str, pip: bool = False) -> Path:
 
     With uv (the ``test`` extra, :func:`uv_binary`): ``uv venv`` and ``uv pip install``, which
     link the packages from uv's cache instead of unpacking every wheel again (the colleague's
-    numpy, numba and fmpy: about 1.5 s warm, 40 s with pip).  Without uv: ``python -m venv``
+    numpy, numba and fmpy: about 1.5 s warm, 40 s with pip).  Without uv, or if uv fails
+    (e.g. an index that only pip's configuration names; a warning says so): ``python -m venv``
     and pip, as before (the venv then always has pip)."""
-    uv = uv_binary()
+    import warnings
+
     py = path / "bin" / "python"
-    if uv is None:
-        _run_or_fail([sys.executable, "-m", "venv", str(path)], "python -m venv", 300,
-                     path.parent)
-        install = [str(py), "-m", "pip", "install", "-q"]
-    else:
-        _run_or_fail([uv, "venv", "-q", "--no-project", "--python", sys.executable,
-                      *(["--seed"] if pip else []), str(path)], "uv venv", 300, path.parent)
-        install = [uv, "pip", "install", "-q", "--python", str(py)]
-    if requirements:
-        _run_or_fail([*install, *requirements], f"installing {' '.join(requirements)}", 1200,
-                     path)
+    uv = uv_binary()
+    if uv is not None:
+        why = _run([uv, "venv", "-q", "--no-project", "--python", sys.executable,
+                    *(["--seed"] if pip else []), str(path)], 300, path.parent)
+        if why is None and requirements:
+            why = _run([uv, "pip", "install", "-q", "--python", str(py), *requirements],
+                       1200, path)
+        if why is None:
+            return py
+        warnings.warn(f"uv could not make the venv {path}, using pip: {why}", stacklevel=2)
+        shutil.rmtree(path, ignore_errors=True)
+    why = _run([sys.executable, "-m", "venv", str(path)], 300, path.parent)
+    if why is None and requirements:
+        why = _run([str(py), "-m", "pip", "install", "-q", *requirements], 1200, path)
+    if why is not None:
+        pytest.fail(f"making a venv with {' '.join(requirements) or 'nothing'} failed: {why}",
+                    pytrace=False)
     return py
 
 
