@@ -340,17 +340,56 @@ def installed_versions(*names: str) -> list[str]:
     return [f"{n}=={version(n)}" for n in names]
 
 
-def make_venv(path: Path, *requirements: str) -> Path:
-    """A new venv at ``path`` with ``requirements`` (pip, from the registry or pip's cache);
-    returns its python."""
-    subprocess.run([sys.executable, "-m", "venv", str(path)], check=True, timeout=300)
+def uv_binary() -> str | None:
+    """The ``uv`` program of the ``uv`` package (in the ``test`` extra), or None without it."""
+    try:
+        from uv import find_uv_bin
+    except ImportError:
+        return None
+    try:
+        return find_uv_bin()
+    except FileNotFoundError:  # the package without its binary
+        return None
+
+
+def _run(cmd: list[str], timeout: float, cwd: Path) -> str | None:
+    """None if ``cmd`` succeeds, else why not (its exit code and output)."""
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=cwd)
+    if proc.returncode == 0:
+        return None
+    what = " ".join([Path(cmd[0]).name, *cmd[1:3]])
+    return f"{what} ...: exit {proc.returncode}\n{proc.stdout}{proc.stderr}"
+
+
+def make_venv(path: Path, *requirements: str, pip: bool = False) -> Path:
+    """A new venv at ``path`` of this Python, holding only ``requirements`` (from the registry
+    or the installer's cache) and, if ``pip``, pip; returns its python.
+
+    With uv (the ``test`` extra, :func:`uv_binary`): ``uv venv`` and ``uv pip install``, which
+    link the packages from uv's cache instead of unpacking every wheel again (the colleague's
+    numpy, numba and fmpy: about 1.5 s warm, 40 s with pip).  Without uv, or if uv fails
+    (e.g. an index that only pip's configuration names; a warning says so): ``python -m venv``
+    and pip, as before (the venv then always has pip)."""
+    import warnings
+
     py = path / "bin" / "python"
-    if requirements:
-        proc = subprocess.run([str(py), "-m", "pip", "install", "-q", *requirements],
-                              capture_output=True, text=True, timeout=1200, cwd=path)
-        if proc.returncode != 0:
-            pytest.fail(f"pip install {' '.join(requirements)} failed:\n{proc.stdout}"
-                        f"{proc.stderr}", pytrace=False)
+    uv = uv_binary()
+    if uv is not None:
+        why = _run([uv, "venv", "-q", "--no-project", "--python", sys.executable,
+                    *(["--seed"] if pip else []), str(path)], 300, path.parent)
+        if why is None and requirements:
+            why = _run([uv, "pip", "install", "-q", "--python", str(py), *requirements],
+                       1200, path)
+        if why is None:
+            return py
+        warnings.warn(f"uv could not make the venv {path}, using pip: {why}", stacklevel=2)
+        shutil.rmtree(path, ignore_errors=True)
+    why = _run([sys.executable, "-m", "venv", str(path)], 300, path.parent)
+    if why is None and requirements:
+        why = _run([str(py), "-m", "pip", "install", "-q", *requirements], 1200, path)
+    if why is not None:
+        pytest.fail(f"making a venv with {' '.join(requirements) or 'nothing'} failed: {why}",
+                    pytrace=False)
     return py
 
 
