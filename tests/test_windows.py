@@ -60,13 +60,15 @@ def winpy() -> wine.WindowsPython:
 @pytest.fixture(scope="module")
 def fresh_venv(winpy, fmu_dist, tmp_path_factory) -> tuple[wine.WindowsPython, Path]:
     """A fresh Windows venv (virtualenv) in a folder with a space, '%' and 'ä', holding only
-    ACT.fmu's requirements.txt and fmpy, offline from the wheel cache; (its python, folder)."""
+    ACT.fmu's requirements.txt and fmpy, offline from the wheel cache; (its python, folder).
+    It is this session's own copy of the venv made once per machine by exactly that command
+    (``wine.fresh_venv``, keyed by the requirements.txt and the wheels): the same packages,
+    nothing run in it before, an empty user cache is still the tests' own."""
     folder = tmp_path_factory.mktemp("colleague") / _ODD / "venv"
     folder.parent.mkdir()
     with zipfile.ZipFile(fmu_dist / "ACT.fmu") as zf:
-        req = folder.parent / "requirements.txt"
-        req.write_bytes(zf.read("resources/requirements.txt"))
-    return winpy.venv(folder, "-r", wine.winpath(req), "fmpy"), folder
+        req = zf.read("resources/requirements.txt")
+    return wine.fresh_venv(folder, req, "fmpy"), folder
 
 
 def _stock_dll(fmi: int) -> Path:
@@ -226,13 +228,21 @@ def test_concurrent_first_uses_on_windows_copy_once(winpy, fmu_dist, tmp_path):
     res = tmp_path / "fmu" / "resources"
     digest = json.loads((res / "dablib_fmi_build.json").read_text())["digest"]
     local = tmp_path / "Local ä%"
-    code = ("import os, sys, time; os.environ['LOCALAPPDATA'] = sys.argv[4]; "
-            "sys.path.insert(0, sys.argv[1]); import dablib_fmi_boot as b; "
-            "time.sleep(max(0.0, float(sys.argv[3]) - time.time())); "
-            f"print(b._materialize(sys.argv[2], {digest!r}))")
-    start = f"{time.time() + 15.0}"  # after every wine process has started
+    # a barrier: each process, once started, says so in `ready` and waits for all four
+    ready = tmp_path / "ready"
+    ready.mkdir()
+    code = ("import os, sys, time\nos.environ['LOCALAPPDATA'] = sys.argv[4]\n"
+            "sys.path.insert(0, sys.argv[1])\nimport dablib_fmi_boot as b\n"
+            "open(os.path.join(sys.argv[3], str(os.getpid())), 'w').close()\n"
+            "end = time.time() + 240\n"
+            "while len(os.listdir(sys.argv[3])) < 4:\n"
+            "    if time.time() > end:\n"
+            "        sys.exit('the four processes did not all start within 240 s')\n"
+            "    time.sleep(0.001)\n"
+            f"print(b._materialize(sys.argv[2], {digest!r}))\n")
+    wine.server()
     procs = [subprocess.Popen(["wine", wine.PYTHON, "-c", code, wine.winpath(res),
-                               wine.winpath(res / f"_dablib_fmi_{digest}"), start,
+                               wine.winpath(res / f"_dablib_fmi_{digest}"), wine.winpath(ready),
                                wine.winpath(local)], env=wine.wine_env(),
                               stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True, encoding="utf-8")
@@ -303,6 +313,7 @@ def win_hosts(tmp_path_factory) -> dict[int, Path]:
 
 def _native(host: Path, folder: Path, n: int, vr_out: int, **env: str):
     var = "FMI2_HOST_LOGGING" if host.stem.startswith("fmi2") else "FMI3_HOST_LOGGING"
+    wine.server()
     return subprocess.run(["wine", str(host), wine.winpath(folder), "ACT", str(n), str(vr_out)],
                           stdin=subprocess.DEVNULL, capture_output=True, text=True,
                           encoding="utf-8", errors="replace", timeout=900,

@@ -11,8 +11,16 @@ per machine in :data:`CACHE` (``$DABLIB_FMI_WINE_CACHE``, default
     prefix/     the WINEPREFIX (READY once wineboot has run); C:\py311 is the Python, laid
                 out as python.org's installer does (no ._pth file, the extension modules in
                 DLLs\, site-packages in Lib\), with WHEELS installed (py311\READY: the key)
+    venvs/      finished virtual environments, one per requirements key (:func:`fresh_venv`)
     lock        held (fcntl) while any stage is set up: xdist workers and parallel sessions
                 wait for one another; a stage whose marker holds :data:`KEY` is skipped.
+
+Start-up: a Windows process costs about 0.15 s when a wineserver for the prefix is running,
+and about 3 s when it is the one to start it: the server then starts Wine's services
+(winedevice.exe, ...), which inherit that process's stdout and stderr, so a caller reading them
+to the end waits until the server exits.  :func:`server` keeps one running (it exits
+:data:`LINGER` s after the last process of any session sharing the prefix; no ``wineserver -k``,
+which would kill the other sessions' processes), its services started with no pipe of ours.
 
 Pitfalls met (docs/fmu.md, shared note windows-under-wine.md): numpy 2.x aborts at import
 under Wine 8.0 (``ucrtbase.crealf`` is a stub), hence numpy 1.26.4 (and FMPy 0.3.22, the last
@@ -22,7 +30,8 @@ name; a Windows process needs pipes, not regular files, as stdout and stderr; Wi
 symlinks made under Wine do not reach Linux (virtualenv needs ``--copies``).
 
 Use: ``py = windows_python()`` (skips the calling test, naming what is missing); then
-``py.run([...])``, ``py.venv(folder, *requirements)``, :func:`winpath`.
+``py.run([...])``, ``py.venv(folder, *requirements)``, :func:`fresh_venv`, :func:`winpath`;
+:func:`server` before starting ``wine`` directly.
 """
 
 from __future__ import annotations
@@ -75,6 +84,20 @@ def wine_env(**extra: str) -> dict[str, str]:
            "WINEDLLOVERRIDES": "mscoree,mshtml=", "PYTHONIOENCODING": "utf-8"}
     env.update(extra)
     return env
+
+
+#: Seconds the wineserver of :func:`server` stays up after the last Windows process exits.
+LINGER = 30
+
+
+def server() -> None:
+    """A wineserver for :data:`PREFIX`, kept :data:`LINGER` s after its last process, with
+    Wine's services started by a process that has no pipe of ours (module doc, start-up).
+    Cheap where one is running (``wineserver -p`` then exits 2 at once)."""
+    quiet = {"stdin": subprocess.DEVNULL, "stdout": subprocess.DEVNULL,
+             "stderr": subprocess.DEVNULL, "env": wine_env()}
+    if subprocess.run(["wineserver", f"-p{LINGER}"], timeout=60, **quiet).returncode == 0:
+        subprocess.run(["wine", PYTHON, "-c", "pass"], timeout=300, **quiet)
 
 
 def missing() -> str | None:
@@ -171,6 +194,7 @@ class WindowsPython:
     def run(self, args: list[str], *, env: dict[str, str] | None = None, cwd: Path | None = None,
             timeout: float = 900, check: bool = True) -> subprocess.CompletedProcess:
         """``python.exe ARGS`` under wine, stdout and stderr as pipes (text, UTF-8)."""
+        server()
         proc = subprocess.run(["wine", self.exe, *args], stdin=subprocess.DEVNULL,
                               capture_output=True, text=True, encoding="utf-8",
                               errors="replace", timeout=timeout, cwd=cwd,
@@ -192,6 +216,32 @@ class WindowsPython:
             py.run(["-m", "pip", "install", "-q", "--no-index", "--find-links",
                     winpath(CACHE / "wheels"), *requirements], timeout=1800)
         return py
+
+
+def fresh_venv(folder: Path, requirements: bytes, *packages: str) -> WindowsPython:
+    """A virtual environment at ``folder`` holding only ``requirements`` (a requirements.txt)
+    and ``packages``: a copy of the one :meth:`WindowsPython.venv` made with them, offline
+    from the wheel cache, in ``venvs/KEY/<folder's parent's name>/<folder's name>`` (so made
+    under the same odd names).  Made once per machine and key (the requirements, the
+    packages, :data:`KEY`), under the lock; every caller gets its own untouched copy (about
+    1 s, against about 1 min for virtualenv and pip under Wine).  Only its
+    ``Scripts\\python.exe`` is for use: the launchers and activate scripts name the
+    original."""
+    key = hashlib.sha256(repr((KEY, requirements, packages, 1)).encode()).hexdigest()[:16]
+    home = CACHE / "venvs" / key
+    master = home / folder.parent.name / folder.name
+    (CACHE / "venvs").mkdir(parents=True, exist_ok=True)
+    with open(CACHE / "venvs" / "lock", "a+b") as lock:
+        fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
+        if not _done(home / "READY") or not master.is_dir():
+            shutil.rmtree(home, ignore_errors=True)
+            master.parent.mkdir(parents=True)
+            req = home / "requirements.txt"
+            req.write_bytes(requirements)
+            WindowsPython().venv(master, "-r", winpath(req), *packages)
+            (home / "READY").write_text(KEY + "\n")
+    shutil.copytree(master, folder, symlinks=True)
+    return WindowsPython(winpath(folder / "Scripts" / "python.exe"))
 
 
 def windows_python() -> WindowsPython:
