@@ -136,13 +136,76 @@ def run_host(py: wine.WindowsPython, fmu: Path, fmi: int, spec: dict, work: Path
     return res
 
 
+#: The FMUs fmpy runs in the Windows Python, in one process per FMI version: in this order
+#: for FMI 2.0, the reverse for FMI 3.0 (so ACT and DGen each load the bundle first once).
+NAMES = ("ACT", "ExtAct", "ProcAct", "DGen")
+#: Runs the host script once per job of the list in argv[1] (script, fmu, spec, out), each in
+#: fresh globals, as one Python would load several FMUs in turn; an exception that escapes the
+#: script is written as that job's error.  Then prints what the Python is (the first test).
+_DRIVER = '''
+import json, sys, traceback
+for job in json.load(open(sys.argv[1], encoding="utf-8")):
+    sys.argv = [job["script"], job["fmu"], job["spec"], job["out"]]
+    try:
+        exec(compile(open(job["script"], encoding="utf-8").read(), job["script"], "exec"),
+             {"__name__": "__main__"})
+    except BaseException:
+        json.dump({"error": traceback.format_exc()}, open(job["out"], "w", encoding="utf-8"))
+import struct, numpy, numba, fmpy
+print(sys.platform, struct.calcsize("P"), sys.version, numpy.__version__, numba.__version__,
+      fmpy.__version__)
+'''
+
+
+@pytest.fixture(scope="module")
+def fmpy_runs(winpy, fmu_dist, fmi3_dist, tmp_path_factory) -> dict:
+    """fmpy (FMI 2.0 / 3.0 API) in the Windows Python: for each FMI version one process runs
+    the host script on each FMU of :data:`NAMES` in turn, each its own instance, unpacked into
+    a folder with a space, '%' and 'ä'.  {(name, fmi): result} and {"python": its line}."""
+    base = tmp_path_factory.mktemp("fmpy")
+    runs = {}
+    for fmi in (2, 3):
+        work = base / f"fmi{fmi}" / _ODD
+        work.mkdir(parents=True)
+        script = work / "host.py"
+        script.write_text(HOST_SCRIPT if fmi == 2 else _fmi3_script(), encoding="utf-8")
+        jobs = []
+        for name in NAMES if fmi == 2 else NAMES[::-1]:
+            src = (fmu_dist if fmi == 2 else fmi3_dist) / f"{name}.fmu"
+            try:
+                fmu, _ = windows_fmu(src, fmi, work)
+            except (pytest.skip.Exception, pytest.fail.Exception) as exc:
+                runs[name, fmi] = exc  # raised again by that case's test
+                continue
+            spec, _ = _case(name)
+            spec["unzipdir"] = wine.winpath(work / f"{name} unpacked ä%")
+            spec_file = work / f"{name}.json"
+            spec_file.write_text(json.dumps(spec), encoding="utf-8")
+            jobs.append({"script": wine.winpath(script), "fmu": wine.winpath(fmu),
+                         "spec": wine.winpath(spec_file),
+                         "out": wine.winpath(work / f"{name}.out.json")})
+        (work / "jobs.json").write_text(json.dumps(jobs), encoding="utf-8")
+        (work / "driver.py").write_text(_DRIVER, encoding="utf-8")
+        proc = winpy.run([wine.winpath(work / "driver.py"), wine.winpath(work / "jobs.json")],
+                         cwd=work, check=False)
+        lines = proc.stdout.strip().splitlines()
+        runs["python"] = lines[-1] if lines else f"exit {proc.returncode}: {proc.stderr[-4000:]}"
+        for name in NAMES:
+            if (name, fmi) in runs:
+                continue
+            out = work / f"{name}.out.json"
+            res = (json.loads(out.read_text(encoding="utf-8")) if out.is_file()
+                   else {"error": f"no {out.name}: the process exited {proc.returncode}"})
+            res["exit"], res["stdout"], res["stderr"] = proc.returncode, proc.stdout, proc.stderr
+            runs[name, fmi] = res
+    return runs
+
+
 # ---- the set-up itself ----
-def test_windows_python_is_windows(winpy):
-    """The Python under Wine is python.org's 64-bit MSC build with the pinned wheels."""
-    proc = winpy.run(["-c", "import sys, struct, numpy, numba, fmpy; print(sys.platform, "
-                      "struct.calcsize('P'), sys.version, numpy.__version__, numba.__version__, "
-                      "fmpy.__version__)"])
-    plat, bits, version, *rest = proc.stdout.split(maxsplit=3)
+def test_windows_python_is_windows(fmpy_runs):
+    """The Python under Wine is python.org's 64-bit MSC build with the pinned wheels (what
+    the Python of the fmpy runs prints)."""
+    plat, bits, version, *rest = fmpy_runs["python"].split(maxsplit=3)
     assert (plat, bits, version) == ("win32", "8", wine.PY_VERSION)
     assert "MSC" in rest[0] and "64 bit (AMD64)" in rest[0]
     assert rest[0].split()[-3:] == ["1.26.4", "0.68.1", "0.3.22"]
@@ -150,17 +213,17 @@ def test_windows_python_is_windows(winpy):
 
 # ---- fmpy in a Windows Python ----
 @pytest.mark.parametrize("fmi", [2, 3])
-@pytest.mark.parametrize("name", ["ACT", "ExtAct", "ProcAct", "DGen"])
-def test_fmpy_on_windows_equals_the_core(winpy, fmu_dist, fmi3_dist, tmp_path, name, fmi):
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_on_windows_equals_the_core(fmpy_runs, name, fmi):
     """fmpy (FMI 2.0 / 3.0 API) in the Windows Python runs the FMU unpacked into a folder with
-    a space, '%' and 'ä': every output of every step equals the Linux core bit for bit."""
-    src = (fmu_dist if fmi == 2 else fmi3_dist) / f"{name}.fmu"
-    folder = tmp_path / _ODD
-    fmu, _ = windows_fmu(src, fmi, folder)
-    spec, ref = _case(name)
-    spec["unzipdir"] = wine.winpath(folder / f"{name} unpacked ä%")
-    got = run_host(winpy, fmu, fmi, spec, tmp_path / "run")
+    a space, '%' and 'ä' (:func:`fmpy_runs`): every output of every step equals the Linux core
+    bit for bit."""
+    got = fmpy_runs[name, fmi]
+    if isinstance(got, BaseException):
+        raise got  # windows_fmu's skip or failure for this FMU
+    _, ref = _case(name)
     assert "error" not in got, got
+    assert got["exit"] == 0, got  # the process of the four ended normally
     assert not [m for s, m in got["log"] if s > 1], got["log"]
     assert _bits(_floats(got["rows"])) == _bits(ref)
     assert any(m.startswith("_dablib_fmi_") for m in got["modules"])  # the FMU's own copy
