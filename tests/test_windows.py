@@ -136,8 +136,8 @@ def run_host(py: wine.WindowsPython, fmu: Path, fmi: int, spec: dict, work: Path
     return res
 
 
-#: The FMUs fmpy runs in the Windows Python, in one process per FMI version: in this order
-#: for FMI 2.0, the reverse for FMI 3.0 (so ACT and DGen each load the bundle first once).
+#: The FMUs fmpy runs in the Windows Python, all in one process: FMI 2.0 in this order, then
+#: FMI 3.0 in the reverse order.
 NAMES = ("ACT", "ExtAct", "ProcAct", "DGen")
 #: Runs the host script once per job of the list in argv[1] (script, fmu, spec, out), each in
 #: fresh globals, as one Python would load several FMUs in turn; an exception that escapes the
@@ -159,45 +159,41 @@ print(sys.platform, struct.calcsize("P"), sys.version, numpy.__version__, numba.
 
 @pytest.fixture(scope="module")
 def fmpy_runs(winpy, fmu_dist, fmi3_dist, tmp_path_factory) -> dict:
-    """fmpy (FMI 2.0 / 3.0 API) in the Windows Python: for each FMI version one process runs
-    the host script on each FMU of :data:`NAMES` in turn, each its own instance, unpacked into
-    a folder with a space, '%' and 'ä'.  {(name, fmi): result} and {"python": its line}."""
-    base = tmp_path_factory.mktemp("fmpy")
-    runs = {}
+    """fmpy's FMI 2.0 and 3.0 APIs in the Windows Python: one process runs the host script
+    on each FMU of :data:`NAMES`, FMI 2.0 then 3.0, in turn, each its own instance, unpacked
+    into a folder with a space, '%' and 'ä'.  {(name, fmi): result or windows_fmu's skip or
+    failure}, and {"python": what the process printed last}."""
+    work = tmp_path_factory.mktemp("fmpy") / _ODD
+    work.mkdir()
+    runs, jobs, outs = {}, [], {}
     for fmi in (2, 3):
-        work = base / f"fmi{fmi}" / _ODD
-        work.mkdir(parents=True)
-        script = work / "host.py"
+        script = work / f"host{fmi}.py"
         script.write_text(HOST_SCRIPT if fmi == 2 else _fmi3_script(), encoding="utf-8")
-        jobs = []
         for name in NAMES if fmi == 2 else NAMES[::-1]:
             src = (fmu_dist if fmi == 2 else fmi3_dist) / f"{name}.fmu"
             try:
-                fmu, _ = windows_fmu(src, fmi, work)
+                fmu, _ = windows_fmu(src, fmi, work / f"fmi{fmi}")
             except (pytest.skip.Exception, pytest.fail.Exception) as exc:
                 runs[name, fmi] = exc  # raised again by that case's test
                 continue
             spec, _ = _case(name)
-            spec["unzipdir"] = wine.winpath(work / f"{name} unpacked ä%")
-            spec_file = work / f"{name}.json"
+            spec["unzipdir"] = wine.winpath(work / f"{name}{fmi} unpacked ä%")
+            spec_file = work / f"{name}{fmi}.json"
             spec_file.write_text(json.dumps(spec), encoding="utf-8")
+            outs[name, fmi] = work / f"{name}{fmi}.out.json"
             jobs.append({"script": wine.winpath(script), "fmu": wine.winpath(fmu),
-                         "spec": wine.winpath(spec_file),
-                         "out": wine.winpath(work / f"{name}.out.json")})
-        (work / "jobs.json").write_text(json.dumps(jobs), encoding="utf-8")
-        (work / "driver.py").write_text(_DRIVER, encoding="utf-8")
-        proc = winpy.run([wine.winpath(work / "driver.py"), wine.winpath(work / "jobs.json")],
-                         cwd=work, check=False)
-        lines = proc.stdout.strip().splitlines()
-        runs["python"] = lines[-1] if lines else f"exit {proc.returncode}: {proc.stderr[-4000:]}"
-        for name in NAMES:
-            if (name, fmi) in runs:
-                continue
-            out = work / f"{name}.out.json"
-            res = (json.loads(out.read_text(encoding="utf-8")) if out.is_file()
-                   else {"error": f"no {out.name}: the process exited {proc.returncode}"})
-            res["exit"], res["stdout"], res["stderr"] = proc.returncode, proc.stdout, proc.stderr
-            runs[name, fmi] = res
+                         "spec": wine.winpath(spec_file), "out": wine.winpath(outs[name, fmi])})
+    (work / "jobs.json").write_text(json.dumps(jobs), encoding="utf-8")
+    (work / "driver.py").write_text(_DRIVER, encoding="utf-8")
+    proc = winpy.run([wine.winpath(work / "driver.py"), wine.winpath(work / "jobs.json")],
+                     cwd=work, check=False)
+    lines = proc.stdout.strip().splitlines()
+    runs["python"] = lines[-1] if lines else f"exit {proc.returncode}: {proc.stderr[-4000:]}"
+    for case, out in outs.items():
+        res = (json.loads(out.read_text(encoding="utf-8")) if out.is_file()
+               else {"error": f"no {out.name}: the process exited {proc.returncode}"})
+        res["exit"], res["stdout"], res["stderr"] = proc.returncode, proc.stdout, proc.stderr
+        runs[case] = res
     return runs
 
 
@@ -223,7 +219,7 @@ def test_fmpy_on_windows_equals_the_core(fmpy_runs, name, fmi):
         raise got  # windows_fmu's skip or failure for this FMU
     _, ref = _case(name)
     assert "error" not in got, got
-    assert got["exit"] == 0, got  # the process of the four ended normally
+    assert got["exit"] == 0, got  # the process of the eight ended normally
     assert not [m for s, m in got["log"] if s > 1], got["log"]
     assert _bits(_floats(got["rows"])) == _bits(ref)
     assert any(m.startswith("_dablib_fmi_") for m in got["modules"])  # the FMU's own copy
@@ -364,13 +360,12 @@ def win_hosts(tmp_path_factory) -> dict[int, Path]:
     if cc is None:
         pytest.skip("no x86_64-w64-mingw32-gcc (Debian: apt-get install gcc-mingw-w64-x86-64)")
     out = tmp_path_factory.mktemp("winhost")
-    hosts = {}
-    for fmi in (2, 3):
-        exe = out / f"fmi{fmi}_host.exe"
-        subprocess.run([cc, "-O1", "-static", "-o", str(exe),
-                        str(ROOT / "tests" / "data" / f"fmi{fmi}_host.c"), "-lshell32"],
-                       check=True, timeout=300)
-        hosts[fmi] = exe
+    hosts = {fmi: out / f"fmi{fmi}_host.exe" for fmi in (2, 3)}
+    procs = [subprocess.Popen([cc, "-O1", "-static", "-o", str(exe),
+                               str(ROOT / "tests" / "data" / f"fmi{fmi}_host.c"), "-lshell32"])
+             for fmi, exe in hosts.items()]  # the two compiles at once
+    for proc in procs:
+        assert proc.wait(timeout=300) == 0, proc.args
     return hosts
 
 
