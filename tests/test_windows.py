@@ -279,9 +279,10 @@ def test_without_numba_on_windows_the_warning_names_python_exe(winpy, fmu_dist, 
 
 # ---- the user cache on Windows ----
 def test_concurrent_first_uses_on_windows_copy_once(winpy, fmu_dist, tmp_path):
-    """Four Windows processes make the first use of one FMU at the same instant: the
-    msvcrt.locking lock lets one copy the model into %LOCALAPPDATA%\\dablib-fmi\\models, the
-    others find it complete; every one gets the same folder, whose digest is the FMU's."""
+    """Four Windows processes make the first use of one FMU at the same instant (a barrier:
+    each waits until all four have started): the msvcrt.locking lock lets one copy the model
+    into %LOCALAPPDATA%\\dablib-fmi\\models, the others find it complete; every one gets the
+    same folder, whose digest is the FMU's."""
     with zipfile.ZipFile(fmu_dist / "DGen.fmu") as zf:
         zf.extractall(tmp_path / "fmu")
     res = tmp_path / "fmu" / "resources"

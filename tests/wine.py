@@ -94,9 +94,14 @@ def server() -> None:
     """A wineserver for :data:`PREFIX`, kept :data:`LINGER` s after its last process, with
     Wine's services started by a process that has no pipe of ours (module doc, start-up).
     Cheap where one is running (``wineserver -p`` then exits 2 at once)."""
+    exe = shutil.which("wineserver") or next(
+        (p for p in ("/usr/lib/wine/wineserver64", "/usr/lib/wine/wineserver")
+         if Path(p).exists()), None)
+    if exe is None:  # wine starts its own server per process: slower, still correct
+        return
     quiet = {"stdin": subprocess.DEVNULL, "stdout": subprocess.DEVNULL,
              "stderr": subprocess.DEVNULL, "env": wine_env()}
-    if subprocess.run(["wineserver", f"-p{LINGER}"], timeout=60, **quiet).returncode == 0:
+    if subprocess.run([exe, f"-p{LINGER}"], timeout=60, **quiet).returncode == 0:
         subprocess.run(["wine", PYTHON, "-c", "pass"], timeout=300, **quiet)
 
 
