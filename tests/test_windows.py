@@ -60,13 +60,15 @@ def winpy() -> wine.WindowsPython:
 @pytest.fixture(scope="module")
 def fresh_venv(winpy, fmu_dist, tmp_path_factory) -> tuple[wine.WindowsPython, Path]:
     """A fresh Windows venv (virtualenv) in a folder with a space, '%' and 'ä', holding only
-    ACT.fmu's requirements.txt and fmpy, offline from the wheel cache; (its python, folder)."""
+    ACT.fmu's requirements.txt and fmpy, offline from the wheel cache; (its python, folder).
+    It is this session's own copy of the venv made once per machine by exactly that command
+    (``wine.fresh_venv``, keyed by the requirements.txt and the wheels): the same packages,
+    nothing run in it before, an empty user cache is still the tests' own."""
     folder = tmp_path_factory.mktemp("colleague") / _ODD / "venv"
     folder.parent.mkdir()
     with zipfile.ZipFile(fmu_dist / "ACT.fmu") as zf:
-        req = folder.parent / "requirements.txt"
-        req.write_bytes(zf.read("resources/requirements.txt"))
-    return winpy.venv(folder, "-r", wine.winpath(req), "fmpy"), folder
+        req = zf.read("resources/requirements.txt")
+    return wine.fresh_venv(folder, req, "fmpy"), folder
 
 
 def _stock_dll(fmi: int) -> Path:
@@ -134,13 +136,72 @@ def run_host(py: wine.WindowsPython, fmu: Path, fmi: int, spec: dict, work: Path
     return res
 
 
+#: The FMUs fmpy runs in the Windows Python, all in one process: FMI 2.0 in this order, then
+#: FMI 3.0 in the reverse order.
+NAMES = ("ACT", "ExtAct", "ProcAct", "DGen")
+#: Runs the host script once per job of the list in argv[1] (script, fmu, spec, out), each in
+#: fresh globals, as one Python would load several FMUs in turn; an exception that escapes the
+#: script is written as that job's error.  Then prints what the Python is (the first test).
+_DRIVER = '''
+import json, sys, traceback
+for job in json.load(open(sys.argv[1], encoding="utf-8")):
+    sys.argv = [job["script"], job["fmu"], job["spec"], job["out"]]
+    try:
+        exec(compile(open(job["script"], encoding="utf-8").read(), job["script"], "exec"),
+             {"__name__": "__main__"})
+    except BaseException:
+        json.dump({"error": traceback.format_exc()}, open(job["out"], "w", encoding="utf-8"))
+import struct, numpy, numba, fmpy
+print(sys.platform, struct.calcsize("P"), sys.version, numpy.__version__, numba.__version__,
+      fmpy.__version__)
+'''
+
+
+@pytest.fixture(scope="module")
+def fmpy_runs(winpy, fmu_dist, fmi3_dist, tmp_path_factory) -> dict:
+    """fmpy's FMI 2.0 and 3.0 APIs in the Windows Python: one process runs the host script
+    on each FMU of :data:`NAMES`, FMI 2.0 then 3.0, in turn, each its own instance, unpacked
+    into a folder with a space, '%' and 'ä'.  {(name, fmi): result or windows_fmu's skip or
+    failure}, and {"python": what the process printed last}."""
+    work = tmp_path_factory.mktemp("fmpy") / _ODD
+    work.mkdir()
+    runs, jobs, outs = {}, [], {}
+    for fmi in (2, 3):
+        script = work / f"host{fmi}.py"
+        script.write_text(HOST_SCRIPT if fmi == 2 else _fmi3_script(), encoding="utf-8")
+        for name in NAMES if fmi == 2 else NAMES[::-1]:
+            src = (fmu_dist if fmi == 2 else fmi3_dist) / f"{name}.fmu"
+            try:
+                fmu, _ = windows_fmu(src, fmi, work / f"fmi{fmi}")
+            except (pytest.skip.Exception, pytest.fail.Exception) as exc:
+                runs[name, fmi] = exc  # raised again by that case's test
+                continue
+            spec, _ = _case(name)
+            spec["unzipdir"] = wine.winpath(work / f"{name}{fmi} unpacked ä%")
+            spec_file = work / f"{name}{fmi}.json"
+            spec_file.write_text(json.dumps(spec), encoding="utf-8")
+            outs[name, fmi] = work / f"{name}{fmi}.out.json"
+            jobs.append({"script": wine.winpath(script), "fmu": wine.winpath(fmu),
+                         "spec": wine.winpath(spec_file), "out": wine.winpath(outs[name, fmi])})
+    (work / "jobs.json").write_text(json.dumps(jobs), encoding="utf-8")
+    (work / "driver.py").write_text(_DRIVER, encoding="utf-8")
+    proc = winpy.run([wine.winpath(work / "driver.py"), wine.winpath(work / "jobs.json")],
+                     cwd=work, check=False)
+    lines = proc.stdout.strip().splitlines()
+    runs["python"] = lines[-1] if lines else f"exit {proc.returncode}: {proc.stderr[-4000:]}"
+    for case, out in outs.items():
+        res = (json.loads(out.read_text(encoding="utf-8")) if out.is_file()
+               else {"error": f"no {out.name}: the process exited {proc.returncode}"})
+        res["exit"], res["stdout"], res["stderr"] = proc.returncode, proc.stdout, proc.stderr
+        runs[case] = res
+    return runs
+
+
 # ---- the set-up itself ----
-def test_windows_python_is_windows(winpy):
-    """The Python under Wine is python.org's 64-bit MSC build with the pinned wheels."""
-    proc = winpy.run(["-c", "import sys, struct, numpy, numba, fmpy; print(sys.platform, "
-                      "struct.calcsize('P'), sys.version, numpy.__version__, numba.__version__, "
-                      "fmpy.__version__)"])
-    plat, bits, version, *rest = proc.stdout.split(maxsplit=3)
+def test_windows_python_is_windows(fmpy_runs):
+    """The Python under Wine is python.org's 64-bit MSC build with the pinned wheels (what
+    the Python of the fmpy runs prints)."""
+    plat, bits, version, *rest = fmpy_runs["python"].split(maxsplit=3)
     assert (plat, bits, version) == ("win32", "8", wine.PY_VERSION)
     assert "MSC" in rest[0] and "64 bit (AMD64)" in rest[0]
     assert rest[0].split()[-3:] == ["1.26.4", "0.68.1", "0.3.22"]
@@ -148,17 +209,17 @@ def test_windows_python_is_windows(winpy):
 
 # ---- fmpy in a Windows Python ----
 @pytest.mark.parametrize("fmi", [2, 3])
-@pytest.mark.parametrize("name", ["ACT", "ExtAct", "ProcAct", "DGen"])
-def test_fmpy_on_windows_equals_the_core(winpy, fmu_dist, fmi3_dist, tmp_path, name, fmi):
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_on_windows_equals_the_core(fmpy_runs, name, fmi):
     """fmpy (FMI 2.0 / 3.0 API) in the Windows Python runs the FMU unpacked into a folder with
-    a space, '%' and 'ä': every output of every step equals the Linux core bit for bit."""
-    src = (fmu_dist if fmi == 2 else fmi3_dist) / f"{name}.fmu"
-    folder = tmp_path / _ODD
-    fmu, _ = windows_fmu(src, fmi, folder)
-    spec, ref = _case(name)
-    spec["unzipdir"] = wine.winpath(folder / f"{name} unpacked ä%")
-    got = run_host(winpy, fmu, fmi, spec, tmp_path / "run")
+    a space, '%' and 'ä' (:func:`fmpy_runs`): every output of every step equals the Linux core
+    bit for bit."""
+    got = fmpy_runs[name, fmi]
+    if isinstance(got, BaseException):
+        raise got  # windows_fmu's skip or failure for this FMU
+    _, ref = _case(name)
     assert "error" not in got, got
+    assert got["exit"] == 0, got  # the process of the eight ended normally
     assert not [m for s, m in got["log"] if s > 1], got["log"]
     assert _bits(_floats(got["rows"])) == _bits(ref)
     assert any(m.startswith("_dablib_fmi_") for m in got["modules"])  # the FMU's own copy
@@ -218,21 +279,30 @@ def test_without_numba_on_windows_the_warning_names_python_exe(winpy, fmu_dist, 
 
 # ---- the user cache on Windows ----
 def test_concurrent_first_uses_on_windows_copy_once(winpy, fmu_dist, tmp_path):
-    """Four Windows processes make the first use of one FMU at the same instant: the
-    msvcrt.locking lock lets one copy the model into %LOCALAPPDATA%\\dablib-fmi\\models, the
-    others find it complete; every one gets the same folder, whose digest is the FMU's."""
+    """Four Windows processes make the first use of one FMU at the same instant (a barrier:
+    each waits until all four have started): the msvcrt.locking lock lets one copy the model
+    into %LOCALAPPDATA%\\dablib-fmi\\models, the others find it complete; every one gets the
+    same folder, whose digest is the FMU's."""
     with zipfile.ZipFile(fmu_dist / "DGen.fmu") as zf:
         zf.extractall(tmp_path / "fmu")
     res = tmp_path / "fmu" / "resources"
     digest = json.loads((res / "dablib_fmi_build.json").read_text())["digest"]
     local = tmp_path / "Local ä%"
-    code = ("import os, sys, time; os.environ['LOCALAPPDATA'] = sys.argv[4]; "
-            "sys.path.insert(0, sys.argv[1]); import dablib_fmi_boot as b; "
-            "time.sleep(max(0.0, float(sys.argv[3]) - time.time())); "
-            f"print(b._materialize(sys.argv[2], {digest!r}))")
-    start = f"{time.time() + 15.0}"  # after every wine process has started
+    # a barrier: each process, once started, says so in `ready` and waits for all four
+    ready = tmp_path / "ready"
+    ready.mkdir()
+    code = ("import os, sys, time\nos.environ['LOCALAPPDATA'] = sys.argv[4]\n"
+            "sys.path.insert(0, sys.argv[1])\nimport dablib_fmi_boot as b\n"
+            "open(os.path.join(sys.argv[3], str(os.getpid())), 'w').close()\n"
+            "end = time.time() + 240\n"
+            "while len(os.listdir(sys.argv[3])) < 4:\n"
+            "    if time.time() > end:\n"
+            "        sys.exit('the four processes did not all start within 240 s')\n"
+            "    time.sleep(0.001)\n"
+            f"print(b._materialize(sys.argv[2], {digest!r}))\n")
+    wine.server()
     procs = [subprocess.Popen(["wine", wine.PYTHON, "-c", code, wine.winpath(res),
-                               wine.winpath(res / f"_dablib_fmi_{digest}"), start,
+                               wine.winpath(res / f"_dablib_fmi_{digest}"), wine.winpath(ready),
                                wine.winpath(local)], env=wine.wine_env(),
                               stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True, encoding="utf-8")
@@ -291,18 +361,18 @@ def win_hosts(tmp_path_factory) -> dict[int, Path]:
     if cc is None:
         pytest.skip("no x86_64-w64-mingw32-gcc (Debian: apt-get install gcc-mingw-w64-x86-64)")
     out = tmp_path_factory.mktemp("winhost")
-    hosts = {}
-    for fmi in (2, 3):
-        exe = out / f"fmi{fmi}_host.exe"
-        subprocess.run([cc, "-O1", "-static", "-o", str(exe),
-                        str(ROOT / "tests" / "data" / f"fmi{fmi}_host.c"), "-lshell32"],
-                       check=True, timeout=300)
-        hosts[fmi] = exe
+    hosts = {fmi: out / f"fmi{fmi}_host.exe" for fmi in (2, 3)}
+    procs = [subprocess.Popen([cc, "-O1", "-static", "-o", str(exe),
+                               str(ROOT / "tests" / "data" / f"fmi{fmi}_host.c"), "-lshell32"])
+             for fmi, exe in hosts.items()]  # the two compiles at once
+    for proc in procs:
+        assert proc.wait(timeout=300) == 0, proc.args
     return hosts
 
 
 def _native(host: Path, folder: Path, n: int, vr_out: int, **env: str):
     var = "FMI2_HOST_LOGGING" if host.stem.startswith("fmi2") else "FMI3_HOST_LOGGING"
+    wine.server()
     return subprocess.run(["wine", str(host), wine.winpath(folder), "ACT", str(n), str(vr_out)],
                           stdin=subprocess.DEVNULL, capture_output=True, text=True,
                           encoding="utf-8", errors="replace", timeout=900,
