@@ -12,10 +12,17 @@ Prints, for each N:
   around each run (client requests from a small C helper built with the system compiler), at
   two run lengths; the difference divided by the extra scenario-steps cancels imports, the
   kernel load and the per-run set-up.  Instruction counts do not depend on the machine's load.
-  numba's cache key includes the CPU valgrind reports, which is not the host's: the first
-  callgrind run compiles both kernels under valgrind (tens of minutes on a loaded machine).
+  numba's cache key includes the CPU name and features, and valgrind reports another CPU than
+  the host's: so both the compile (outside valgrind, a warm-up child) and the counted child
+  run with the same ``NUMBA_CPU_NAME=haswell`` and ``NUMBA_CPU_FEATURES`` (AVX2, no AVX-512)
+  in a private ``NUMBA_CACHE_DIR``, and the counted child checks that it compiled nothing
+  (every kernel a cache hit).  The counts are of code compiled for that CPU.
 
-Usage: python benchmarks/bench_batch.py [--t-stop 100] [--rounds 5] [--no-callgrind]
+``--slp`` runs everything (timing and counts) in child processes with ``NUMBA_SLP_VECTORIZE=1``
+and a private cache folder (numba's cache key does not include that flag).
+
+Usage: python benchmarks/bench_batch.py [--t-stop 100] [--rounds 5] [--solver ode4] [--slp]
+       [--no-callgrind] [--only-callgrind]
 """
 
 from __future__ import annotations
@@ -60,8 +67,7 @@ def run(width: int, t_stop: float, solver: str = "ode4") -> None:
 
 
 def timing(t_stop: float, rounds: int, solver: str) -> dict:
-    run(1, 1.0, solver)
-    run(4, 1.0, solver)  # load (or compile) both kernels first
+    warm(solver)  # load (or compile) the kernels first
     best = {w: (float("inf"), float("inf")) for w in WIDTHS}
     steps = len(LANES) * round(t_stop / H)
     for _ in range(rounds):
@@ -74,11 +80,33 @@ def timing(t_stop: float, rounds: int, solver: str) -> dict:
             for w, (c, t) in best.items()}
 
 
+#: The CPU numba compiles for in the callgrind children (outside and inside valgrind alike).
+CG_CPU = {"NUMBA_CPU_NAME": "haswell",
+          "NUMBA_CPU_FEATURES": "+64bit,+avx,+avx2,+bmi,+bmi2,+cmov,+cx16,+cx8,+f16c,+fma,+fxsr,"
+                                "+lzcnt,+mmx,+movbe,+popcnt,+sahf,+sse,+sse2,+sse3,+sse4.1,"
+                                "+sse4.2,+ssse3,+xsave"}
+
+
+def warm(solver: str) -> None:
+    """Compile (or load) the scalar kernel and the batch kernel of every width."""
+    run(1, 1.0, solver)
+    for w in WIDTHS[1:]:
+        run(w, 1.0, solver)
+
+
+def _misses() -> int:
+    """Compilations of the kernels' entry points in this process (0: all from the cache)."""
+    from dablib_fmi.model import kernel as K
+
+    return sum(sum(fn.stats.cache_misses.values()) for fn in (K._steps, K._steps_batch))
+
+
 def callgrind_child(helper: str, t1: float, t2: float, solver: str) -> None:
     """Under callgrind: each width at two lengths, collection on around the run only."""
     lib = ctypes.CDLL(helper)
-    run(1, 1.0, solver)
-    run(4, 1.0, solver)
+    warm(solver)
+    if _misses():
+        raise SystemExit("callgrind child: a kernel was compiled under valgrind (cache miss)")
     for w in WIDTHS:
         for t in (t1, t2):
             lib.cg_zero()
@@ -108,10 +136,14 @@ def instructions(t1: float, t2: float, solver: str) -> dict:
         with open(src, "w") as fh:
             fh.write(_HELPER_C)
         subprocess.run(["cc", "-O1", "-shared", "-fPIC", "-o", lib, src], check=True)
+        env = dict(os.environ, **CG_CPU, NUMBA_CACHE_DIR=os.path.join(tmp, "numba"))
+        subprocess.run([sys.executable, __file__, "--warm-child", "--solver", solver], env=env,
+                       check=True)
         cmd = ["valgrind", "--tool=callgrind", "--collect-atstart=no",
                f"--callgrind-out-file={tmp}/cg.out.%p", sys.executable, __file__,
                "--callgrind-child", lib, "--t1", str(t1), "--t2", str(t2), "--solver", solver]
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL,
+                       stderr=open(os.path.join(tmp, "stderr"), "w"))
         counts = _dump_counts(tmp)
     extra = len(LANES) * round((t2 - t1) / H)
     return {w: (counts[f"N{w}-T{t2:g}"] - counts[f"N{w}-T{t1:g}"]) / extra for w in WIDTHS}
@@ -123,23 +155,46 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--solver", choices=("ode4", "ode5"), default="ode4")
     ap.add_argument("--no-callgrind", action="store_true")
+    ap.add_argument("--only-callgrind", action="store_true")
+    ap.add_argument("--slp", action="store_true", help="NUMBA_SLP_VECTORIZE=1 (in children)")
     ap.add_argument("--t1", type=float, default=2.0, help="callgrind: short run [s]")
     ap.add_argument("--t2", type=float, default=12.0, help="callgrind: long run [s]")
     ap.add_argument("--callgrind-child", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--warm-child", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--timing-child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.callgrind_child:
         callgrind_child(args.callgrind_child, args.t1, args.t2, args.solver)
         return
+    if args.warm_child:
+        warm(args.solver)
+        return
+    if args.timing_child:
+        print(json.dumps(timing(args.t_stop, args.rounds, args.solver)))
+        return
+    if args.slp and os.environ.get("NUMBA_SLP_VECTORIZE") != "1":
+        with tempfile.TemporaryDirectory() as tmp:
+            os.environ.update(NUMBA_SLP_VECTORIZE="1", NUMBA_CACHE_DIR=tmp)
+            sys.exit(subprocess.run([sys.executable, *sys.argv]).returncode)
     res = {"solver": args.solver, "lanes": len(LANES), "t_stop": args.t_stop,
-           "rounds": args.rounds, "time": timing(args.t_stop, args.rounds, args.solver)}
-    print(f"{len(LANES)} DGen scenarios, {args.solver}, h = {H} s; best of {args.rounds} "
-          f"interleaved rounds of {args.t_stop:g} s per scenario")
-    print(f"{'N':>3} {'CPU ns/scen-step':>17} {'wall ns/scen-step':>18} {'vs N=1':>7}")
-    t1 = res["time"][1]["cpu_ns"]
-    for w in WIDTHS:
-        t = res["time"][w]
-        print(f"{w:>3} {t['cpu_ns']:>17.0f} {t['wall_ns']:>18.0f} {t['cpu_ns'] / t1:>7.3f}",
-              flush=True)
+           "rounds": args.rounds, "slp": os.environ.get("NUMBA_SLP_VECTORIZE") == "1"}
+    if args.only_callgrind:
+        res["time"] = None
+    else:
+        res["time"] = {int(w): v for w, v in json.loads(subprocess.run(
+            [sys.executable, __file__, "--timing-child", "--solver", args.solver, "--t-stop",
+             str(args.t_stop), "--rounds", str(args.rounds)], check=True,
+            stdout=subprocess.PIPE, text=True).stdout).items()}
+    print(f"{len(LANES)} DGen scenarios, {args.solver}, h = {H} s, SLP vectoriser "
+          f"{'on' if res['slp'] else 'off'}")
+    if res["time"]:
+        print(f"best of {args.rounds} interleaved rounds of {args.t_stop:g} s per scenario:")
+        print(f"{'N':>3} {'CPU ns/scen-step':>17} {'wall ns/scen-step':>18} {'vs N=1':>7}")
+        t1 = res["time"][1]["cpu_ns"]
+        for w in WIDTHS:
+            t = res["time"][w]
+            print(f"{w:>3} {t['cpu_ns']:>17.0f} {t['wall_ns']:>18.0f} {t['cpu_ns'] / t1:>7.3f}",
+                  flush=True)
     if not args.no_callgrind:
         res["instructions"] = ins = instructions(args.t1, args.t2, args.solver)
         print(f"callgrind, runs of {args.t2:g} s minus runs of {args.t1:g} s per scenario:")

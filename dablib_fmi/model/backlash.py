@@ -17,12 +17,15 @@ from ._jit import njit
 from .blockmath import sgn
 
 __all__ = [
-    "BACKLASH_STATE", "backlash_init", "backlash_major", "backlash_output",
+    "BACKLASH_STATE", "BACKLASH_HIST", "BACKLASH_Q", "backlash_init", "backlash_major",
+    "backlash_output", "backlash_play",
 ]
 
 BACKLASH_STATE = 11
 _HIST, _SPREV, _Q, _RISE, _FALL = 0, 1, 2, 3, 7
 _UNKNOWN = 2.0
+#: Offsets of the history (held output) and of the flip-flop q in a backlash state.
+BACKLASH_HIST, BACKLASH_Q = _HIST, _Q
 
 
 def backlash_init() -> np.ndarray:
@@ -83,13 +86,19 @@ def backlash_major(st, o: int, s: float) -> None:
         st[o + _Q] = 0.0
 
 
+@njit
+def backlash_play(q: float, h: float, s: float, w: float) -> float:
+    """Backlash output for input ``s`` [m], width ``w`` [m], flip-flop ``q`` and history ``h``
+    [m] (§4.11 step 4).  Both sides are computed and one is selected (no branch on q, so that a
+    loop over lanes vectorises)."""
+    up = s - 0.5 * w
+    dn = s + 0.5 * w
+    yu = up if up >= h else h
+    yd = dn if dn <= h else h
+    return yu if q >= 0.5 else yd
+
+
 @njit(_nrt=False)
 def backlash_output(st, o: int, s: float, w: float) -> float:
     """Backlash output for input ``s`` [m], width ``w`` [m], held q and hist (§4.11 step 4)."""
-    if st[o + _Q] >= 0.5:
-        a = s - 0.5 * w
-        h = st[o + _HIST]
-        return a if a >= h else h
-    a = s + 0.5 * w
-    h = st[o + _HIST]
-    return a if a <= h else h
+    return backlash_play(st[o + _Q], st[o + _HIST], s, w)

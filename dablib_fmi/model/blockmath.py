@@ -56,29 +56,29 @@ def lookup(u: float, tab) -> float:
     Segment choice and arithmetic of core-actuator.md §6.8 rule 6: segment i with
     x_i < u <= x_{i+1} for u >= 0 and x_i <= u < x_{i+1} for u < 0, the first or last
     segment at and beyond the ends; y = y_i + m*(u - x_i), m = (y_{i+1}-y_i)/(x_{i+1}-x_i).
-    ``tab`` is made by :func:`table`.
+    ``tab`` is made by :func:`table`.  The segment is the last inner breakpoint below u (the
+    breakpoints increase, so the tests below hold for a prefix of them), found by selects
+    without a branch or an indexed load, so that a loop over lanes vectorises.
     """
     last = tab.shape[1] - 2
-    i = 0
-    if u >= 0.0:
-        while i < last and u > tab[0, i + 1]:
-            i += 1
-    else:
-        while i < last and u >= tab[0, i + 1]:
-            i += 1
-    return tab[1, i] + tab[2, i] * (u - tab[0, i])
+    neg = u < 0.0
+    xi = tab[0, 0]
+    yi = tab[1, 0]
+    mi = tab[2, 0]
+    for j in range(1, last + 1):
+        xj = tab[0, j]
+        below = (u > xj) | (neg & (u == xj))
+        xi = xj if below else xi
+        yi = tab[1, j] if below else yi
+        mi = tab[2, j] if below else mi
+    return yi + mi * (u - xi)
 
 
 @njit
 def gate(s: float, u: float, lo: float, hi: float) -> float:
     """Derivative of a limited integrator at (clamped) state ``s`` (core-actuator.md §4.14)."""
-    if lo < s < hi:
-        return u
-    if s <= lo and u > 0.0:
-        return u
-    if s >= hi and u < 0.0:
-        return u
-    return 0.0
+    keep = ((lo < s) & (s < hi)) | ((s <= lo) & (u > 0.0)) | ((s >= hi) & (u < 0.0))
+    return u if keep else 0.0
 
 
 @njit(_nrt=False)

@@ -55,7 +55,14 @@ import numpy as np
 
 from . import fdlibm
 from ._jit import njit
-from .backlash import BACKLASH_STATE, backlash_major, backlash_output
+from .backlash import (
+    BACKLASH_HIST,
+    BACKLASH_Q,
+    BACKLASH_STATE,
+    backlash_major,
+    backlash_output,
+    backlash_play,
+)
 from .blockmath import clip, gate, memo_hit, memo_store
 from .faults import (
     F1,
@@ -115,10 +122,14 @@ from .transducer import flow_measurement_f19, tranducer
 from .valve import (
     CACHE_SIZE,
     bypass_flow,
+    effective_inlet,
     plug_force,
+    recovery_coefficient,
     valve_flow_rate,
     valve_inlet,
     valve_opening,
+    valve_travel,
+    vapour_pressure,
 )
 
 # ---- discrete state layout (ds) -----------------------------------------------------------
@@ -268,6 +279,58 @@ def _faults(t, cfg, par, f_ext, fv):
     return y
 
 
+# ---- the stage physics, in pieces shared by _evaluate and the lockstep lanes --------------
+# Each piece is elementwise on scalars and branch-free where it matters (selects), so that the
+# batch's loops over lanes (_minor_lanes) vectorise; _evaluate calls the same pieces.
+
+
+@njit
+def _act_inputs(CV, P1, P2, T1, Pz, f7, f16, f17, en, sine, ncv):
+    """CoreAct+ fault entries and the CV transducer (blocks.md §8, §9): P1f, P2f [Pa],
+    T1f [degC], Pzf [Pa], CVn [1]; ``ncv`` is the held CV noise value."""
+    P1f, P2f = pressure_change_f17(P1, P2, f17)
+    T1f = evaporation_f7(T1, f7)
+    Pzf = supply_drop_f16(Pz, f16)
+    return P1f, P2f, T1f, Pzf, tranducer(CV, 1.0, 0.0, en, sine, ncv)
+
+
+@njit
+def _clamped(p, m, x):
+    """The limited integrators' states p [Pa], m [kg], x [m] clamped (core-actuator.md §6.4)."""
+    return clip(p, 0.0, P_HI), clip(m, 0.0, M_HI), clip(x, X_LO, X_HI)
+
+
+@njit
+def _rod(ys, Hb, X_mem):
+    """Rod position X [m] from the backlash output ys [m] and the travel bound Hb [m], with the
+    bound flags hb, lb (§4.2)."""
+    Xlim = ys if ys >= 0.0 else 0.0
+    hb = 1.0 if Hb <= Xlim else 0.0
+    X = Hb if hb == 1.0 else Xlim
+    lb = 1.0 if X_mem <= 0.0 else 0.0
+    return X, hb, lb
+
+
+@njit
+def _mass_rate(Pzf, CVI, Ps_mem, f9, f10, f12):
+    """Chamber air-mass rate [kg/s] through the E/P transducer (CVP used only here)."""
+    return chamber_mass_rate(Pzf, ep_transducer(CVI, f12), Ps_mem, f9, f10)
+
+
+@njit
+def _rates(z1, z2, p, m, x, v, CVn, mdot, f10, X, P1e, P2f, Km, X_mem, f11, lb, hb):
+    """The six state derivatives (filter, p, m, v, x) and Ps [Pa] (§4.1, §4.7-§4.14)."""
+    Aef = diaphragm_area(f10)
+    Fvc = plug_force(P1e, P2f, Km)
+    v_out = clip(v, -0.02, 0.02)
+    dpdt = chamber_pressure_rate(p, m, mdot, Aef, X, v_out)
+    Ps = p - P_ATM
+    Fnet = net_force(Ps, Aef, Fvc, X_mem, v, f11, lb, hb)
+    return (FILTER_A * z1 + clip(CVn, 0.0, 1.024),
+            FILTER_A * z2 + clip(FILTER_C * z1, -128.0, 127.0), gate(p, dpdt, 0.0, P_HI),
+            gate(m, mdot, 0.0, M_HI), Fnet / 2.0, gate(x, v, X_LO, X_HI), Ps)
+
+
 @njit(_nrt=False, specialise=True)
 def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y):
     """One evaluation of the block at stage time t (core-actuator.md §6.1).
@@ -305,14 +368,10 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
         Pzf = Pz
         CVn = CV
     else:
-        P1f, P2f = pressure_change_f17(P1, P2, fv[F17])
-        T1f = evaporation_f7(T1, fv[F7])
-        Pzf = supply_drop_f16(Pz, fv[F16])
-        CVn = tranducer(CV, 1.0, 0.0, en, sine, ds[NOISE_CV])
+        P1f, P2f, T1f, Pzf, CVn = _act_inputs(CV, P1, P2, T1, Pz, fv[F7], fv[F16], fv[F17], en,
+                                              sine, ds[NOISE_CV])
     # ---- limited integrators: clamp the state (§6.4) ----
-    p = clip(xs[2], 0.0, P_HI)
-    m = clip(xs[3], 0.0, M_HI)
-    x = clip(xs[5], X_LO, X_HI)
+    p, m, x = _clamped(xs[2], xs[3], xs[5])
     xs[2] = p
     xs[3] = m
     xs[5] = x
@@ -324,17 +383,13 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
     if major:
         backlash_major(ds, BL_SERVO, x)
     ys = backlash_output(ds, BL_SERVO, x, Dbf)
-    Xlim = ys if ys >= 0.0 else 0.0
-    hb = 1.0 if Hb <= Xlim else 0.0
-    X = Hb if hb == 1.0 else Xlim
-    lb = 1.0 if X_mem <= 0.0 else 0.0
+    X, hb, lb = _rod(ys, Hb, X_mem)
     if major:
         r = 1.0 if (hb == 1.0 or lb == 1.0) else 0.0
         if k > 0 and r != ds[R_PREV]:
             xs[4] = 0.0
         ds[R_PREV] = r
     v = xs[4]
-    v_out = clip(v, -0.02, 0.02)
     # ---- rod sensor, feedback, controller (§4.3-§4.5) ----
     Xm, Xfb = rod_sensor(X, fv[F13])
     xh = clip(Xfb, -0.01, 0.05)
@@ -352,30 +407,24 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
         ds[ZOH] = controller(SP, memo[MEMO_PV])
     CVI = ds[ZOH]
     # ---- E/P transducer, diaphragm, valve, chamber, forces (§4.6-§4.12) ----
-    Aef = diaphragm_area(fv[F10])
     # the plug force enters the dynamics; the flow Fv only the recorded outputs
     Kv, Km = valve_opening(X, fv[F2], fv[F3], fv[F6], memo)
     P1e, pv = valve_inlet(P1f, T1f, memo)
-    Fvc = plug_force(P1e, P2f, Km)
-    # CVP is a function of CVI and f12 and used only here
     keys = (Pzf, CVI, Ps_mem, fv[F9], fv[F10], fv[F12])
     if memo_hit(memo, MEMO_MDOT, keys):
         mdot = memo[MEMO_MDOT + 6]
     else:
-        CVP = ep_transducer(CVI, fv[F12])
-        mdot = chamber_mass_rate(Pzf, CVP, Ps_mem, fv[F9], fv[F10])
+        mdot = _mass_rate(Pzf, CVI, Ps_mem, fv[F9], fv[F10], fv[F12])
         memo_store(memo, MEMO_MDOT, keys)
         memo[MEMO_MDOT + 6] = mdot
-    dpdt = chamber_pressure_rate(p, m, mdot, Aef, X, v_out)
-    Ps = p - P_ATM
-    Fnet = net_force(Ps, Aef, Fvc, X_mem, v, fv[F11], lb, hb)
-    z1 = xs[0]
-    dx[row, 0] = FILTER_A * z1 + clip(CVn, 0.0, 1.024)
-    dx[row, 1] = FILTER_A * z2 + clip(FILTER_C * z1, -128.0, 127.0)
-    dx[row, 2] = gate(p, dpdt, 0.0, P_HI)
-    dx[row, 3] = gate(m, mdot, 0.0, M_HI)
-    dx[row, 4] = Fnet / 2.0
-    dx[row, 5] = gate(x, v, X_LO, X_HI)
+    d0, d1, d2, d3, d4, d5, Ps = _rates(xs[0], z2, p, m, x, v, CVn, mdot, fv[F10], X, P1e, P2f,
+                                        Km, X_mem, fv[F11], lb, hb)
+    dx[6 * row + 0] = d0
+    dx[6 * row + 1] = d1
+    dx[6 * row + 2] = d2
+    dx[6 * row + 3] = d3
+    dx[6 * row + 4] = d4
+    dx[6 * row + 5] = d5
     if major:
         # Memory inputs of this major step: visible from the next major step on (§6.2).
         # One line per block: the two Memory blocks, then each backlash's (output, input).
@@ -446,38 +495,45 @@ def _commit(ds):
     ds[BL_FEEDBACK + 1] = ds[BLF_S_NEXT]
 
 
+# Runge-Kutta stages and steps on the 6 states, element j of a quantity at ``a[o + j*s]`` and
+# derivative j of stage i at ``f[fo + (6*i + j)*s]``: s = 1 for the scalar kernel's arrays, the
+# lane count for the batch's workspace (one lane: offset o + lane).
+
+
 @njit(_nrt=False)
-def _ode4_stage(xc, f, a, st, xs):
+def _ode4_stage(xc, xo, f, fo, xs, so, s, a, st):
     """ode4 stage state xs = xc + a*f[st-1] (a = h/2, h/2, h for st = 1, 2, 3; §6.1)."""
     for j in range(6):
-        xs[j] = xc[j] + a * f[st - 1, j]
+        xs[so + j * s] = xc[xo + j * s] + a * f[fo + (6 * (st - 1) + j) * s]
 
 
 @njit(_nrt=False)
-def _ode4_update(xc, f, h6):
+def _ode4_update(xc, xo, f, fo, s, h6):
     """ode4 step xc += (h/6)*(f0 + 2 f1 + 2 f2 + f3), in this order (§6.8)."""
     for j in range(6):
-        xc[j] = xc[j] + h6 * (f[0, j] + 2.0 * f[1, j] + 2.0 * f[2, j] + f[3, j])
+        xc[xo + j * s] = xc[xo + j * s] + h6 * (f[fo + j * s] + 2.0 * f[fo + (6 + j) * s]
+                                                + 2.0 * f[fo + (12 + j) * s]
+                                                + f[fo + (18 + j) * s])
 
 
 @njit(_nrt=False)
-def _ode5_stage(xc, f, ha5, st, xs):
+def _ode5_stage(xc, xo, f, fo, xs, so, s, ha5, st):
     """ode5 stage state xs = xc + sum_i (h*a[st, i])*f[i], summed from i = 0 (§6.9)."""
     for j in range(6):
-        acc = f[0, j] * ha5[st, 0]
+        acc = f[fo + j * s] * ha5[st, 0]
         for i in range(1, st):
-            acc = acc + f[i, j] * ha5[st, i]
-        xs[j] = xc[j] + acc
+            acc = acc + f[fo + (6 * i + j) * s] * ha5[st, i]
+        xs[so + j * s] = xc[xo + j * s] + acc
 
 
 @njit(_nrt=False)
-def _ode5_update(xc, f, hb5):
+def _ode5_update(xc, xo, f, fo, s, hb5):
     """ode5 step xc += sum_i (h*b[i])*f[i], summed from i = 0 (§6.9)."""
     for j in range(6):
-        acc = f[0, j] * hb5[0]
+        acc = f[fo + j * s] * hb5[0]
         for i in range(1, 6):
-            acc = acc + f[i, j] * hb5[i]
-        xc[j] = xc[j] + acc
+            acc = acc + f[fo + (6 * i + j) * s] * hb5[i]
+        xc[xo + j * s] = xc[xo + j * s] + acc
 
 
 def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_every, out, row):
@@ -491,7 +547,7 @@ def advance(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_eve
     h = par[P_H]
     hb5 = h * _B5  # element by element, the same products as in the step loop
     ha5 = h * _A5
-    work = (np.empty(6), np.empty((6, 6)), np.empty(N_FAULTS), np.empty(5), np.empty(N_OUT),
+    work = (np.empty(6), np.empty(36), np.empty(N_FAULTS), np.empty(5), np.empty(N_OUT),
             np.empty(N_OUT), _new_memo(), hb5, ha5)
     return int(_steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, int(n_steps),
                       int(rec_every), out, int(row), work, False))
@@ -550,7 +606,7 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
             # stages at t+h/2, t+h/2, t+h; one loop so that the stage evaluation is compiled once
             tm = tk + h2
             for st in range(1, 4):
-                _ode4_stage(xc, f, h if st == 3 else h2, st, xs)
+                _ode4_stage(xc, 0, f, 0, xs, 0, 1, h if st == 3 else h2, st)
                 if st == 1:
                     _faults(tm, cfg, par, f_ext, fv)
                     _sources(tm, cfg, ist, u_held, src_t, src_u, u5)
@@ -561,16 +617,16 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
                     _sources(t_next, cfg, ist, u_held, src_t, src_u, u5)
                     sine = _mains(t_next, en, grid)
                 _evaluate(False, False, k, tm, xs, ds, ist, cfg, fv, u5, sine, memo, f, st, dummy)
-            _ode4_update(xc, f, h6)
+            _ode4_update(xc, 0, f, 0, 1, h6)
         else:
             for st in range(1, 6):
-                _ode5_stage(xc, f, ha5, st, xs)
+                _ode5_stage(xc, 0, f, 0, xs, 0, 1, ha5, st)
                 ts = t_next if st == 5 else tk + h * _C5[st]
                 fval = _faults(ts, cfg, par, f_ext, fv)
                 _sources(ts, cfg, ist, u_held, src_t, src_u, u5)
                 sine = _mains(ts, en, grid)
                 _evaluate(False, False, k, ts, xs, ds, ist, cfg, fv, u5, sine, memo, f, st, dummy)
-            _ode5_update(xc, f, hb5)
+            _ode5_update(xc, 0, f, 0, 1, hb5)
         _commit(ds)
         ist[I_STEP] = k + 1
         have_next = True
@@ -586,7 +642,7 @@ def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
     Python, as :func:`advance`: :func:`_steps` runs on copies of the state and stops after
     the major evaluation (one compiled entry point for both)."""
     h = par[P_H]
-    work = (np.empty(6), np.empty((6, 6)), np.empty(N_FAULTS), np.empty(5), np.empty(N_OUT),
+    work = (np.empty(6), np.empty(36), np.empty(N_FAULTS), np.empty(5), np.empty(N_OUT),
             np.empty(N_OUT), _new_memo(), h * _B5, h * _A5)
     return int(_steps(xc.copy(), ds.copy(), ist.copy(), cfg, par, u_held, f_ext, src_t, src_u,
                       1, 1, out, int(row), work, True))
@@ -596,10 +652,43 @@ def peek(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, out, row):
 # The lanes are Act blocks driven by DGen's sources, as ``sim.blocks.dgen`` runs them, sharing
 # solver, step size and recording interval.  What the lanes share is computed once per stage
 # for all of them: the DGen source sines and the 50 Hz mains sine depend on time only
-# (blocks.md §2, §13.2).  Everything else is per lane and computed by the functions above, on
-# row views of the lanes' arrays, in the order of :func:`_steps`: the fault schedule (``cfg``/
-# ``par`` rows), the noise generators (``ist`` rows), the state, the memos (one array per
-# lane, so they never diverge) and the horizon ``n_end``.  docs/model-notes.md "Lane batching".
+# (blocks.md §2, §13.2).  Per lane: the fault schedule (``cfg``/``par`` rows), the noise
+# generators (``ist`` rows), the state and the horizon ``n_end``.
+#
+# The major evaluation of a step (noise draws, HitCross/backlash machines, ZOH, recording) runs
+# per lane through :func:`_evaluate` on row views of the lanes' arrays.  The minor stages run
+# for all lanes at once on one float64 workspace ``W``: quantity q of lane L at
+# ``W[q*NL + L]``, q a constant row below, NL the compiled lane count (the length of the tuple
+# ``lanes``, a compile-time constant: one compiled kernel per NL).  Their loops over lanes
+# call the same stage pieces as :func:`_evaluate` (``_act_inputs`` ... ``_rates``), which are
+# branch-free, so that LLVM vectorises them.  docs/model-notes.md "Lane batching".
+
+#: Compiled lane counts: a batch of n lanes runs as the smallest width >= n (the lanes above n
+#: idle), larger batches as groups of the largest.
+BATCH_WIDTHS = (4, 8)
+W_XC = 0  # 6 rows: the states xc
+W_XS = 6  # 6 rows: the stage states
+W_F = 12  # 36 rows: derivative j of stage i at row W_F + 6*i + j
+W_FV = 48  # 19 rows: the fault vector of the stage
+W_XMEM = W_FV + N_FAULTS  # held values of the step: X_mem, Ps_mem, servo backlash q and hist,
+W_PSMEM = W_XMEM + 1  # the ZOH output CVI and the CV noise value
+W_BQ = W_XMEM + 2
+W_BH = W_XMEM + 3
+W_CVI = W_XMEM + 4
+W_NCV = W_XMEM + 5
+W_T1F = W_XMEM + 6  # T1f of the stage; the vapour-pressure memo: key T1f and pv
+W_T1KEY = W_XMEM + 7
+W_PV = W_XMEM + 8
+W_D = W_XMEM + 9  # 6 rows: the derivatives of the stage being evaluated
+W_ROWS = W_D + 6
+
+
+def batch_width(n: int) -> int:
+    """The compiled lane count a batch of ``n`` lanes runs with (:data:`BATCH_WIDTHS`)."""
+    for w in BATCH_WIDTHS:
+        if n <= w:
+            return w
+    return BATCH_WIDTHS[-1]
 
 
 def advance_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out, rows):
@@ -612,26 +701,118 @@ def advance_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, ou
     and ``k <= n_end[lane]``; the lane stops after its step ``n_end``'s major evaluation (the
     scalar run's final ``peek``).  ``rows`` (N,) int64 is updated in place.
     Returns the number of lanes still running.  Python, as :func:`kernel.advance`: it allocates
-    the work arrays of the compiled :func:`_steps_batch`.
+    the work arrays of the compiled :func:`_steps_batch`, per group of at most the largest
+    :data:`BATCH_WIDTHS` lanes (groups are independent).
     """
     n = xc.shape[0]
+    step = BATCH_WIDTHS[-1]
+    alive = 0
+    for g in range(0, n, step):
+        e = min(n, g + step)
+        alive += _advance_group(xc[g:e], ds[g:e], ist[g:e], cfg[g:e], par[g:e], f_ext[g:e],
+                                n_end[g:e], k, n_steps, rec_every, out[g:e], rows[g:e])
+    return alive
+
+
+def _advance_group(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out, rows):
+    """:func:`advance_batch` for one group of lanes (row views, at most the widest width)."""
+    n = xc.shape[0]
+    width = batch_width(n)
     h = par[0, P_H]
-    work = (np.empty((n, 6)), np.empty((n, 6, 6)), np.empty((n, N_FAULTS)), np.empty(5),
-            np.empty((n, N_OUT)), np.empty(N_OUT), np.full((n, MEMO_SIZE), np.nan),
-            h * _B5, h * _A5, np.zeros(n), np.zeros(1), np.zeros((1, 5)))
+    work = (np.empty((n, 36)), np.empty((n, N_FAULTS)), np.empty(5), np.empty((n, N_OUT)),
+            np.full((n, MEMO_SIZE), np.nan), h * _B5, h * _A5, np.zeros(n), np.zeros(1),
+            np.zeros((1, 5)), np.full(W_ROWS * width, np.nan))
     return int(_steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, int(k), int(n_steps),
-                            int(rec_every), out, rows, work))
+                            int(rec_every), out, rows, work, (0,) * width))
 
 
 @njit(_nrt=False)
-def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out, rows, work):
-    """The lockstep step loop of :func:`advance_batch` (the batch's one compiled entry point).
+def _gather(W, lanes, L, xc, f, ds, fv):
+    """Lane L's state, major-step derivatives and held values of the step into ``W``."""
+    NL = len(lanes)
+    for j in range(6):
+        W[(W_XC + j) * NL + L] = xc[j]
+        W[(W_F + j) * NL + L] = f[j]
+    for j in range(N_FAULTS):
+        W[(W_FV + j) * NL + L] = fv[j]
+    W[W_XMEM * NL + L] = ds[X_MEM]
+    W[W_PSMEM * NL + L] = ds[PS_MEM]
+    W[W_BQ * NL + L] = ds[BL_SERVO + BACKLASH_Q]
+    W[W_BH * NL + L] = ds[BL_SERVO + BACKLASH_HIST]
+    W[W_CVI * NL + L] = ds[ZOH]
+    W[W_NCV * NL + L] = ds[NOISE_CV]
+
+
+@njit(_nrt=False)
+def _minor_lanes(W, lanes, u5, sine, en, st):
+    """A minor evaluation (stage ``st``) of every lane on ``W``: the derivatives of stage st
+    from the stage states, as :func:`_evaluate` with ``major`` False computes them."""
+    NL = len(lanes)
+    CV = u5[0]
+    P1 = u5[1]
+    P2 = u5[2]
+    T1 = u5[3]
+    Pz = u5[4]
+    for L in range(NL):
+        W[W_T1F * NL + L] = evaporation_f7(T1, W[(W_FV + F7) * NL + L])
+    for L in range(NL):  # the vapour-pressure memo of each lane (T1f changes only with f7)
+        t1 = W[W_T1F * NL + L]
+        if t1 != W[W_T1KEY * NL + L]:
+            W[W_T1KEY * NL + L] = t1
+            W[W_PV * NL + L] = vapour_pressure(t1)
+    for L in range(NL):
+        fo = W_FV * NL + L
+        xo = W_XS * NL + L
+        P1f, P2f, T1f, Pzf, CVn = _act_inputs(CV, P1, P2, T1, Pz, W[fo + F7 * NL],
+                                              W[fo + F16 * NL], W[fo + F17 * NL], en, sine,
+                                              W[W_NCV * NL + L])
+        p, m, x = _clamped(W[xo + 2 * NL], W[xo + 3 * NL], W[xo + 5 * NL])
+        X_mem = W[W_XMEM * NL + L]
+        Hb = travel_bound(W[fo + F1 * NL], W[fo + F2 * NL], W[fo + F3 * NL])
+        Dbf = dead_band(W[fo + F4 * NL], W[fo + F8 * NL], X_mem)
+        ys = backlash_play(W[W_BQ * NL + L], W[W_BH * NL + L], x, Dbf)
+        X, hb, lb = _rod(ys, Hb, X_mem)
+        Km = recovery_coefficient(valve_travel(X, W[fo + F2 * NL], W[fo + F3 * NL])[0])
+        P1e = effective_inlet(P1f, W[W_PV * NL + L])
+        mdot = _mass_rate(Pzf, W[W_CVI * NL + L], W[W_PSMEM * NL + L], W[fo + F9 * NL],
+                          W[fo + F10 * NL], W[fo + F12 * NL])
+        d0, d1, d2, d3, d4, d5, _ = _rates(W[xo], W[xo + NL], p, m, x, W[xo + 4 * NL], CVn, mdot,
+                                           W[fo + F10 * NL], X, P1e, P2f, Km, X_mem,
+                                           W[fo + F11 * NL], lb, hb)
+        do = W_D * NL + L
+        W[do] = d0
+        W[do + NL] = d1
+        W[do + 2 * NL] = d2
+        W[do + 3 * NL] = d3
+        W[do + 4 * NL] = d4
+        W[do + 5 * NL] = d5
+    for j in range(6):  # into the stage's rows (a variable offset: a loop of its own)
+        for L in range(NL):
+            W[(W_F + 6 * st + j) * NL + L] = W[(W_D + j) * NL + L]
+
+
+@njit(_nrt=False)
+def _lane_faults(t, cfg, par, f_ext, fv, W, lanes, L):
+    """:func:`_faults` of lane L at t, also into the fault rows of ``W``; the fault value."""
+    y = _faults(t, cfg, par, f_ext, fv)
+    idx = cfg[C_FAULT]
+    if idx >= 0:
+        W[(W_FV + idx) * len(lanes) + L] = fv[idx]
+    return y
+
+
+@njit(_nrt=False)
+def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out, rows, work,
+                 lanes):
+    """The lockstep step loop of :func:`advance_batch` (the batch's one compiled entry point,
+    compiled per lane count ``len(lanes)`` >= the number of lanes ``xc.shape[0]``).
 
     The stage order per lane is that of :func:`kernel._steps`; the shared sources and mains
     sine of a stage are computed once before the lanes.  Compiled without reference counting,
     as ``_steps`` (each lane's row views are borrowed for the duration of the call).
     """
-    xs, f, fv, u5, y, dummy, memo, hb5, ha5, fval, src_t, src_u = work
+    f, fv, u5, y, memo, hb5, ha5, fval, src_t, src_u, W = work
+    NL = len(lanes)
     nl = xc.shape[0]
     h = par[0, P_H]
     solver = cfg[0, C_SOLVER]
@@ -656,7 +837,7 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
             break
         tk = k * h
         t_next = (k + 1) * h
-        # ---- major evaluation (shared sources, per-lane faults) ----
+        # ---- major evaluation (shared sources, per lane) ----
         if not have_next:
             _sources(tk, c0, i0, u5, src_t, src_u, u5)
             sine = _mains(tk, en, grid)
@@ -678,9 +859,11 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
                 rows[L] = r + 1
             if k == n_end[L]:
                 alive -= 1
+            else:
+                _gather(W, lanes, L, xc[L], f[L], ds[L], fv[L])
         if alive == 0:
             break
-        # ---- minor evaluations ----
+        # ---- minor evaluations: all lanes on the workspace ----
         if solver == 4:
             tm = tk + h2
             for st in range(1, 4):
@@ -692,40 +875,36 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
                     _sources(t_next, c0, i0, u5, src_t, src_u, u5)
                     sine = _mains(t_next, en, grid)
                 a = h if st == 3 else h2
+                for L in range(NL):
+                    _ode4_stage(W, W_XC * NL + L, W, W_F * NL + L, W, W_XS * NL + L, NL, a, st)
                 for L in range(nl):
                     if k >= n_end[L]:
                         continue
-                    xsL = xs[L]
-                    fL = f[L]
-                    _ode4_stage(xc[L], fL, a, st, xsL)
                     if st == 1:
-                        _faults(tm, cfg[L], par[L], f_ext[L], fv[L])
+                        _lane_faults(tm, cfg[L], par[L], f_ext[L], fv[L], W, lanes, L)
                     elif st == 3:
-                        fval[L] = _faults(t_next, cfg[L], par[L], f_ext[L], fv[L])
-                    _evaluate(False, False, k, tm, xsL, ds[L], ist[L], cfg[L], fv[L], u5, sine,
-                              memo[L], fL, st, dummy)
-            for L in range(nl):
-                if k < n_end[L]:
-                    _ode4_update(xc[L], f[L], h6)
+                        fval[L] = _lane_faults(t_next, cfg[L], par[L], f_ext[L], fv[L], W,
+                                               lanes, L)
+                _minor_lanes(W, lanes, u5, sine, en, st)
+            for L in range(NL):
+                _ode4_update(W, W_XC * NL + L, W, W_F * NL + L, NL, h6)
         else:
             for st in range(1, 6):
                 ts = t_next if st == 5 else tk + h * _C5[st]
                 _sources(ts, c0, i0, u5, src_t, src_u, u5)
                 sine = _mains(ts, en, grid)
+                for L in range(NL):
+                    _ode5_stage(W, W_XC * NL + L, W, W_F * NL + L, W, W_XS * NL + L, NL, ha5, st)
                 for L in range(nl):
-                    if k >= n_end[L]:
-                        continue
-                    xsL = xs[L]
-                    fL = f[L]
-                    _ode5_stage(xc[L], fL, ha5, st, xsL)
-                    fval[L] = _faults(ts, cfg[L], par[L], f_ext[L], fv[L])
-                    _evaluate(False, False, k, ts, xsL, ds[L], ist[L], cfg[L], fv[L], u5, sine,
-                              memo[L], fL, st, dummy)
-            for L in range(nl):
-                if k < n_end[L]:
-                    _ode5_update(xc[L], f[L], hb5)
+                    if k < n_end[L]:
+                        fval[L] = _lane_faults(ts, cfg[L], par[L], f_ext[L], fv[L], W, lanes, L)
+                _minor_lanes(W, lanes, u5, sine, en, st)
+            for L in range(NL):
+                _ode5_update(W, W_XC * NL + L, W, W_F * NL + L, NL, hb5)
         for L in range(nl):
             if k < n_end[L]:
+                for j in range(6):
+                    xc[L, j] = W[(W_XC + j) * NL + L]
                 _commit(ds[L])
                 ist[L, I_STEP] = k + 1
         k += 1

@@ -72,9 +72,7 @@ def diaphragm_area(f10: float) -> float:
 @njit
 def chamber_mass_rate(Pz: float, CVP: float, Ps_mem: float, f9: float, f10: float) -> float:
     """Chamber air-mass rate dm/dt [kg/s] with the leaks f9, f10 (§4.10)."""
-    Psrc = 0.0
-    if CVP > 0.0 and Pz >= 120000.0:
-        Psrc = Pz
+    Psrc = Pz if (CVP > 0.0) & (Pz >= 120000.0) else 0.0
     dps = Psrc - Ps_mem
     mdot_in = sgn(dps) * math.sqrt(abs(dps)) * (abs(CVP) * 2.5e-6)
     mdot_lk = (0.1 * clip(f9, 0.0, 1.0) + 0.1 * clip(f10, 0.0, 1.0)) * 2e-6 * math.sqrt(

@@ -16,7 +16,8 @@ from .blockmath import clip, lookup, memo_hit, memo_store, table
 from .servomotor import INV_STROKE
 
 __all__ = [
-    "LN10", "vapour_pressure", "water_density", "valve_opening", "valve_inlet", "plug_force",
+    "LN10", "vapour_pressure", "water_density", "valve_travel", "recovery_coefficient",
+    "flow_coefficient", "valve_opening", "effective_inlet", "valve_inlet", "plug_force",
     "valve_flow_rate", "valve_flow", "control_valve", "bypass_flow", "bypass_valve",
 ]
 
@@ -87,6 +88,39 @@ def cached_vapour_pressure(T1: float, cache) -> float:
     return cache[_C_PV]
 
 
+@njit
+def valve_travel(X: float, f2: float, f3: float) -> tuple[float, float, float, float]:
+    """Relative valve travel Xb [1] after f2, f3 at rod position X [m], and the clipped fault
+    strengths f2c, f3c and the upper part Xl2 = clip(Xb, 0.975, 1) [1] (§4.8)."""
+    Xv = X * INV_STROKE
+    f2c = clip(f2, 0.0, 1.0)
+    f3c = clip(f3, 0.0, 1.0)
+    Xa = clip(Xv + 0.20 * f2c, 0.0, 1.0)
+    Xb = clip(Xa - 0.10 * f3c, 0.0, 1.0)
+    return Xb, f2c, f3c, clip(clip(Xb, 0.0, 1.0), 0.975, 1.0)
+
+
+@njit
+def recovery_coefficient(Xb: float) -> float:
+    """Recovery coefficient Km [1] at the relative travel Xb [1] (§4.8 'Km')."""
+    return lookup(100.0 * Xb, _KM)
+
+
+@njit
+def flow_coefficient(Keq: float, Xl2: float, f2c: float, f3c: float, f6: float) -> float:
+    """Flow coefficient Kv [m^3/h] of the equal-percentage value ``Keq`` [1] with f2, f3, f6
+    (clipped f2c, f3c; f6 clipped here) and Xl2 of :func:`valve_travel` (§4.8)."""
+    # Kvr0 = Keq - above*(Xl2-0.975)*(Keq/(1-0.975)); below 0.975 (above = 0) the product is
+    # +0 for the finite Keq > 0, so Kvr0 is Keq exactly and the division is skipped
+    Kvr0 = Keq
+    if Xl2 > 0.975:
+        Kvr0 = Keq - 1.0 * (Xl2 - 0.975) * (Keq / (1.0 - 0.975))
+    K1 = clip(Kvr0 * (1.0 - 0.20 * f2c), 0.0, 1.0)
+    K2 = clip(K1 * (1.0 + 0.10 * f3c), 0.0, 1.0)
+    Kvrf = K2 + 0.10 * clip(f6, 0.0, 1.0)
+    return 120.0 * Kvrf
+
+
 @njit(_nrt=False)
 def valve_opening(X: float, f2: float, f3: float, f6: float, cache) -> tuple[float, float]:
     """Flow coefficient Kv [m^3/h] and recovery coefficient Km [1] at rod position X [m] (§4.8).
@@ -97,40 +131,30 @@ def valve_opening(X: float, f2: float, f3: float, f6: float, cache) -> tuple[flo
     keys = (X, f2, f3, f6)
     if memo_hit(cache, _C_KX, keys):
         return cache[_C_KV], cache[_C_KM]
-    Xv = X * INV_STROKE
-    f2c = clip(f2, 0.0, 1.0)
-    f3c = clip(f3, 0.0, 1.0)
-    Xa = clip(Xv + 0.20 * f2c, 0.0, 1.0)
-    Xb = clip(Xa - 0.10 * f3c, 0.0, 1.0)
-    Xs1 = clip(Xb, 0.0, 1.0)
-    Xe = clip(Xs1, 0.0, 0.975)
-    Xl2 = clip(Xs1, 0.975, 1.0)
+    Xb, f2c, f3c, Xl2 = valve_travel(X, f2, f3)
+    Xe = clip(clip(Xb, 0.0, 1.0), 0.0, 0.975)
     if Xe != cache[_C_XE]:
         cache[_C_XE] = Xe
         cache[_C_KEQ] = fdlibm.exp(5.0 * (1.0 - Xe)) / _EXP5
-    Keq = cache[_C_KEQ]
-    # Kvr0 = Keq - above*(Xl2-0.975)*(Keq/(1-0.975)); below 0.975 (above = 0) the product is
-    # +0 for the finite Keq > 0, so Kvr0 is Keq exactly and the division is skipped
-    Kvr0 = Keq
-    if Xl2 > 0.975:
-        Kvr0 = Keq - 1.0 * (Xl2 - 0.975) * (Keq / (1.0 - 0.975))
-    K1 = clip(Kvr0 * (1.0 - 0.20 * f2c), 0.0, 1.0)
-    K2 = clip(K1 * (1.0 + 0.10 * f3c), 0.0, 1.0)
-    Kvrf = K2 + 0.10 * clip(f6, 0.0, 1.0)
-    Kv = 120.0 * Kvrf
-    Km = lookup(100.0 * Xb, _KM)
+    Kv = flow_coefficient(cache[_C_KEQ], Xl2, f2c, f3c, f6)
+    Km = recovery_coefficient(Xb)
     memo_store(cache, _C_KX, keys)
     cache[_C_KV] = Kv
     cache[_C_KM] = Km
     return Kv, Km
 
 
+@njit
+def effective_inlet(P1: float, pv: float) -> float:
+    """Effective inlet pressure P1e = max(P1, pv) [Pa] for the vapour pressure pv [Pa] (§4.8)."""
+    return P1 if P1 >= pv else pv
+
+
 @njit(_nrt=False)
 def valve_inlet(P1: float, T1: float, cache) -> tuple[float, float]:
     """Effective inlet pressure P1e = max(P1, pv) [Pa] and vapour pressure pv [Pa] (§4.8)."""
     pv = cached_vapour_pressure(T1, cache)
-    P1e = P1 if P1 >= pv else pv
-    return P1e, pv
+    return effective_inlet(P1, pv), pv
 
 
 @njit
