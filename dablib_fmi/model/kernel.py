@@ -331,6 +331,57 @@ def _rates(z1, z2, p, m, x, v, CVn, mdot, f10, X, P1e, P2f, Km, X_mem, f11, lb, 
             gate(m, mdot, 0.0, M_HI), Fnet / 2.0, gate(x, v, X_LO, X_HI), Ps)
 
 
+@njit
+def _feedback_input(X, f13, f15):
+    """Rod sensor and positioner feedback input (§4.3, §4.4): X' [1], the feedback backlash's
+    input xh [m] and its width Df [m]."""
+    Xm, Xfb = rod_sensor(X, f13)
+    return Xm, clip(Xfb, -0.01, 0.05), feedback_backlash_f15(f15)
+
+
+@njit(_nrt=False)
+def _draw_noise(ist, ds, nch):
+    """The major step's noise draws of ``nch`` channels (accepted polar pairs, blocks.md §3.3)
+    and the held CV noise value."""
+    for c in range(nch):
+        v1, w, st = accept_pair(ist[GEN + c])
+        ist[GEN + c] = st
+        ds[NOISE_V1 + c] = v1
+        ds[NOISE_W + c] = w
+    if nch > 0:
+        ds[NOISE_CV] = _noise_value(ds[NOISE_V1], ds[NOISE_W])
+
+
+@njit(_nrt=False)
+def _velocity_reset(k, hb, lb, ds):
+    """The rod velocity's reset at a major step (§6.4): True when the travel-bound signal
+    r = hb or lb changed since the previous major step (not at k = 0); r is held."""
+    r = 1.0 if (hb == 1.0 or lb == 1.0) else 0.0
+    reset = k > 0 and r != ds[R_PREV]
+    ds[R_PREV] = r
+    return reset
+
+
+@njit(_nrt=False)
+def _controller_sample(yp, z2, ds, memo):
+    """A sample of the controller's 0.035 s ZOH (§4.4, §4.5): SP from the filter state z2, PV
+    from the feedback backlash output yp [m] (memoised on yp's exact value)."""
+    if yp != memo[MEMO_YP]:
+        memo[MEMO_YP] = yp
+        memo[MEMO_PV] = angle_to_pv(feedback_angle(yp))
+    SP = clip(FILTER_C * z2, -128.0, 127.0)
+    ds[ZOH] = controller(SP, memo[MEMO_PV])
+
+
+@njit(_nrt=False)
+def _hold_memories(ds, Ps, X, ys, x, yp, xh):
+    """Memory inputs of this major step: visible from the next major step on (§6.2).
+    One line per block: the two Memory blocks, then each backlash's (output, input)."""
+    ds[PS_NEXT], ds[X_NEXT] = Ps, X
+    ds[BLS_Y_NEXT], ds[BLS_S_NEXT] = ys, x
+    ds[BLF_Y_NEXT], ds[BLF_S_NEXT] = yp, xh
+
+
 @njit(_nrt=False, specialise=True)
 def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y):
     """One evaluation of the block at stage time t (core-actuator.md §6.1).
@@ -353,13 +404,7 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
         nch = 9 if block == BLOCK_EXTACT else 6
         if block == BLOCK_PROCACT:
             nch = 0
-        for c in range(nch):
-            v1, w, st = accept_pair(ist[GEN + c])
-            ist[GEN + c] = st
-            ds[NOISE_V1 + c] = v1
-            ds[NOISE_W + c] = w
-        if nch > 0:
-            ds[NOISE_CV] = _noise_value(ds[NOISE_V1], ds[NOISE_W])
+        _draw_noise(ist, ds, nch)
     # ---- CoreAct+ fault entries and the CV transducer (blocks.md §8, §9) ----
     if block == BLOCK_PROCACT:
         P1f = P1
@@ -384,27 +429,18 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
         backlash_major(ds, BL_SERVO, x)
     ys = backlash_output(ds, BL_SERVO, x, Dbf)
     X, hb, lb = _rod(ys, Hb, X_mem)
-    if major:
-        r = 1.0 if (hb == 1.0 or lb == 1.0) else 0.0
-        if k > 0 and r != ds[R_PREV]:
-            xs[4] = 0.0
-        ds[R_PREV] = r
+    if major and _velocity_reset(k, hb, lb, ds):
+        xs[4] = 0.0
     v = xs[4]
     # ---- rod sensor, feedback, controller (§4.3-§4.5) ----
-    Xm, Xfb = rod_sensor(X, fv[F13])
-    xh = clip(Xfb, -0.01, 0.05)
-    Df = feedback_backlash_f15(fv[F15])
+    Xm, xh, Df = _feedback_input(X, fv[F13], fv[F15])
     if major:
         backlash_major(ds, BL_FEEDBACK, xh)
     yp = backlash_output(ds, BL_FEEDBACK, xh, Df)
     z2 = xs[1]
     if major and k % ZOH_STEPS == 0:
         # SP and PV feed only the 0.035 s ZOH of the controller: evaluated when it samples
-        if yp != memo[MEMO_YP]:
-            memo[MEMO_YP] = yp
-            memo[MEMO_PV] = angle_to_pv(feedback_angle(yp))
-        SP = clip(FILTER_C * z2, -128.0, 127.0)
-        ds[ZOH] = controller(SP, memo[MEMO_PV])
+        _controller_sample(yp, z2, ds, memo)
     CVI = ds[ZOH]
     # ---- E/P transducer, diaphragm, valve, chamber, forces (§4.6-§4.12) ----
     # the plug force enters the dynamics; the flow Fv only the recorded outputs
@@ -426,11 +462,7 @@ def _evaluate(major, rec, k, t, xs, ds, ist, cfg, fv, u5, sine, memo, dx, row, y
     dx[6 * row + 4] = d4
     dx[6 * row + 5] = d5
     if major:
-        # Memory inputs of this major step: visible from the next major step on (§6.2).
-        # One line per block: the two Memory blocks, then each backlash's (output, input).
-        ds[PS_NEXT], ds[X_NEXT] = Ps, X
-        ds[BLS_Y_NEXT], ds[BLS_S_NEXT] = ys, x
-        ds[BLF_Y_NEXT], ds[BLF_S_NEXT] = yp, xh
+        _hold_memories(ds, Ps, X, ys, x, yp, xh)
     if major and rec:
         y[O_T] = t
         y[O_CV] = CV
@@ -679,8 +711,10 @@ W_NCV = W_XMEM + 5
 W_T1F = W_XMEM + 6  # T1f of the stage; the vapour-pressure memo: key T1f and pv
 W_T1KEY = W_XMEM + 7
 W_PV = W_XMEM + 8
-W_D = W_XMEM + 9  # 6 rows: the derivatives of the stage being evaluated
-W_ROWS = W_D + 6
+# signals of an evaluation between its parts
+(W_P1F, W_P2F, W_PZF, W_CVN, W_HBND, W_DBF, W_YS, W_X, W_HB, W_LB, W_XH, W_DF, W_YP,
+ W_PS) = range(W_XMEM + 9, W_XMEM + 23)
+W_ROWS = W_XMEM + 23
 
 
 def batch_width(n: int) -> int:
@@ -727,14 +761,9 @@ def _advance_group(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, o
 
 
 @njit(_nrt=False)
-def _gather(W, lanes, L, xc, f, ds, fv):
-    """Lane L's state, major-step derivatives and held values of the step into ``W``."""
+def _hold(W, lanes, L, ds):
+    """Lane L's held values of the step (Memory, servo backlash, ZOH, CV noise) into ``W``."""
     NL = len(lanes)
-    for j in range(6):
-        W[(W_XC + j) * NL + L] = xc[j]
-        W[(W_F + j) * NL + L] = f[j]
-    for j in range(N_FAULTS):
-        W[(W_FV + j) * NL + L] = fv[j]
     W[W_XMEM * NL + L] = ds[X_MEM]
     W[W_PSMEM * NL + L] = ds[PS_MEM]
     W[W_BQ * NL + L] = ds[BL_SERVO + BACKLASH_Q]
@@ -744,51 +773,176 @@ def _gather(W, lanes, L, xc, f, ds, fv):
 
 
 @njit(_nrt=False)
-def _minor_lanes(W, lanes, u5, sine, en, st):
-    """A minor evaluation (stage ``st``) of every lane on ``W``: the derivatives of stage st
-    from the stage states, as :func:`_evaluate` with ``major`` False computes them."""
+def _lane_state(W, lanes, L, xc, to_w):
+    """Copy lane L's states between ``xc`` (its row) and ``W`` (``to_w``: into W)."""
     NL = len(lanes)
-    CV = u5[0]
-    P1 = u5[1]
-    P2 = u5[2]
-    T1 = u5[3]
-    Pz = u5[4]
+    for j in range(6):
+        if to_w:
+            W[(W_XC + j) * NL + L] = xc[j]
+        else:
+            xc[j] = W[(W_XC + j) * NL + L]
+
+
+@njit(_nrt=False)
+def _lane_vapour(W, lanes):
+    """The vapour pressure of every lane's T1f, memoised per lane (T1f changes only with f7; a
+    loop of its own, so that the lanes' other loops stay free of branches)."""
+    NL = len(lanes)
     for L in range(NL):
-        W[W_T1F * NL + L] = evaporation_f7(T1, W[(W_FV + F7) * NL + L])
-    for L in range(NL):  # the vapour-pressure memo of each lane (T1f changes only with f7)
         t1 = W[W_T1F * NL + L]
         if t1 != W[W_T1KEY * NL + L]:
             W[W_T1KEY * NL + L] = t1
             W[W_PV * NL + L] = vapour_pressure(t1)
+
+
+@njit(_nrt=False, specialise=True)
+def _lanes_front(W, lanes, xo0, CV, P1, P2, T1, Pz, sine, en):
+    """Every lane's fault entries and CV transducer (the shared inputs CV ... Pz, scalars so
+    that the loop reads nothing but ``W``), its limited states (rows from ``xo0``) clamped in
+    place, the travel bound and the dead band, into their rows (:func:`_evaluate`'s first
+    part)."""
+    NL = len(lanes)
     for L in range(NL):
         fo = W_FV * NL + L
-        xo = W_XS * NL + L
+        xo = xo0 * NL + L
         P1f, P2f, T1f, Pzf, CVn = _act_inputs(CV, P1, P2, T1, Pz, W[fo + F7 * NL],
                                               W[fo + F16 * NL], W[fo + F17 * NL], en, sine,
                                               W[W_NCV * NL + L])
         p, m, x = _clamped(W[xo + 2 * NL], W[xo + 3 * NL], W[xo + 5 * NL])
-        X_mem = W[W_XMEM * NL + L]
-        Hb = travel_bound(W[fo + F1 * NL], W[fo + F2 * NL], W[fo + F3 * NL])
-        Dbf = dead_band(W[fo + F4 * NL], W[fo + F8 * NL], X_mem)
-        ys = backlash_play(W[W_BQ * NL + L], W[W_BH * NL + L], x, Dbf)
-        X, hb, lb = _rod(ys, Hb, X_mem)
+        W[xo + 2 * NL] = p
+        W[xo + 3 * NL] = m
+        W[xo + 5 * NL] = x
+        W[W_P1F * NL + L] = P1f
+        W[W_P2F * NL + L] = P2f
+        W[W_T1F * NL + L] = T1f
+        W[W_PZF * NL + L] = Pzf
+        W[W_CVN * NL + L] = CVn
+        W[W_HBND * NL + L] = travel_bound(W[fo + F1 * NL], W[fo + F2 * NL], W[fo + F3 * NL])
+        W[W_DBF * NL + L] = dead_band(W[fo + F4 * NL], W[fo + F8 * NL], W[W_XMEM * NL + L])
+
+
+@njit(_nrt=False, specialise=True)
+def _lanes_rod(W, lanes, xo0):
+    """Every lane's servo backlash output, rod position and bound flags, and the feedback
+    backlash's input and width, into their rows (rod position x in row ``xo0 + 5``)."""
+    NL = len(lanes)
+    for L in range(NL):
+        fo = W_FV * NL + L
+        ys = backlash_play(W[W_BQ * NL + L], W[W_BH * NL + L], W[(xo0 + 5) * NL + L],
+                           W[W_DBF * NL + L])
+        X, hb, lb = _rod(ys, W[W_HBND * NL + L], W[W_XMEM * NL + L])
+        _, xh, Df = _feedback_input(X, W[fo + F13 * NL], W[fo + F15 * NL])
+        W[W_YS * NL + L] = ys
+        W[W_X * NL + L] = X
+        W[W_HB * NL + L] = hb
+        W[W_LB * NL + L] = lb
+        W[W_XH * NL + L] = xh
+        W[W_DF * NL + L] = Df
+
+
+@njit(_nrt=False, specialise=True)
+def _lanes_rates(W, lanes, xo0, st):
+    """Every lane's valve, chamber and forces: the six derivatives of stage ``st`` into their
+    rows and Ps into its row, from the (clamped) states in rows ``xo0 ...``."""
+    NL = len(lanes)
+    do0 = W_F + 6 * st
+    for L in range(NL):
+        fo = W_FV * NL + L
+        xo = xo0 * NL + L
+        X = W[W_X * NL + L]
         Km = recovery_coefficient(valve_travel(X, W[fo + F2 * NL], W[fo + F3 * NL])[0])
-        P1e = effective_inlet(P1f, W[W_PV * NL + L])
-        mdot = _mass_rate(Pzf, W[W_CVI * NL + L], W[W_PSMEM * NL + L], W[fo + F9 * NL],
-                          W[fo + F10 * NL], W[fo + F12 * NL])
-        d0, d1, d2, d3, d4, d5, _ = _rates(W[xo], W[xo + NL], p, m, x, W[xo + 4 * NL], CVn, mdot,
-                                           W[fo + F10 * NL], X, P1e, P2f, Km, X_mem,
-                                           W[fo + F11 * NL], lb, hb)
-        do = W_D * NL + L
+        P1e = effective_inlet(W[W_P1F * NL + L], W[W_PV * NL + L])
+        mdot = _mass_rate(W[W_PZF * NL + L], W[W_CVI * NL + L], W[W_PSMEM * NL + L],
+                          W[fo + F9 * NL], W[fo + F10 * NL], W[fo + F12 * NL])
+        d0, d1, d2, d3, d4, d5, Ps = _rates(
+            W[xo], W[xo + NL], W[xo + 2 * NL], W[xo + 3 * NL], W[xo + 5 * NL], W[xo + 4 * NL],
+            W[W_CVN * NL + L], mdot, W[fo + F10 * NL], X, P1e, W[W_P2F * NL + L], Km,
+            W[W_XMEM * NL + L], W[fo + F11 * NL], W[W_LB * NL + L], W[W_HB * NL + L])
+        do = do0 * NL + L
         W[do] = d0
         W[do + NL] = d1
         W[do + 2 * NL] = d2
         W[do + 3 * NL] = d3
         W[do + 4 * NL] = d4
         W[do + 5 * NL] = d5
-    for j in range(6):  # into the stage's rows (a variable offset: a loop of its own)
-        for L in range(NL):
-            W[(W_F + 6 * st + j) * NL + L] = W[(W_D + j) * NL + L]
+        W[W_PS * NL + L] = Ps
+
+
+@njit(_nrt=False)
+def _major_lanes(W, lanes, k, n_end, ds, ist, memo, u5, sine, en, zoh):
+    """A major evaluation of every lane (not recorded) on ``W``, as :func:`_evaluate` with
+    ``major`` does it: the noise draws, the backlash HitCross machines, the velocity reset, the
+    controller sample (``zoh``: k % 14 = 0) and the Memory inputs per running lane
+    (``k <= n_end``), the signals between them for all lanes at once (``_lanes_*``); the
+    derivatives into stage 0's rows."""
+    NL = len(lanes)
+    nl = ds.shape[0]
+    for L in range(nl):
+        if k <= n_end[L]:
+            if en:
+                _draw_noise(ist[L], ds[L], 6)
+            _hold(W, lanes, L, ds[L])
+    _lanes_front(W, lanes, W_XC, u5[0], u5[1], u5[2], u5[3], u5[4], sine, en)
+    for L in range(nl):
+        if k <= n_end[L]:
+            backlash_major(ds[L], BL_SERVO, W[(W_XC + 5) * NL + L])
+            W[W_BQ * NL + L] = ds[L, BL_SERVO + BACKLASH_Q]
+    _lanes_rod(W, lanes, W_XC)
+    for L in range(nl):
+        if k <= n_end[L]:
+            dsL = ds[L]
+            if _velocity_reset(k, W[W_HB * NL + L], W[W_LB * NL + L], dsL):
+                W[(W_XC + 4) * NL + L] = 0.0
+            xh = W[W_XH * NL + L]
+            backlash_major(dsL, BL_FEEDBACK, xh)
+            yp = backlash_output(dsL, BL_FEEDBACK, xh, W[W_DF * NL + L])
+            W[W_YP * NL + L] = yp
+            if zoh:
+                _controller_sample(yp, W[(W_XC + 1) * NL + L], dsL, memo[L])
+                W[W_CVI * NL + L] = dsL[ZOH]
+    _lane_vapour(W, lanes)
+    _lanes_rates(W, lanes, W_XC, 0)
+    for L in range(nl):
+        if k <= n_end[L]:
+            _hold_memories(ds[L], W[W_PS * NL + L], W[W_X * NL + L], W[W_YS * NL + L],
+                           W[(W_XC + 5) * NL + L], W[W_YP * NL + L], W[W_XH * NL + L])
+
+
+@njit(_nrt=False, specialise=True)
+def _minor_lanes(W, lanes, solver, st, a, ha5, CV, P1, P2, T1, Pz, sine, en):
+    """Stage ``st`` (a constant here: every row offset is) of every lane on ``W``: the stage
+    states (``a``: ode4's step fraction, ``ha5``: ode5's h*A) and the minor evaluation's
+    derivatives, as :func:`_evaluate` with ``major`` False computes them."""
+    NL = len(lanes)
+    for L in range(NL):
+        if solver == 4:
+            _ode4_stage(W, W_XC * NL + L, W, W_F * NL + L, W, W_XS * NL + L, NL, a, st)
+        else:
+            _ode5_stage(W, W_XC * NL + L, W, W_F * NL + L, W, W_XS * NL + L, NL, ha5, st)
+    _lanes_front(W, lanes, W_XS, CV, P1, P2, T1, Pz, sine, en)
+    _lane_vapour(W, lanes)
+    _lanes_rod(W, lanes, W_XS)
+    _lanes_rates(W, lanes, W_XS, st)
+
+
+@njit(_nrt=False)
+def _minor_stage(W, lanes, solver, st, a, ha5, u5, sine, en):
+    """:func:`_minor_lanes` of stage ``st`` (1 ... 5), compiled once per stage."""
+    CV = u5[0]
+    P1 = u5[1]
+    P2 = u5[2]
+    T1 = u5[3]
+    Pz = u5[4]
+    if st == 1:
+        _minor_lanes(W, lanes, solver, 1, a, ha5, CV, P1, P2, T1, Pz, sine, en)
+    elif st == 2:
+        _minor_lanes(W, lanes, solver, 2, a, ha5, CV, P1, P2, T1, Pz, sine, en)
+    elif st == 3:
+        _minor_lanes(W, lanes, solver, 3, a, ha5, CV, P1, P2, T1, Pz, sine, en)
+    elif st == 4:
+        _minor_lanes(W, lanes, solver, 4, a, ha5, CV, P1, P2, T1, Pz, sine, en)
+    else:
+        _minor_lanes(W, lanes, solver, 5, a, ha5, CV, P1, P2, T1, Pz, sine, en)
 
 
 @njit(_nrt=False)
@@ -825,6 +979,9 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
     for L in range(nl):
         for j in range(N_FAULTS):
             fv[L, j] = f_ext[L, j]
+            W[(W_FV + j) * NL + L] = f_ext[L, j]
+        if k <= n_end[L]:
+            _lane_state(W, lanes, L, xc[L], True)
     have_next = False
     sine = 0.0
     phase = k % rec_every if rec_every > 0 else 0
@@ -837,30 +994,40 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
             break
         tk = k * h
         t_next = (k + 1) * h
-        # ---- major evaluation (shared sources, per lane) ----
+        # ---- major evaluation (shared sources; per lane, or all lanes on the workspace) ----
         if not have_next:
             _sources(tk, c0, i0, u5, src_t, src_u, u5)
             sine = _mains(tk, en, grid)
+            for L in range(nl):
+                if k <= n_end[L]:
+                    fval[L] = _lane_faults(tk, cfg[L], par[L], f_ext[L], fv[L], W, lanes, L)
         rec = rec_every > 0 and phase == 0
-        for L in range(nl):
-            if k > n_end[L]:
-                continue
-            if not have_next:
-                fval[L] = _faults(tk, cfg[L], par[L], f_ext[L], fv[L])
-            yL = y[L]
-            _evaluate(True, rec, k, tk, xc[L], ds[L], ist[L], cfg[L], fv[L], u5, sine, memo[L],
-                      f[L], 0, yL)
-            if rec:
+        if rec:
+            for L in range(nl):
+                if k > n_end[L]:
+                    continue
+                xL = xc[L]
+                fL = f[L]
+                yL = y[L]
+                _lane_state(W, lanes, L, xL, False)
+                _evaluate(True, True, k, tk, xL, ds[L], ist[L], cfg[L], fv[L], u5, sine,
+                          memo[L], fL, 0, yL)
+                _lane_state(W, lanes, L, xL, True)
+                for j in range(6):
+                    W[(W_F + j) * NL + L] = fL[j]
+                _hold(W, lanes, L, ds[L])
                 yL[O_FV_SCHED] = fval[L]
                 _measure(cfg[L], ds[L], fv[L], sine, yL)
                 r = rows[L]
                 for j in range(N_OUT):
                     out[L, r, j] = yL[j]
                 rows[L] = r + 1
+        else:
+            _major_lanes(W, lanes, k, n_end, ds, ist, memo, u5, sine, en, k % ZOH_STEPS == 0)
+        for L in range(nl):
             if k == n_end[L]:
                 alive -= 1
-            else:
-                _gather(W, lanes, L, xc[L], f[L], ds[L], fv[L])
+                _lane_state(W, lanes, L, xc[L], False)
         if alive == 0:
             break
         # ---- minor evaluations: all lanes on the workspace ----
@@ -874,9 +1041,6 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
                     tm = t_next
                     _sources(t_next, c0, i0, u5, src_t, src_u, u5)
                     sine = _mains(t_next, en, grid)
-                a = h if st == 3 else h2
-                for L in range(NL):
-                    _ode4_stage(W, W_XC * NL + L, W, W_F * NL + L, W, W_XS * NL + L, NL, a, st)
                 for L in range(nl):
                     if k >= n_end[L]:
                         continue
@@ -885,7 +1049,7 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
                     elif st == 3:
                         fval[L] = _lane_faults(t_next, cfg[L], par[L], f_ext[L], fv[L], W,
                                                lanes, L)
-                _minor_lanes(W, lanes, u5, sine, en, st)
+                _minor_stage(W, lanes, 4, st, h if st == 3 else h2, ha5, u5, sine, en)
             for L in range(NL):
                 _ode4_update(W, W_XC * NL + L, W, W_F * NL + L, NL, h6)
         else:
@@ -893,18 +1057,14 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
                 ts = t_next if st == 5 else tk + h * _C5[st]
                 _sources(ts, c0, i0, u5, src_t, src_u, u5)
                 sine = _mains(ts, en, grid)
-                for L in range(NL):
-                    _ode5_stage(W, W_XC * NL + L, W, W_F * NL + L, W, W_XS * NL + L, NL, ha5, st)
                 for L in range(nl):
                     if k < n_end[L]:
                         fval[L] = _lane_faults(ts, cfg[L], par[L], f_ext[L], fv[L], W, lanes, L)
-                _minor_lanes(W, lanes, u5, sine, en, st)
+                _minor_stage(W, lanes, 5, st, h, ha5, u5, sine, en)
             for L in range(NL):
                 _ode5_update(W, W_XC * NL + L, W, W_F * NL + L, NL, hb5)
         for L in range(nl):
             if k < n_end[L]:
-                for j in range(6):
-                    xc[L, j] = W[(W_XC + j) * NL + L]
                 _commit(ds[L])
                 ist[L, I_STEP] = k + 1
         k += 1
@@ -912,4 +1072,7 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
         phase += 1
         if phase == rec_every:
             phase = 0
+    for L in range(nl):
+        if k <= n_end[L]:
+            _lane_state(W, lanes, L, xc[L], False)
     return alive
