@@ -18,10 +18,12 @@ Prints, for each N:
   in a private ``NUMBA_CACHE_DIR``, and the counted child checks that it compiled nothing
   (every kernel a cache hit).  The counts are of code compiled for that CPU.
 
-``--slp`` runs everything (timing and counts) in child processes with ``NUMBA_SLP_VECTORIZE=1``
-and a private cache folder (numba's cache key does not include that flag).
+The batch kernel is compiled with LLVM's SLP vectoriser (``_jit.slp_vectorized``); ``--no-slp``
+runs everything (timing and counts) in child processes with ``DABLIB_FMI_SLP=0`` (the batch
+kernel without it) and a private cache folder (numba's cache key does not tell the builds
+apart).  The scalar kernel is never compiled with SLP.
 
-Usage: python benchmarks/bench_batch.py [--t-stop 100] [--rounds 5] [--solver ode4] [--slp]
+Usage: python benchmarks/bench_batch.py [--t-stop 100] [--rounds 5] [--solver ode4] [--no-slp]
        [--no-callgrind] [--only-callgrind]
 """
 
@@ -156,7 +158,7 @@ def main() -> None:
     ap.add_argument("--solver", choices=("ode4", "ode5"), default="ode4")
     ap.add_argument("--no-callgrind", action="store_true")
     ap.add_argument("--only-callgrind", action="store_true")
-    ap.add_argument("--slp", action="store_true", help="NUMBA_SLP_VECTORIZE=1 (in children)")
+    ap.add_argument("--no-slp", action="store_true", help="the batch kernel without SLP")
     ap.add_argument("--t1", type=float, default=2.0, help="callgrind: short run [s]")
     ap.add_argument("--t2", type=float, default=12.0, help="callgrind: long run [s]")
     ap.add_argument("--callgrind-child", default=None, help=argparse.SUPPRESS)
@@ -172,12 +174,12 @@ def main() -> None:
     if args.timing_child:
         print(json.dumps(timing(args.t_stop, args.rounds, args.solver)))
         return
-    if args.slp and os.environ.get("NUMBA_SLP_VECTORIZE") != "1":
+    if args.no_slp and os.environ.get("DABLIB_FMI_SLP") != "0":
         with tempfile.TemporaryDirectory() as tmp:
-            os.environ.update(NUMBA_SLP_VECTORIZE="1", NUMBA_CACHE_DIR=tmp)
+            os.environ.update(DABLIB_FMI_SLP="0", NUMBA_CACHE_DIR=tmp)
             sys.exit(subprocess.run([sys.executable, *sys.argv]).returncode)
     res = {"solver": args.solver, "lanes": len(LANES), "t_stop": args.t_stop,
-           "rounds": args.rounds, "slp": os.environ.get("NUMBA_SLP_VECTORIZE") == "1"}
+           "rounds": args.rounds, "slp": os.environ.get("DABLIB_FMI_SLP") != "0"}
     if args.only_callgrind:
         res["time"] = None
     else:
@@ -185,8 +187,8 @@ def main() -> None:
             [sys.executable, __file__, "--timing-child", "--solver", args.solver, "--t-stop",
              str(args.t_stop), "--rounds", str(args.rounds)], check=True,
             stdout=subprocess.PIPE, text=True).stdout).items()}
-    print(f"{len(LANES)} DGen scenarios, {args.solver}, h = {H} s, SLP vectoriser "
-          f"{'on' if res['slp'] else 'off'}")
+    print(f"{len(LANES)} DGen scenarios, {args.solver}, h = {H} s, batch kernel's SLP "
+          f"vectoriser {'on' if res['slp'] else 'off'}")
     if res["time"]:
         print(f"best of {args.rounds} interleaved rounds of {args.t_stop:g} s per scenario:")
         print(f"{'N':>3} {'CPU ns/scen-step':>17} {'wall ns/scen-step':>18} {'vs N=1':>7}")

@@ -29,7 +29,7 @@ import struct
 from ..digest import KERNEL_ROOTS, import_closure
 
 __all__ = ["JIT", "njit", "f2i", "i2f", "cache_folder", "cache_warning", "kernel_cache_cold",
-           "COLD_START_S", "FALLBACK"]
+           "COLD_START_S", "FALLBACK", "slp_vectorized"]
 
 JIT = os.environ.get("DABLIB_FMI_JIT", "1") != "0"
 #: Why numba could not be imported (None if it was, or if DABLIB_FMI_JIT=0 switched it off).
@@ -188,6 +188,27 @@ def kernel_cache_cold() -> bool:
     pattern = os.path.join("*", "") if FALLBACK else ""
     found = glob.glob(os.path.join(glob.escape(folder), pattern + f"kernel.*.{tag}.nbi"))
     return not [p for p in found if not os.path.basename(p).startswith("kernel._steps_batch-")]
+
+
+def slp_vectorized(call):
+    """``call()`` with LLVM's SLP vectoriser on for what it compiles (the lockstep batch
+    kernel's entry point: docs/model-notes.md "Lane batching"), and the numba setting
+    restored afterwards.  numba reads ``numba.core.config.SLP_VECTORIZE`` each time it builds
+    an optimisation pipeline, so this changes no other kernel's machine code, the process's
+    environment (``NUMBA_SLP_VECTORIZE`` is never set) nor any later compile.  No bit changes:
+    vector instructions are the same IEEE operations (no fastmath).  ``DABLIB_FMI_SLP=0`` in
+    the environment leaves the vectoriser off (for measurements; numba's cache does not tell
+    the two builds apart, so use a cache folder of its own)."""
+    if not JIT or os.environ.get("DABLIB_FMI_SLP", "1") == "0":
+        return call()
+    from numba.core import config
+
+    before = config.SLP_VECTORIZE
+    config.SLP_VECTORIZE = 1
+    try:
+        return call()
+    finally:
+        config.SLP_VECTORIZE = before
 
 
 def _private_api() -> str | None:

@@ -54,7 +54,7 @@ import math
 import numpy as np
 
 from . import fdlibm
-from ._jit import njit
+from ._jit import njit, slp_vectorized
 from .backlash import (
     BACKLASH_HIST,
     BACKLASH_Q,
@@ -714,7 +714,9 @@ W_PV = W_XMEM + 8
 # signals of an evaluation between its parts
 (W_P1F, W_P2F, W_PZF, W_CVN, W_HBND, W_DBF, W_YS, W_X, W_HB, W_LB, W_XH, W_DF, W_YP,
  W_PS) = range(W_XMEM + 9, W_XMEM + 23)
-W_ROWS = W_XMEM + 23
+W_FGEN = W_XMEM + 23  # 5 rows: each lane's FGen parameters From, To, MFS, FDS, FSD; its value
+W_FVAL = W_FGEN + 5
+W_ROWS = W_FVAL + 1
 
 
 def batch_width(n: int) -> int:
@@ -756,8 +758,16 @@ def _advance_group(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, o
     work = (np.empty((n, 36)), np.empty((n, N_FAULTS)), np.empty(5), np.empty((n, N_OUT)),
             np.full((n, MEMO_SIZE), np.nan), h * _B5, h * _A5, np.zeros(n), np.zeros(1),
             np.zeros((1, 5)), np.full(W_ROWS * width, np.nan))
+    if width not in _BATCH_READY:  # compile (or load) it with the SLP vectoriser, 0 steps
+        slp_vectorized(lambda: _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, int(k), 0,
+                                            int(rec_every), out, rows, work, (0,) * width))
+        _BATCH_READY.add(width)
     return int(_steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, int(k), int(n_steps),
                             int(rec_every), out, rows, work, (0,) * width))
+
+
+#: The widths whose batch kernel this process has compiled or loaded (:func:`_advance_group`).
+_BATCH_READY: set[int] = set()
 
 
 @njit(_nrt=False)
@@ -946,13 +956,25 @@ def _minor_stage(W, lanes, solver, st, a, ha5, u5, sine, en):
 
 
 @njit(_nrt=False)
-def _lane_faults(t, cfg, par, f_ext, fv, W, lanes, L):
-    """:func:`_faults` of lane L at t, also into the fault rows of ``W``; the fault value."""
-    y = _faults(t, cfg, par, f_ext, fv)
-    idx = cfg[C_FAULT]
-    if idx >= 0:
-        W[(W_FV + idx) * len(lanes) + L] = fv[idx]
-    return y
+def _lanes_faults(t, W, lanes, kk, n_end, cfg, f_ext, fv, fval):
+    """The scheduled FGen fault of every lane at t (:func:`_faults`: ``fv[idx] = f_ext[idx] +
+    y``), y computed for all lanes at once, into ``fv``, ``fval`` and the fault rows of ``W``
+    for the lanes with ``kk <= n_end``."""
+    NL = len(lanes)
+    for L in range(NL):
+        g = W_FGEN * NL + L
+        W[W_FVAL * NL + L] = fgen(t, W[g], W[g + NL], W[g + 2 * NL], W[g + 3 * NL],
+                                  W[g + 4 * NL])
+    for L in range(cfg.shape[0]):
+        idx = cfg[L, C_FAULT]
+        if kk <= n_end[L]:
+            y = 0.0
+            if idx >= 0:
+                y = W[W_FVAL * NL + L]
+                v = f_ext[L, idx] + y
+                fv[L, idx] = v
+                W[(W_FV + idx) * NL + L] = v
+            fval[L] = y
 
 
 @njit(_nrt=False)
@@ -980,6 +1002,8 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
         for j in range(N_FAULTS):
             fv[L, j] = f_ext[L, j]
             W[(W_FV + j) * NL + L] = f_ext[L, j]
+        for j in range(5):
+            W[(W_FGEN + j) * NL + L] = par[L, P_FROM + j]
         if k <= n_end[L]:
             _lane_state(W, lanes, L, xc[L], True)
     have_next = False
@@ -998,9 +1022,7 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
         if not have_next:
             _sources(tk, c0, i0, u5, src_t, src_u, u5)
             sine = _mains(tk, en, grid)
-            for L in range(nl):
-                if k <= n_end[L]:
-                    fval[L] = _lane_faults(tk, cfg[L], par[L], f_ext[L], fv[L], W, lanes, L)
+            _lanes_faults(tk, W, lanes, k, n_end, cfg, f_ext, fv, fval)
         rec = rec_every > 0 and phase == 0
         if rec:
             for L in range(nl):
@@ -1041,14 +1063,8 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
                     tm = t_next
                     _sources(t_next, c0, i0, u5, src_t, src_u, u5)
                     sine = _mains(t_next, en, grid)
-                for L in range(nl):
-                    if k >= n_end[L]:
-                        continue
-                    if st == 1:
-                        _lane_faults(tm, cfg[L], par[L], f_ext[L], fv[L], W, lanes, L)
-                    elif st == 3:
-                        fval[L] = _lane_faults(t_next, cfg[L], par[L], f_ext[L], fv[L], W,
-                                               lanes, L)
+                if st != 2:  # stage 2 has stage 1's time
+                    _lanes_faults(tm, W, lanes, k + 1, n_end, cfg, f_ext, fv, fval)
                 _minor_stage(W, lanes, 4, st, h if st == 3 else h2, ha5, u5, sine, en)
             for L in range(NL):
                 _ode4_update(W, W_XC * NL + L, W, W_F * NL + L, NL, h6)
@@ -1057,9 +1073,7 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
                 ts = t_next if st == 5 else tk + h * _C5[st]
                 _sources(ts, c0, i0, u5, src_t, src_u, u5)
                 sine = _mains(ts, en, grid)
-                for L in range(nl):
-                    if k < n_end[L]:
-                        fval[L] = _lane_faults(ts, cfg[L], par[L], f_ext[L], fv[L], W, lanes, L)
+                _lanes_faults(ts, W, lanes, k + 1, n_end, cfg, f_ext, fv, fval)
                 _minor_stage(W, lanes, 5, st, h, ha5, u5, sine, en)
             for L in range(NL):
                 _ode5_update(W, W_XC * NL + L, W, W_F * NL + L, NL, hb5)

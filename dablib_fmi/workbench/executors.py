@@ -13,6 +13,7 @@ import threading
 
 from ..digest import model_digest
 from ..model.faults import FaultSchedule
+from ..model.kernel import batch_width
 from ..parsers import parse_scheduler
 from ..sim.blocks import dgen
 from ..version import __version__
@@ -103,10 +104,12 @@ def run_pool(todo: list[RunSpec], cfg: GenConfig, n: int, commit, prog,
     tasks = plan_tasks(todo, cfg, n, lanes)
     if cfg.engine == "core" and any(s.kind == "dgen" for s in todo):
         dgen(0, "abrupt-small", 1.0)  # compile or load the kernel once, before the workers
-    if any(len(t) > 1 for t in tasks):
+    widths = {batch_width(len(t)) for t in tasks if len(t) > 1}
+    if widths:
         from ..sim.batch import run_lanes
 
-        run_lanes([(FaultSchedule(), 1.0, 0)] * 2)  # and the batch kernel
+        for w in sorted(widths):  # and the batch kernel of every width the tasks use
+            run_lanes([(FaultSchedule(), 1.0, 0)] * w)
     stop = threading.Event()
     drainer = None
     if queue is not None:
