@@ -549,18 +549,32 @@ def _ode4_update(xc, xo, f, fo, s, h6):
 
 
 @njit(_nrt=False)
-def _ode5_stage(xc, xo, f, fo, xs, so, s, ha5, st):
-    """ode5 stage state xs = xc + sum_i (h*a[st, i])*f[i], summed from i = 0 (§6.9)."""
+def _ode5_stage(xc, xo, f, fo, xs, so, s, ha, st):
+    """ode5 stage state xs = xc + sum_i (h*a[st, i])*f[i], summed from i = 0 (§6.9);
+    ``ha`` = (h*a[st, 0], ..., h*a[st, 4]) (a tuple: values, not loads from an array)."""
     for j in range(6):
-        acc = f[fo + j * s] * ha5[st, 0]
+        acc = f[fo + j * s] * ha[0]
         for i in range(1, st):
-            acc = acc + f[fo + (6 * i + j) * s] * ha5[st, i]
+            acc = acc + f[fo + (6 * i + j) * s] * ha[i]
         xs[so + j * s] = xc[xo + j * s] + acc
+
+
+@njit
+def _row5(a, st):
+    """Row ``st`` of the (6, 5) ode5 matrix h*A as a tuple."""
+    return (a[st, 0], a[st, 1], a[st, 2], a[st, 3], a[st, 4])
+
+
+@njit
+def _row6(b):
+    """The six ode5 weights h*b as a tuple."""
+    return (b[0], b[1], b[2], b[3], b[4], b[5])
 
 
 @njit(_nrt=False)
 def _ode5_update(xc, xo, f, fo, s, hb5):
-    """ode5 step xc += sum_i (h*b[i])*f[i], summed from i = 0 (§6.9)."""
+    """ode5 step xc += sum_i (h*b[i])*f[i], summed from i = 0 (§6.9); ``hb5`` = h*b (a
+    tuple)."""
     for j in range(6):
         acc = f[fo + j * s] * hb5[0]
         for i in range(1, 6):
@@ -652,13 +666,13 @@ def _steps(xc, ds, ist, cfg, par, u_held, f_ext, src_t, src_u, n_steps, rec_ever
             _ode4_update(xc, 0, f, 0, 1, h6)
         else:
             for st in range(1, 6):
-                _ode5_stage(xc, 0, f, 0, xs, 0, 1, ha5, st)
+                _ode5_stage(xc, 0, f, 0, xs, 0, 1, _row5(ha5, st), st)
                 ts = t_next if st == 5 else tk + h * _C5[st]
                 fval = _faults(ts, cfg, par, f_ext, fv)
                 _sources(ts, cfg, ist, u_held, src_t, src_u, u5)
                 sine = _mains(ts, en, grid)
                 _evaluate(False, False, k, ts, xs, ds, ist, cfg, fv, u5, sine, memo, f, st, dummy)
-            _ode5_update(xc, 0, f, 0, 1, hb5)
+            _ode5_update(xc, 0, f, 0, 1, _row6(hb5))
         _commit(ds)
         ist[I_STEP] = k + 1
         have_next = True
@@ -924,11 +938,13 @@ def _minor_lanes(W, lanes, solver, st, a, ha5, CV, P1, P2, T1, Pz, sine, en):
     states (``a``: ode4's step fraction, ``ha5``: ode5's h*A) and the minor evaluation's
     derivatives, as :func:`_evaluate` with ``major`` False computes them."""
     NL = len(lanes)
-    for L in range(NL):
-        if solver == 4:
+    if solver == 4:
+        for L in range(NL):
             _ode4_stage(W, W_XC * NL + L, W, W_F * NL + L, W, W_XS * NL + L, NL, a, st)
-        else:
-            _ode5_stage(W, W_XC * NL + L, W, W_F * NL + L, W, W_XS * NL + L, NL, ha5, st)
+    else:
+        ha = _row5(ha5, st)
+        for L in range(NL):
+            _ode5_stage(W, W_XC * NL + L, W, W_F * NL + L, W, W_XS * NL + L, NL, ha, st)
     _lanes_front(W, lanes, W_XS, CV, P1, P2, T1, Pz, sine, en)
     _lane_vapour(W, lanes)
     _lanes_rod(W, lanes, W_XS)
@@ -1075,8 +1091,9 @@ def _steps_batch(xc, ds, ist, cfg, par, f_ext, n_end, k, n_steps, rec_every, out
                 sine = _mains(ts, en, grid)
                 _lanes_faults(ts, W, lanes, k + 1, n_end, cfg, f_ext, fv, fval)
                 _minor_stage(W, lanes, 5, st, h, ha5, u5, sine, en)
+            hb = _row6(hb5)
             for L in range(NL):
-                _ode5_update(W, W_XC * NL + L, W, W_F * NL + L, NL, hb5)
+                _ode5_update(W, W_XC * NL + L, W, W_F * NL + L, NL, hb)
         for L in range(nl):
             if k < n_end[L]:
                 _commit(ds[L])
