@@ -529,17 +529,19 @@ def _commit(ds):
 
 # Runge-Kutta stages and steps on the 6 states, element j of a quantity at ``a[o + j*s]`` and
 # derivative j of stage i at ``f[fo + (6*i + j)*s]``: s = 1 for the scalar kernel's arrays, the
-# lane count for the batch's workspace (one lane: offset o + lane).
+# lane count for the batch's workspace (one lane: offset o + lane).  Inlined into the callers
+# (and ode5's stage compiled per constant stage), so that the lanes' loops around them
+# vectorise.
 
 
-@njit(_nrt=False)
+@njit(_nrt=False, forceinline=True)
 def _ode4_stage(xc, xo, f, fo, xs, so, s, a, st):
     """ode4 stage state xs = xc + a*f[st-1] (a = h/2, h/2, h for st = 1, 2, 3; §6.1)."""
     for j in range(6):
         xs[so + j * s] = xc[xo + j * s] + a * f[fo + (6 * (st - 1) + j) * s]
 
 
-@njit(_nrt=False)
+@njit(_nrt=False, forceinline=True)
 def _ode4_update(xc, xo, f, fo, s, h6):
     """ode4 step xc += (h/6)*(f0 + 2 f1 + 2 f2 + f3), in this order (§6.8)."""
     for j in range(6):
@@ -548,7 +550,7 @@ def _ode4_update(xc, xo, f, fo, s, h6):
                                                 + f[fo + (18 + j) * s])
 
 
-@njit(_nrt=False)
+@njit(_nrt=False, forceinline=True, specialise=True)
 def _ode5_stage(xc, xo, f, fo, xs, so, s, ha, st):
     """ode5 stage state xs = xc + sum_i (h*a[st, i])*f[i], summed from i = 0 (§6.9);
     ``ha`` = (h*a[st, 0], ..., h*a[st, 4]) (a tuple: values, not loads from an array)."""
@@ -571,7 +573,7 @@ def _row6(b):
     return (b[0], b[1], b[2], b[3], b[4], b[5])
 
 
-@njit(_nrt=False)
+@njit(_nrt=False, forceinline=True)
 def _ode5_update(xc, xo, f, fo, s, hb5):
     """ode5 step xc += sum_i (h*b[i])*f[i], summed from i = 0 (§6.9); ``hb5`` = h*b (a
     tuple)."""
