@@ -3,8 +3,9 @@
 :func:`dgen_batch` groups the runs into batches of up to ``lanes`` runs and steps each batch
 with :func:`dablib_fmi.model.kernel.advance_batch`.  The lanes of a batch share the solver and
 the step size; each has its own scenario (fault schedule), noise seed and horizon.  A batch
-never changes a bit: every lane is computed by the scalar kernel's component functions in the
-scalar run's order, and tests/test_batch.py checks every DGen reference file as a lane.
+never changes a bit: every lane is computed by the scalar kernel's own stage pieces (vectorised
+across the lanes, 4 or 8 compiled lanes per batch kernel: docs/model-notes.md "Lane batching"),
+and tests/test_batch.py checks every DGen reference file as a lane.
 
 ``DABLIB_FMI_BATCH=0`` in the environment makes :func:`dgen_batch` and :func:`run_lanes` run
 every lane alone through the scalar kernel, as :func:`dgen` does (the same results;
