@@ -44,8 +44,11 @@ def plan_tasks(todo: list[RunSpec], cfg: GenConfig, workers: int,
     Batchable runs (:func:`runs.batchable`) are first dealt to
     ``workers`` bins, longest first into the least loaded bin, so that batching keeps the
     workers as evenly loaded as single runs would; each bin is then cut, longest first, into
-    batches.  Tasks are returned longest first.  Which runs share a batch changes no bit of
-    any file (every lane equals its scalar run).
+    batches of runs of similar length: a batch takes the next run only if that run is at least
+    half as long as the batch's first (a finished lane still costs its share of every step of
+    the batch, so the seven 85 500-s runs of Step I do not carry 1 500-s ones along).  A batch
+    of one run is a single run.  Tasks are returned longest first.  Which runs share a batch
+    changes no bit of any file (every lane equals its scalar run).
     """
     if lanes is None:
         lanes = batch_lanes()
@@ -59,7 +62,14 @@ def plan_tasks(todo: list[RunSpec], cfg: GenConfig, workers: int,
         load[i] += s.t_stop
     tasks = single
     for b in bins:
-        tasks += [b[i:i + lanes] for i in range(0, len(b), lanes)]
+        batch: list[RunSpec] = []
+        for s in b:  # longest first
+            if batch and (len(batch) == lanes or 2.0 * s.t_stop < batch[0].t_stop):
+                tasks.append(batch)
+                batch = []
+            batch.append(s)
+        if batch:
+            tasks.append(batch)
     return sorted(tasks, key=lambda t: -sum(s.t_stop for s in t))
 
 _QUEUE = None  # progress queue of a pool worker (set by _init_pool_worker)
