@@ -143,17 +143,17 @@ def test_benchmark_files_equal_with_and_without_batches(tmp_path, monkeypatch, j
     plan = plans.step1_plan(["f1", "f13"], None, runs=2, t_stop=6.0)
     cfg = plans.GenConfig(kind="benchmark", step="1", engine="core", formats=("parquet", "csv"))
     monkeypatch.delenv("DABLIB_FMI_BATCH", raising=False)
-    assert batch_lanes() == 1 and batch_lanes(True) == 8
-    tasks = plan_tasks(plan, cfg, jobs, batch_lanes(True))
+    assert batch_lanes() == 8 and batch_lanes(True) == 8 and batch_lanes(False) == 1
+    tasks = plan_tasks(plan, cfg, jobs)  # default: batches
     assert sorted(s.run_id for t in tasks for s in t) == sorted(s.run_id for s in plan)
     assert max(len(t) for t in tasks) > 1 and len(tasks) >= jobs  # batches, for every worker
-    assert max(len(t) for t in plan_tasks(plan, cfg, jobs)) == 1  # default: no batches
-    generate(plan, tmp_path / "on", cfg, jobs=jobs, progress=False, batch=True)
-    generate(plan, tmp_path / "off", cfg, jobs=jobs, progress=False)
+    assert max(len(t) for t in plan_tasks(plan, cfg, jobs, batch_lanes(False))) == 1
+    generate(plan, tmp_path / "on", cfg, jobs=jobs, progress=False)
+    generate(plan, tmp_path / "off", cfg, jobs=jobs, progress=False, batch=False)
     on, off = _hashes(tmp_path / "on"), _hashes(tmp_path / "off")
     assert len(on) == 16 and on == off
-    monkeypatch.setenv("DABLIB_FMI_BATCH", "1")
-    assert batch_lanes() == 8
+    monkeypatch.setenv("DABLIB_FMI_BATCH", "0")
+    assert batch_lanes() == 1 and batch_lanes(True) == 8
 
 
 def test_fmu_engine_runs_are_never_batched():

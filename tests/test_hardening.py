@@ -561,7 +561,7 @@ def test_scheduler_lost_mid_run_exits_2_and_resumes(tmp_path):
             client.run(hold_after_the_first)
         args = ["benchmark", "--faults", "1", "--modes", "abrupt-large", "--runs", "6",
                 "--t-stop", "600", "--engine", "core", "--no-reference", "--no-progress",
-                "--format", "csv", "--out", "set"]
+                "--format", "csv", "--out", "set", "--no-batch"]  # committed run by run
         bench = subprocess.Popen([sys.executable, "-m", "dablib_fmi", *args,
                                   "--scheduler", address], cwd=tmp_path, text=True,
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE)

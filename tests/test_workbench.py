@@ -169,7 +169,7 @@ def test_resume_after_a_real_kill(tmp_path):
     out = tmp_path / "killed"
     held = tmp_path / "HELD"
     args = ["benchmark", "--out", str(out), "--faults", "4,17", "--modes", "incipient",
-            "--t-stop", "2500", "--engine", "core", "--jobs", "1"]
+            "--t-stop", "2500", "--engine", "core", "--jobs", "1", "--no-batch"]  # per run
     proc = subprocess.Popen([sys.executable, "-c", _HOLD_AFTER_FIRST, str(held), *args],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

@@ -73,7 +73,7 @@ def _benchmark(args: argparse.Namespace) -> int:
             args.faults, args.modes, runs=args.runs, first_seed=args.first_seed,
             t_stop=args.t_stop, reference=not args.no_reference,
             reference_t_stop=args.reference_t_stop, step_size=args.step_size)
-        engine, step = args.engine or "fmu", "1"
+        engine, step = args.engine or "core", "1"
     if args.fmu and engine != "fmu":
         raise ValueError("--fmu goes with --engine fmu")
     cfg = plans.GenConfig(kind="benchmark", step=step, engine=engine, solver=args.solver,
@@ -81,7 +81,7 @@ def _benchmark(args: argparse.Namespace) -> int:
                              fmu_path=args.fmu)
     rep = manifest.generate(plan, args.out, cfg, jobs=args.jobs, scheduler=args.scheduler,
                             progress=False if args.no_progress else None,
-                            command=_options(args), batch=args.batch or None)
+                            command=_options(args), batch=args.batch)
     _print_report(rep, "benchmark")
     return 0
 
@@ -94,7 +94,7 @@ def _hidden(args: argparse.Namespace) -> int:
                           solver=args.solver, step_size=args.step_size, jobs=args.jobs,
                           scheduler=args.scheduler,
                           progress=False if args.no_progress else None,
-                          command=_options(args), batch=args.batch or None)
+                          command=_options(args), batch=args.batch)
     _print_report(rep, "hidden")
     print(f"answer key (keep it apart from the data): {rep.results['answer_key']}")
     return 0
@@ -152,9 +152,10 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--csv", action="store_true", help="also write CSV (same as --format both)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress display (it is shown only on a terminal anyway)")
-    p.add_argument("--batch", action="store_true",
-                   help="run the core engine's runs in lockstep batches of 8 lanes (the same "
-                        "files; or DABLIB_FMI_BATCH=1; see docs/workbench.md)")
+    p.add_argument("--batch", action=argparse.BooleanOptionalAction, default=None,
+                   help="run the core engine's runs in lockstep batches of up to 8 lanes (the "
+                        "default; the same files); --no-batch (or DABLIB_FMI_BATCH=0) runs "
+                        "each alone; see docs/workbench.md")
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
@@ -175,9 +176,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--first-seed", type=seed("--first-seed"), default=0,
                    help="noise_seed of the first realisation, 0..2147483647 (2^31-1; default "
                         "0 = DABLib's seeds)")
-    b.add_argument("--engine", choices=("fmu", "core"), default=None,
-                   help="fmu: DGen.fmu through FMPy (default for Step I); core: the Python "
-                        "core (bit-identical)")
+    b.add_argument("--engine", choices=("core", "fmu"), default=None,
+                   help="core: the Python core, in lockstep batches (default); fmu: DGen.fmu "
+                        "through FMPy, one run at a time (bit-identical files)")
     b.add_argument("--fmu", default=None, metavar="PATH",
                    help="DGen.fmu to use (default: built from the installed sources on first "
                         "use)")

@@ -27,12 +27,12 @@ __all__ = ["run_pool", "run_dask", "connect_dask", "check_scheduler_address", "p
 
 def batch_lanes(batch: bool | None = None) -> int:
     """Lanes per task of a data set: :data:`dablib_fmi.sim.batch.DEFAULT_LANES` with ``batch``
-    (``--batch``), 1 (every run alone) without; ``None``: batches only if the environment has
-    ``DABLIB_FMI_BATCH=1`` (docs/workbench.md "Lane batching")."""
-    from ..sim.batch import DEFAULT_LANES
+    (``--batch``), 1 (every run alone) with ``batch=False`` (``--no-batch``); ``None``: batches
+    unless the environment has ``DABLIB_FMI_BATCH=0`` (docs/workbench.md "Lane batching")."""
+    from ..sim.batch import DEFAULT_LANES, batching_enabled
 
     if batch is None:
-        batch = os.environ.get("DABLIB_FMI_BATCH", "") == "1"
+        batch = batching_enabled()
     return DEFAULT_LANES if batch else 1
 
 
@@ -40,7 +40,7 @@ def plan_tasks(todo: list[RunSpec], cfg: GenConfig, workers: int,
                lanes: int | None = None) -> list[list[RunSpec]]:
     """Group the runs into tasks: lockstep batches of up to ``lanes`` runs, or single runs.
 
-    ``lanes`` defaults to :func:`batch_lanes` (1, no batches, unless ``DABLIB_FMI_BATCH=1``).
+    ``lanes`` defaults to :func:`batch_lanes` (batches of 8 unless ``DABLIB_FMI_BATCH=0``).
     Batchable runs (:func:`runs.batchable`) are first dealt to
     ``workers`` bins, longest first into the least loaded bin, so that batching keeps the
     workers as evenly loaded as single runs would; each bin is then cut, longest first, into
