@@ -211,7 +211,8 @@ def generate(plan: Sequence[RunSpec], out: str | os.PathLike, cfg: GenConfig, *,
     cluster's workers run the simulations.  ``progress``: draw the display (default: only when
     stderr is a TTY).  ``extra``: additional top-level manifest entries.  ``batch``: run the
     core engine's runs in lockstep batches (:func:`executors.plan_tasks`; ``None``, the
-    default: batches unless ``DABLIB_FMI_BATCH=0``; ``False``: every run alone); the files, their hashes and the manifest's records are the same.
+    default: batches unless ``DABLIB_FMI_BATCH=0``; ``False``: every run alone); the files,
+    their hashes and the manifest's records are the same.
     ``client``: a :func:`~dablib_fmi.workbench.executors.connect_dask` client of ``scheduler``
     already checked by the caller (it is closed here); otherwise one is connected before
     anything is written.
