@@ -60,7 +60,7 @@ def _imports(path: Path) -> list[tuple[str, list[str], int]]:
 def test_relative_imports_are_resolved():
     """The checks below see the package's (relative) imports: e.g. the kernel's of _jit."""
     got = {(m, tuple(n)) for m, n, _ in _imports(PKG / "model" / "kernel.py")}
-    assert ("dablib_fmi.model._jit", ("njit",)) in got
+    assert any(m == "dablib_fmi.model._jit" and "njit" in n for m, n in got)
     assert any(m == "dablib_fmi.model" and "fdlibm" in n for m, n in got)
 
 
