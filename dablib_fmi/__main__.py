@@ -1,7 +1,7 @@
-"""``python -m dablib_fmi``: the command line."""
+"""``python -m dablib_fmi``: the command line (:func:`dablib_fmi.console.run`)."""
 
 import sys
 
-from .cli import main
+from .console import run
 
-sys.exit(main())
+sys.exit(run())

@@ -19,6 +19,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .lifecycle import INTERRUPTED, exit_interrupted
+
 __all__ = ["main"]
 
 
@@ -202,9 +204,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dablib-fmi {command}: failed: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("dablib-fmi: interrupted; no partial output was kept", file=sys.stderr)
+        print(INTERRUPTED, file=sys.stderr)
         if argv is None:  # the process's command line: make sure the exit code is 130
-            _exit_interrupted()
+            exit_interrupted()
         return 130
     except BaseException as exc:
         lifecycle = sys.modules.get(f"{__package__}.lifecycle")
@@ -213,22 +215,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dablib-fmi {command}: terminated (SIGTERM); no partial output was kept",
               file=sys.stderr)
         return lifecycle.EXIT_TERMINATED
-
-
-def _exit_interrupted() -> None:
-    """End the process with code 130 now (the clean-up of the interrupted command has run).
-
-    A Ctrl-C that lands inside C code which runs Python through ``PyRun_*`` (numba, llvmlite
-    while the kernel loads) marks the interpreter "interrupted", and Python would then end
-    the process by SIGINT (-2) although the interrupt was handled; ``os._exit`` keeps 130."""
-    import os
-
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):
-            pass
-    os._exit(130)
 
 
 if __name__ == "__main__":

@@ -350,3 +350,21 @@ def file_lock(path: str | os.PathLike, what: str, owner: str | os.PathLike) -> I
         with contextlib.suppress(OSError):
             path.unlink()  # while still locked; a waiting opener sees the inode change
         os.close(fd)  # releases the flock
+
+
+#: The one line printed on Ctrl-C (SIGINT) by the command line.
+INTERRUPTED = "dablib-fmi: interrupted; no partial output was kept"
+
+
+def exit_interrupted() -> None:
+    """End the process with code 130 now (the clean-up of the interrupted command has run).
+
+    A Ctrl-C that lands inside C code which runs Python through ``PyRun_*`` (numba, llvmlite
+    while the kernel loads) marks the interpreter "interrupted", and Python would then end
+    the process by SIGINT (-2) although the interrupt was handled; ``os._exit`` keeps 130."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(130)

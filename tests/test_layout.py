@@ -24,7 +24,7 @@ LAYERS = {
     "sim": 2,
     "fmi": 3,
     "workbench": 4,
-    "cli": 5, "__main__": 5, "__init__": 5,
+    "cli": 5, "console": 5, "__main__": 5, "__init__": 5,
 }
 #: Third-party packages the model may use (it runs with numpy + numba alone).
 MODEL_THIRD_PARTY = {"numpy", "numba", "llvmlite"}
