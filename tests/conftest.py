@@ -332,6 +332,36 @@ def fmi3_dist(tmp_path_factory) -> Path:
     return shared_folder(tmp_path_factory, "fmi3", lambda out: _build(out, "--fmi", "3"))
 
 
+# ---- Dask workers that hold their tasks (kills that land inside a run, however fast) ---------
+def holding_worker_tasks(run_first: int = 0, started: Path | None = None):
+    """A function for ``client.run`` that patches ``executors.execute_batch`` in a Dask worker
+    process: its first ``run_first`` tasks run, every later one writes ``started`` (if given)
+    and waits 120 s to be cut off (a kill of the worker or the scheduler).  A closure, so
+    cloudpickle sends it by value (the worker cannot import the tests)."""
+    marker = None if started is None else str(started)
+
+    def install() -> None:
+        import pathlib
+        import time as _time
+
+        from dablib_fmi.workbench import executors as _ex
+
+        real, calls = _ex.execute_batch, []
+
+        def held(specs, cfg, sink):
+            calls.append(1)
+            if len(calls) <= run_first:
+                return real(specs, cfg, sink)
+            if marker is not None:
+                pathlib.Path(marker).write_text("running")
+            _time.sleep(120)
+            raise RuntimeError("not cut off")
+
+        _ex.execute_batch = held
+
+    return install
+
+
 # ---- fresh virtual environments -------------------------------------------------------------
 def installed_versions(*names: str) -> list[str]:
     """``name==version`` of each distribution as installed here."""

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import require
+from conftest import holding_worker_tasks, require
 
 from dablib_fmi import Engine, FaultSchedule, Inputs, act, dgen
 from dablib_fmi.sim.engine import channel_seeds
@@ -538,27 +538,9 @@ def test_scheduler_lost_mid_run_exits_2_and_resumes(tmp_path):
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from distributed import Client
 
-        def hold_after_the_first():
-            """In the worker: the first task runs, later ones wait (to be cut off), so the
-            scheduler is killed between the first commit and the last, however fast."""
-            import time as _time
-
-            from dablib_fmi.workbench import executors as _ex
-
-            real, calls = _ex.execute_batch, []
-
-            def held(specs, cfg, sink):
-                calls.append(1)
-                if len(calls) == 1:
-                    return real(specs, cfg, sink)
-                _time.sleep(120)
-                raise RuntimeError("not cut off")
-
-            _ex.execute_batch = held
-
         with Client(address, timeout="30s") as client:
             client.wait_for_workers(1, timeout=90)
-            client.run(hold_after_the_first)
+            client.run(holding_worker_tasks(run_first=1))  # later runs wait
         args = ["benchmark", "--faults", "1", "--modes", "abrupt-large", "--runs", "6",
                 "--t-stop", "600", "--engine", "core", "--no-reference", "--no-progress",
                 "--format", "csv", "--out", "set", "--no-batch"]  # committed run by run

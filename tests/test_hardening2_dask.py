@@ -18,6 +18,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import pytest
+from conftest import holding_worker_tasks
 
 pytest.importorskip("distributed")
 
@@ -256,27 +257,11 @@ def test_killed_worker_exits_2_and_the_set_resumes(tmp_path, capsys, cluster_fac
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
         cluster = cluster_factory(n_workers=1, threads_per_worker=1, processes=True)
     address = cluster.scheduler_address
-    started = tmp_path / "task-started"
-    held = str(started)
-
-    def hold_the_task():
-        """Runs in the worker process: its task announces itself and then waits to be
-        killed, so the kill lands inside the task however fast the machine is."""
-        import pathlib
-        import time as _time
-
-        from dablib_fmi.workbench import executors as _ex
-
-        def holding(specs, cfg, sink):
-            pathlib.Path(held).write_text("running")
-            _time.sleep(120)
-
-        _ex.execute_batch = holding
-
+    started = tmp_path / "task-started"  # the task announces itself, then waits
     with Client(address, timeout="30s", set_as_default=False) as client:
         client.wait_for_workers(1, timeout=60)
         pids = list(client.run(os.getpid).values())
-        client.run(hold_the_task)
+        client.run(holding_worker_tasks(started=started))
     out = tmp_path / "set"
     args = ["benchmark", "--out", str(out), "--faults", "1", "--modes", "abrupt-large",
             "--t-stop", "60", "--engine", "core", "--no-progress", "--no-reference",

@@ -87,18 +87,17 @@ class _ProcTran(PlantModel):
         super().__init__(v)
         self.tran = ProcTran(v["scale"], v["seed"], bool(v["EN"]), v["fault"])
         self.h = v["step_size"]
-        self.y = self._sample(v)
+        self.y = self.tran.sample(self.k * self.h, v["x"], self._held_fault(v))
 
-    def _sample(self, v) -> float:
-        return self.tran.measure(self.k * self.h, v["x"], [v[n] for n in _F])
+    def _held_fault(self, v) -> float:
+        """NFSel of the fault inputs, which are held over a step: selected once per step."""
+        return nfsel([v[name] for name in _F], self.tran.fault)
 
     def outputs(self, v):
         return {"y": self.y}
 
     def step(self, v, n, h):
-        # the inputs are held over the step: the fault value is selected once
-        fs = nfsel([v[name] for name in _F], self.tran.fault)
-        tran, x, dt = self.tran, v["x"], self.h
+        fs, tran, x, dt = self._held_fault(v), self.tran, v["x"], self.h
         for _ in range(n):
             self.k += 1
             self.y = tran.sample(self.k * dt, x, fs)
