@@ -445,3 +445,70 @@ def pytest_collection_modifyitems(config, items) -> None:
 def fmus(fmu_dist) -> dict[str, Path]:
     """Every FMU of the session build (``fmu_dist``), by name."""
     return {p.stem: p for p in fmu_dist.glob("*.fmu")}
+
+
+# ---- one cold start of the FMUs per test run (issue 21 "Speed": one cold compile, shared) --
+#: The FMI 2.0 FMUs of the cold start, in the order they run: the first compiles the kernel.
+COLD_START_FMUS = ("ACT", "ExtAct", "ProcAct", "DGen")
+#: Steps of 1 s each FMU makes in the cold start.
+COLD_START_STEPS = 2
+
+
+class ColdStart:
+    """What :func:`cold_start` did and saw.  Tests only read it.
+
+    ``home``: the HOME of the runs, empty before the first (its ``.cache/dablib-fmi`` is what
+    the runs filled: the model copy and numba's kernel cache, :meth:`numba_cache`);
+    ``python``: the colleague's python, first on PATH; ``env``: the whole environment of every
+    run (``env -i``); ``fmus``: the unpacked folders (a space, a '%' and an 'ä' in their
+    names), by FMU; ``runs``: per FMU in run order, ``returncode``, ``stdout``, ``stderr``."""
+
+    def __init__(self, home: Path, python: Path, env: dict, fmus: dict, runs: dict) -> None:
+        self.home, self.python, self.env, self.fmus, self.runs = home, python, env, fmus, runs
+
+    def numba_cache(self) -> Path:
+        """The numba cache folder the runs filled (``$HOME/.cache/dablib-fmi/numba``)."""
+        return self.home / ".cache" / "dablib-fmi" / "numba"
+
+
+@pytest.fixture(scope="session")
+def cold_start(tmp_path_factory, fmus, colleague_python) -> ColdStart:
+    """A real cold start, once per test run (:func:`shared_folder`), for several tests to
+    assert on: the strict native FMI 2.0 host (tests/data/fmi2_host.c, ``HOST_STRICT=1``: any
+    status but OK stops it, as fmusim does) runs ACT, ExtAct, ProcAct and DGen of the session
+    build, :data:`COLD_START_STEPS` steps each, in that order, each in its own process under
+    ``env -i`` with only PATH (the colleague's fresh venv first: numpy, numba and fmpy, no
+    dablib-fmi), an empty HOME (no numba cache, no model copy), the hosts' logging and
+    ``NUMBA_DEBUG_CACHE=1``.  The first FMU compiles the model kernel (one cold compile, about
+    10 s of CPU), the others load it.  Nothing is asserted here: the tests that use it do
+    (test_native_layer.py, test_fmu_portable.py, test_compile_notice.py)."""
+    import json
+    import zipfile
+
+    def make(out: Path) -> None:
+        host = native_host(out)
+        home = out / "home"
+        home.mkdir()
+        env = {"PATH": f"{colleague_python.parent}:/usr/bin:/bin", "HOME": str(home),
+               "HOST_STRICT": "1", "FMI2_HOST_LOGGING": "1", "NUMBA_DEBUG_CACHE": "1"}
+        runs = {}
+        for name in COLD_START_FMUS:
+            folder = out / f"{name} unpacked ä %"
+            with zipfile.ZipFile(fmus[name]) as zf:
+                zf.extractall(folder)
+            text = (folder / "modelDescription.xml").read_text(encoding="utf-8")
+            vr = re.search(r'name="F" valueReference="(\d+)"', text)
+            proc = subprocess.run(["env", "-i", *[f"{k}={v}" for k, v in env.items()],
+                                   str(host), str(folder), name, str(COLD_START_STEPS),
+                                   vr.group(1) if vr else "0"],
+                                  capture_output=True, text=True, timeout=900)
+            runs[name] = {"returncode": proc.returncode, "stdout": proc.stdout,
+                          "stderr": proc.stderr}
+        (out / "cold_start.json").write_text(json.dumps(
+            {"env": env, "python": str(colleague_python), "runs": runs}), encoding="utf-8")
+
+    out = shared_folder(tmp_path_factory, "cold-start", make)
+    saved = json.loads((out / "cold_start.json").read_text(encoding="utf-8"))
+    return ColdStart(home=out / "home", python=Path(saved["python"]), env=saved["env"],
+                     fmus={n: out / f"{n} unpacked ä %" for n in COLD_START_FMUS},
+                     runs=saved["runs"])

@@ -2,7 +2,8 @@
 
 Cold means no numba index file of the kernel in the folder of the current cache key
 (:func:`dablib_fmi.model.kernel_cache_cold`); these tests construct the slaves in a fresh
-process, and only the second compiles (once, into a temporary cache).
+process and compile nothing: the cold compile they assert on is the session's cold start
+(conftest ``cold_start``, shared with test_native_layer.py and test_fmu_portable.py).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from pathlib import Path
 
 import pytest
 from conftest import require
+
+from dablib_fmi.model import kernel_cache_cold
 
 FMU_SRC = Path(__file__).resolve().parent.parent / "fmu_src"
 NOTICE = "compiling the model kernel, first use on this machine"
@@ -32,6 +35,11 @@ print(json.dumps(dict(cached=not kernel_cache_cold(),
                       act=[m.msg for m in act.log_queue], tank=[m.msg for m in tank.log_queue],
                       status=[[int(m.status), m.category] for m in act.log_queue])))
 """
+
+
+#: One compiled call: the cache of this machine is cold before and filled after it.
+_COMPILE = ("from dablib_fmi import dgen; from dablib_fmi.model import kernel_cache_cold as c;"
+            "assert c(); dgen(1, 'abrupt-large', t_stop=1.0); assert not c()")
 
 
 def _construct(**env: str) -> dict:
@@ -56,21 +64,31 @@ def test_empty_cache_logs_the_compile_notice(tmp_path):
 
 
 @pytest.mark.integration
-def test_filled_cache_and_interpreted_path_log_nothing(tmp_path):
-    """After one compiled call the index files exist (no notice); interpreted, no notice."""
+def test_filled_cache_and_interpreted_path_log_nothing(cold_start, tmp_path):
+    """After one compiled call the index files exist (no notice); interpreted, no notice.
+
+    The compiled call is the session's cold start (conftest ``cold_start``: ACT.fmu's first
+    process on an empty HOME, the FMUs' bundled copy of the package): ACT logged the notice
+    (the cache was cold, :func:`kernel_cache_cold`), compiled, and left index files of
+    ``kernel._steps`` only; ExtAct, ProcAct and DGen, constructed after it, logged none (the
+    cache was no longer cold).  The package's own slaves constructed on a filled cache (this
+    machine's, which any kernel run fills) log none either."""
     require("numba")
-    env = dict(NUMBA_CACHE_DIR=str(tmp_path), DABLIB_FMI_JIT="1")
-    code = ("from dablib_fmi import dgen; from dablib_fmi.model import kernel_cache_cold as c;"
-            "assert c(); dgen(1, 'abrupt-large', t_stop=1.0); assert not c()")
-    subprocess.run([sys.executable, "-c", code], env=dict(os.environ, **env), check=True,
-                   timeout=900)
+    notices = {name: re.findall(rf"status=1: {name}: {NOTICE}", run["stdout"])
+               for name, run in cold_start.runs.items()}
+    assert notices == {"ACT": [f"status=1: ACT: {NOTICE}"], "ExtAct": [], "ProcAct": [],
+                       "DGen": []}, notices
     # the one entry point; its helpers are linked into it as IR, not compiled on their own
-    assert {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")} == {"kernel._steps"}
-    got = _construct(**env)
+    nbi = list(cold_start.numba_cache().rglob("*.nbi"))
+    assert {p.name.split("-")[0] for p in nbi} == {"kernel._steps"}, nbi
+    from dablib_fmi.model._jit import cache_folder
+
+    if kernel_cache_cold():  # a new machine where no kernel ran yet: fill its cache
+        subprocess.run([sys.executable, "-c", _COMPILE], check=True, timeout=900)
+    got = _construct(NUMBA_CACHE_DIR=os.path.dirname(cache_folder()), DABLIB_FMI_JIT="1")
     assert got["cached"] is True and not any(NOTICE in m for m in got["act"])
     got = _construct(NUMBA_CACHE_DIR=str(tmp_path / "empty"), DABLIB_FMI_JIT="0")
     assert got["cached"] is True and not any(NOTICE in m for m in got["act"])
-
 
 
 _FMU_CHILD = """

@@ -529,14 +529,34 @@ def _colleague_cases() -> tuple[dict, dict]:
 
 @pytest.mark.slow
 @pytest.mark.integration
-def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
+def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python, cold_start):
+    """A colleague with a fresh venv (numpy, numba, fmpy; no dablib-fmi, no checkout) runs
+    ACT.fmu and DGen.fmu copied into a folder with a space, '%' and 'ä', with fmpy and with
+    the native host, under ``env -i`` (PATH and HOME only): the core's numbers bit for bit.
+
+    The colleague's first run, from an empty HOME, is the session's cold start (conftest
+    ``cold_start``: the strict native host with this venv's python first on PATH, FMUs
+    unpacked into such folders): its ACT compiled the kernel and saved it to numba's cache,
+    the FMUs after it loaded it (asserted here).  The kernel cache it filled is copied into
+    this test's new HOME (no model copy: the first fmpy run makes it from the FMU), so every
+    fmpy run here loads every kernel from the cache and none compiles."""
     venv_bin = colleague_python.parent
+    assert cold_start.python == colleague_python
+    assert set(cold_start.env) == {"PATH", "HOME", "HOST_STRICT", "FMI2_HOST_LOGGING",
+                                   "NUMBA_DEBUG_CACHE"}  # env -i: nothing else
+    assert cold_start.env["PATH"] == f"{venv_bin}:/usr/bin:/bin"
+    for name, run in cold_start.runs.items():
+        assert run["returncode"] == 0, run
+        if name == "ACT":  # cold: compiled and cached
+            assert "data saved to" in run["stdout"], run
+        else:
+            assert "data loaded from" in run["stdout"] and "data saved to" not in run["stdout"]
     folder = tmp_path / _ODD
     folder.mkdir()
     for name in ("ACT", "DGen"):
         shutil.copy(fmus[name], folder / f"{name}.fmu")
-    home = tmp_path / "home"  # a user without caches: the first run is cold
-    home.mkdir()
+    home = tmp_path / "home"  # the colleague after the first run: the kernel cache is warm
+    shutil.copytree(cold_start.numba_cache(), home / ".cache" / "dablib-fmi" / "numba")
     base = {"PATH": f"{venv_bin}:/usr/bin:/bin", "HOME": str(home)}  # env -i: nothing else
     probe = subprocess.run([str(colleague_python), "-c", "import dablib_fmi"], cwd=folder,
                            env=base, capture_output=True, text=True)
@@ -554,11 +574,9 @@ def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
             assert got["modules"] and all(m.startswith(("_dablib_fmi_", "dablib_fmi_"))
                                           for m in got["modules"])
             times[name, k] = got["times"]
-            if name == "ACT" and k == 0:
-                assert "data saved to" in got["stdout"]  # cold: compiled and cached
-            if k == 1:  # the second run loads every kernel from the cache
-                assert "data loaded from" in got["stdout"]
-                assert "data saved to" not in got["stdout"]
+            # every run loads every kernel from the cache the cold start filled
+            assert "data loaded from" in got["stdout"]
+            assert "data saved to" not in got["stdout"]
     for (name, k), t in times.items():
         total = t["instantiate"] + t["initialise"] + t["first_step"]
         print(f"fmpy {name} run {k + 1}: instantiate {t['instantiate']:.3f} s, initialise "

@@ -37,7 +37,7 @@ import pytest
 
 fmpy = pytest.importorskip("fmpy")
 
-from conftest import native_host  # noqa: E402
+from conftest import COLD_START_STEPS, native_host  # noqa: E402
 from test_fmu_native import _libpython  # noqa: E402
 from test_fmu_portable import _core_act_default_F  # noqa: E402
 
@@ -99,21 +99,37 @@ def _values(out: str) -> list[float]:
 @pytest.mark.slow
 @pytest.mark.parametrize("v", ["2", "3"])
 def test_strict_host_runs_every_fmu_from_a_cold_cache(hosts, unpacked, fmu_files, v,
-                                                      tmp_path):
+                                                      tmp_path, request):
     """HOST_STRICT=1 (any status but OK stops the host, as fmusim does), a fresh HOME (cold
     numba cache, no FMU source copy), env -i: every FMU runs, the compile notice is logged
     with status Warning, and ACT's F equals the core's.  Before: rc 11 at the first FMU
     (fmi2SetupExperiment / fmi3EnterInitializationMode returned Warning).  The four FMUs
-    carry one bundle and one kernel: only the first compiles, the others load its cache."""
-    env = {"PATH": f"{VENV_BIN}:/usr/bin:/bin", "HOME": str(tmp_path), "HOST_STRICT": "1"}
+    carry one bundle and one kernel: only the first compiles, the others load its cache.
+
+    FMI 2.0: the runs are the session's cold start (conftest ``cold_start``, the one cold
+    compile of the FMI 2.0 FMUs per test run, whose evidence test_fmu_portable's colleague
+    and test_compile_notice also assert on), with the colleague's fresh venv (numpy, numba,
+    fmpy; no dablib-fmi) first on PATH.  FMI 3.0: run here, this venv first on PATH."""
+    if v == "2":
+        cold = request.getfixturevalue("cold_start")
+        procs = [(name, cold.runs[name]["returncode"],
+                  cold.runs[name]["stdout"] + cold.runs[name]["stderr"])
+                 for name in NAMES]
+        assert cold.env["HOST_STRICT"] == "1" and tuple(cold.runs) == NAMES
+        assert COLD_START_STEPS == 2
+    else:
+        env = {"PATH": f"{VENV_BIN}:/usr/bin:/bin", "HOME": str(tmp_path), "HOST_STRICT": "1"}
+        procs = []
+        for name in NAMES:
+            proc = _host(hosts, v, unpacked[v][name], name, 2, env)
+            procs.append((name, proc.returncode, proc.stdout + proc.stderr))
     noticed = []
-    for name in NAMES:
-        proc = _host(hosts, v, unpacked[v][name], name, 2, env)
-        assert proc.returncode == 0, f"{name}: {proc.stdout}{proc.stderr}"
-        if re.search(r"status=1: \w+: compiling the model kernel", proc.stdout):
+    for name, returncode, out in procs:
+        assert returncode == 0, f"{name}: {out}"
+        if re.search(r"status=1: \w+: compiling the model kernel", out):
             noticed.append(name)
         if name == "ACT":
-            assert _values(proc.stdout) == _core_act_default_F(fmu_files[v]["ACT"], 2)
+            assert _values(out) == _core_act_default_F(fmu_files[v]["ACT"], 2)
     # the first FMU on a cold cache logs the compile notice (status Warning), no other
     assert noticed == [NAMES[0]], noticed
 
