@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import installed_versions, make_venv, native_host, require
+from conftest import installed_versions, make_venv, native_host, require, uv_binary
 
 require("fmpy")
 require("pythonfmu")
@@ -448,15 +448,24 @@ _make_venv, _versions = make_venv, installed_versions
 @pytest.mark.slow
 @pytest.mark.integration
 def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
+    """The wheel built from the sources (a PEP 517 build in an isolated environment with the
+    backend pyproject.toml declares: ``uv build --wheel``, which takes setuptools from uv's
+    cache, where uv is installed, else ``pip wheel``) carries the FMU sources; installed with
+    pip into a fresh venv, its ``dablib-fmi build`` run outside the checkout finds them in
+    site-packages and gives FMUs with the checkout's bundle digest.  Only the Linux shims are
+    compiled here (``CC_WIN64`` names no compiler): the Windows shims from the same sources
+    are test_native_layer's test_build_carries_windows_binaries_when_mingw_is_there."""
     src = tmp_path / "src"  # a copy: setuptools writes build/ into the source tree
     for part in ("dablib_fmi", "fmu_src"):
         shutil.copytree(ROOT / part, src / part, ignore=shutil.ignore_patterns("__pycache__"))
     for part in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / part, src / part)
     wheels = tmp_path / "wheels"
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
-                           str(wheels), str(src)], capture_output=True, text=True,
-                          timeout=600, cwd=tmp_path)
+    uv = uv_binary()
+    frontend = ([uv, "build", "-q", "--wheel", "--out-dir", str(wheels), str(src)] if uv else
+                [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels),
+                 str(src)])
+    proc = subprocess.run(frontend, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (wheel,) = wheels.glob("dablib_fmi-*.whl")
     with zipfile.ZipFile(wheel) as zf:
@@ -479,7 +488,7 @@ def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
     out.mkdir()
     proc = subprocess.run([str(tmp_path / "venv" / "bin" / "dablib-fmi"), "build", "--out",
                            str(out / "dist")], capture_output=True, text=True,
-                          timeout=900, cwd=out, env=_env())
+                          timeout=900, cwd=out, env=_env(CC_WIN64=str(tmp_path / "no-mingw")))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     unpacked = tmp_path / "unpacked"
     with zipfile.ZipFile(out / "dist" / "ACT.fmu") as zf:
