@@ -461,7 +461,8 @@ class ColdStart:
     the runs filled: the model copy and numba's kernel cache, :meth:`numba_cache`);
     ``python``: the colleague's python, first on PATH; ``env``: the whole environment of every
     run (``env -i``); ``fmus``: the unpacked folders (a space, a '%' and an 'ä' in their
-    names), by FMU; ``runs``: per FMU in run order, ``returncode``, ``stdout``, ``stderr``."""
+    names), by FMU; ``runs``: per FMU in run order, ``returncode``, ``stdout``, ``stderr`` and
+    ``wall``, the process's wall time [s] (for printing only)."""
 
     def __init__(self, home: Path, python: Path, env: dict, fmus: dict, runs: dict) -> None:
         self.home, self.python, self.env, self.fmus, self.runs = home, python, env, fmus, runs
@@ -483,6 +484,7 @@ def cold_start(tmp_path_factory, fmus, colleague_python) -> ColdStart:
     10 s of CPU), the others load it.  Nothing is asserted here: the tests that use it do
     (test_native_layer.py, test_fmu_portable.py, test_compile_notice.py)."""
     import json
+    import time
     import zipfile
 
     def make(out: Path) -> None:
@@ -498,12 +500,13 @@ def cold_start(tmp_path_factory, fmus, colleague_python) -> ColdStart:
                 zf.extractall(folder)
             text = (folder / "modelDescription.xml").read_text(encoding="utf-8")
             vr = re.search(r'name="F" valueReference="(\d+)"', text)
+            t0 = time.perf_counter()
             proc = subprocess.run(["env", "-i", *[f"{k}={v}" for k, v in env.items()],
                                    str(host), str(folder), name, str(COLD_START_STEPS),
                                    vr.group(1) if vr else "0"],
                                   capture_output=True, text=True, timeout=900)
             runs[name] = {"returncode": proc.returncode, "stdout": proc.stdout,
-                          "stderr": proc.stderr}
+                          "stderr": proc.stderr, "wall": time.perf_counter() - t0}
         (out / "cold_start.json").write_text(json.dumps(
             {"env": env, "python": str(colleague_python), "runs": runs}), encoding="utf-8")
 

@@ -560,6 +560,8 @@ def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python, cold_start)
             assert "data saved to" in run["stdout"], run
         else:
             assert "data loaded from" in run["stdout"] and "data saved to" not in run["stdout"]
+        print(f"native host, cold start (conftest cold_start), {name} run: "
+              f"{run['wall']:.3f} s for the whole process")
     folder = tmp_path / _ODD
     folder.mkdir()
     for name in ("ACT", "DGen"):
