@@ -112,24 +112,24 @@ def test_strict_host_runs_every_fmu_from_a_cold_cache(hosts, unpacked, fmu_files
     fmpy; no dablib-fmi) first on PATH.  FMI 3.0: run here, this venv first on PATH."""
     if v == "2":
         cold = request.getfixturevalue("cold_start")
-        procs = [(name, cold.runs[name]["returncode"],
-                  cold.runs[name]["stdout"] + cold.runs[name]["stderr"])
-                 for name in NAMES]
-        assert cold.env["HOST_STRICT"] == "1" and tuple(cold.runs) == NAMES
-        assert COLD_START_STEPS == 2
+        assert cold.env["HOST_STRICT"] == "1" and cold.env["HOME"] == str(cold.home)
+        assert tuple(cold.runs) == NAMES
+        procs = [(name, cold.runs[name]) for name in NAMES]
     else:
         env = {"PATH": f"{VENV_BIN}:/usr/bin:/bin", "HOME": str(tmp_path), "HOST_STRICT": "1"}
         procs = []
         for name in NAMES:
-            proc = _host(hosts, v, unpacked[v][name], name, 2, env)
-            procs.append((name, proc.returncode, proc.stdout + proc.stderr))
+            proc = _host(hosts, v, unpacked[v][name], name, COLD_START_STEPS, env)
+            procs.append((name, {"returncode": proc.returncode, "stdout": proc.stdout,
+                                 "stderr": proc.stderr}))
     noticed = []
-    for name, returncode, out in procs:
-        assert returncode == 0, f"{name}: {out}"
-        if re.search(r"status=1: \w+: compiling the model kernel", out):
+    for name, run in procs:
+        assert run["returncode"] == 0, f"{name}: {run['stdout']}{run['stderr']}"
+        if re.search(r"status=1: \w+: compiling the model kernel", run["stdout"]):
             noticed.append(name)
         if name == "ACT":
-            assert _values(out) == _core_act_default_F(fmu_files[v]["ACT"], 2)
+            assert _values(run["stdout"]) == _core_act_default_F(fmu_files[v]["ACT"],
+                                                                 COLD_START_STEPS)
     # the first FMU on a cold cache logs the compile notice (status Warning), no other
     assert noticed == [NAMES[0]], noticed
 
