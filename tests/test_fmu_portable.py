@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import installed_versions, make_venv, native_host, require
+from conftest import installed_versions, make_venv, native_host, require, uv_binary
 
 require("fmpy")
 require("pythonfmu")
@@ -448,15 +448,24 @@ _make_venv, _versions = make_venv, installed_versions
 @pytest.mark.slow
 @pytest.mark.integration
 def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
+    """The wheel built from the sources (a PEP 517 build in an isolated environment with the
+    backend pyproject.toml declares: ``uv build --wheel``, which takes setuptools from uv's
+    cache, where uv is installed, else ``pip wheel``) carries the FMU sources; installed with
+    pip into a fresh venv, its ``dablib-fmi build`` run outside the checkout finds them in
+    site-packages and gives FMUs with the checkout's bundle digest.  Only the Linux shims are
+    compiled here (``CC_WIN64`` names no compiler): the Windows shims from the same sources
+    are test_native_layer's test_build_carries_windows_binaries_when_mingw_is_there."""
     src = tmp_path / "src"  # a copy: setuptools writes build/ into the source tree
     for part in ("dablib_fmi", "fmu_src"):
         shutil.copytree(ROOT / part, src / part, ignore=shutil.ignore_patterns("__pycache__"))
     for part in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / part, src / part)
     wheels = tmp_path / "wheels"
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
-                           str(wheels), str(src)], capture_output=True, text=True,
-                          timeout=600, cwd=tmp_path)
+    uv = uv_binary()
+    frontend = ([uv, "build", "-q", "--wheel", "--out-dir", str(wheels), str(src)] if uv else
+                [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels),
+                 str(src)])
+    proc = subprocess.run(frontend, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (wheel,) = wheels.glob("dablib_fmi-*.whl")
     with zipfile.ZipFile(wheel) as zf:
@@ -479,7 +488,7 @@ def test_build_from_a_wheel_outside_the_checkout(fmus, tmp_path):
     out.mkdir()
     proc = subprocess.run([str(tmp_path / "venv" / "bin" / "dablib-fmi"), "build", "--out",
                            str(out / "dist")], capture_output=True, text=True,
-                          timeout=900, cwd=out, env=_env())
+                          timeout=900, cwd=out, env=_env(CC_WIN64=str(tmp_path / "no-mingw")))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     unpacked = tmp_path / "unpacked"
     with zipfile.ZipFile(out / "dist" / "ACT.fmu") as zf:
@@ -529,14 +538,36 @@ def _colleague_cases() -> tuple[dict, dict]:
 
 @pytest.mark.slow
 @pytest.mark.integration
-def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
+def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python, cold_start):
+    """A colleague with a fresh venv (numpy, numba, fmpy; no dablib-fmi, no checkout) runs
+    ACT.fmu and DGen.fmu copied into a folder with a space, '%' and 'ä', with fmpy and with
+    the native host, under ``env -i`` (PATH and HOME only): the core's numbers bit for bit.
+
+    The colleague's first run, from an empty HOME, is the session's cold start (conftest
+    ``cold_start``: the strict native host with this venv's python first on PATH, FMUs
+    unpacked into such folders): its ACT compiled the kernel and saved it to numba's cache,
+    the FMUs after it loaded it (asserted here).  The kernel cache it filled is copied into
+    this test's new HOME (no model copy: the first fmpy run makes it from the FMU), so every
+    fmpy run here loads every kernel from the cache and none compiles."""
     venv_bin = colleague_python.parent
+    assert cold_start.python == colleague_python
+    assert set(cold_start.env) == {"PATH", "HOME", "HOST_STRICT", "FMI2_HOST_LOGGING",
+                                   "NUMBA_DEBUG_CACHE"}  # env -i: nothing else
+    assert cold_start.env["PATH"] == f"{venv_bin}:/usr/bin:/bin"
+    for name, run in cold_start.runs.items():
+        assert run["returncode"] == 0, run
+        if name == "ACT":  # cold: compiled and cached
+            assert "data saved to" in run["stdout"], run
+        else:
+            assert "data loaded from" in run["stdout"] and "data saved to" not in run["stdout"]
+        print(f"native host, cold start (conftest cold_start), {name} run: "
+              f"{run['wall']:.3f} s for the whole process")
     folder = tmp_path / _ODD
     folder.mkdir()
     for name in ("ACT", "DGen"):
         shutil.copy(fmus[name], folder / f"{name}.fmu")
-    home = tmp_path / "home"  # a user without caches: the first run is cold
-    home.mkdir()
+    home = tmp_path / "home"  # the colleague after the first run: the kernel cache is warm
+    shutil.copytree(cold_start.numba_cache(), home / ".cache" / "dablib-fmi" / "numba")
     base = {"PATH": f"{venv_bin}:/usr/bin:/bin", "HOME": str(home)}  # env -i: nothing else
     probe = subprocess.run([str(colleague_python), "-c", "import dablib_fmi"], cwd=folder,
                            env=base, capture_output=True, text=True)
@@ -554,11 +585,9 @@ def test_a_colleague_runs_the_fmus(fmus, tmp_path, colleague_python):
             assert got["modules"] and all(m.startswith(("_dablib_fmi_", "dablib_fmi_"))
                                           for m in got["modules"])
             times[name, k] = got["times"]
-            if name == "ACT" and k == 0:
-                assert "data saved to" in got["stdout"]  # cold: compiled and cached
-            if k == 1:  # the second run loads every kernel from the cache
-                assert "data loaded from" in got["stdout"]
-                assert "data saved to" not in got["stdout"]
+            # every run loads every kernel from the cache the cold start filled
+            assert "data loaded from" in got["stdout"]
+            assert "data saved to" not in got["stdout"]
     for (name, k), t in times.items():
         total = t["instantiate"] + t["initialise"] + t["first_step"]
         print(f"fmpy {name} run {k + 1}: instantiate {t['instantiate']:.3f} s, initialise "
