@@ -28,8 +28,8 @@ import struct
 
 from ..digest import KERNEL_ROOTS, import_closure
 
-__all__ = ["JIT", "njit", "f2i", "i2f", "cache_folder", "cache_warning", "kernel_cache_cold",
-           "COLD_START_S", "FALLBACK", "slp_vectorized"]
+__all__ = ["JIT", "njit", "direct", "f2i", "i2f", "cache_folder", "cache_warning",
+           "kernel_cache_cold", "COLD_START_S", "FALLBACK", "slp_vectorized"]
 
 JIT = os.environ.get("DABLIB_FMI_JIT", "1") != "0"
 #: Why numba could not be imported (None if it was, or if DABLIB_FMI_JIT=0 switched it off).
@@ -414,7 +414,12 @@ if JIT and FALLBACK is None:
             return self._dispatcher
 
         def __call__(self, *args, **kwargs):
-            return self.dispatcher()(*args, **kwargs)
+            # one Python frame per call from Python: the dispatcher is looked up, not made
+            # (hot callers hold :func:`direct`'s dispatcher and skip this frame too)
+            d = self._dispatcher
+            if d is None:
+                d = self.dispatcher()
+            return d(*args, **kwargs)
 
         #: Dispatcher attributes forwarded (numba's passes probe others, e.g. ``name``,
         #: ``targetoptions``, ``_numba_type_``: those must not create or type a dispatcher).
@@ -476,6 +481,17 @@ elif JIT:  # FALLBACK: stock numba.njit, cached in the digest-named folder
         if args:
             raise TypeError("njit: no signatures (compiled per argument type on use)")
         return decorate
+
+def direct(fn):
+    """The callable that runs ``fn`` from Python with the least overhead: a :class:`Kernel`'s
+    numba dispatcher (made now, compiled on its first call, as a call of the Kernel would),
+    anything else (a stock dispatcher, an interpreted function) as is.  The same machine code
+    as calling ``fn``; for loops that call a kernel per sample (dablib_fmi.sim.process)."""
+    kernel = globals().get("Kernel")
+    if kernel is not None and isinstance(fn, kernel):
+        return fn.dispatcher()
+    return fn
+
 
 if JIT:
 

@@ -253,29 +253,30 @@ class Engine:
     def set_inputs(self, CV=None, P1=None, P2=None, T1=None, Pz=None, f=None) -> None:
         """Set held inputs: CV [1], P1, P2 [Pa], T1 [degC], Pz [Pa] (ProcAct only: Act and
         ExtAct refuse any Pz but their constant 600 000 Pa), f (19 fault values)."""
-        for j, (name, value) in enumerate((("CV", CV), ("P1", P1), ("P2", P2), ("T1", T1),
-                                           ("Pz", Pz))):
+        u = self.u_held
+        for j, name, value in ((0, "CV", CV), (1, "P1", P1), (2, "P2", P2), (3, "T1", T1),
+                               (4, "Pz", Pz)):
             if value is not None:
                 v = float(value)
                 if not math.isfinite(v):
                     raise ValueError(f"input {name} must be finite, got {value!r}")
-                if name == "Pz":
+                if j == 4 and self.block != "ProcAct":
                     self._check_pz(np.array([v]))
-                self.u_held[j] = v
+                u[j] = v
         if f is not None:
             fa = np.asarray(f, dtype=np.float64)
             if fa.shape != (N_FAULTS,):
                 raise ValueError(f"input f must be {N_FAULTS} fault values f[1]..f[{N_FAULTS}], "
                                  f"got shape {fa.shape}")
-            bad = np.flatnonzero(~np.isfinite(fa))
-            if bad.size:
+            if not np.isfinite(fa).all():
+                bad = np.flatnonzero(~np.isfinite(fa))
                 raise ValueError(f"input f[{bad[0] + 1}] must be finite, got "
                                  f"{float(fa[bad[0]])!r}")
             self.f_ext[:] = fa
 
     def do_step(self, n_steps: int) -> None:
         """Advance ``n_steps`` solver steps (an integer >= 0) with the held inputs."""
-        n = parse_steps(n_steps)
+        n = n_steps if type(n_steps) is int and n_steps >= 0 else parse_steps(n_steps)
         K.advance(self.xc, self.ds, self.ist, self.cfg, self.par, self.u_held, self.f_ext,
                   self.src_t, self.src_u, n, 0, _NO_ROWS, 0)
 

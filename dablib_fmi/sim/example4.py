@@ -42,9 +42,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import kernel as K
+from ..model._jit import direct
 from ..model.faults import N_FAULTS, FaultSchedule
+from ..model.noise import mains_sine
 from .engine import Engine, Result, check_step
-from .process import ProcTran, fsel, proc_bv, proc_f7, proc_f16, proc_f18
+from .process import ProcTran, fsel, nfsel, proc_bv, proc_f7, proc_f16, proc_f18
 
 __all__ = ["STEP", "TRANSDUCERS", "COLUMNS", "Tank", "pipes", "PController", "transducers",
            "run_example4", "checks"]
@@ -172,47 +174,50 @@ def run_example4(t_stop: float = 150.0, *, noise: bool = True, f=None,
     T1 = proc_f7(43.0, fv)
     Pz = proc_f16(600000.0, fv)
     Xb = proc_f18(fv)
-    out = np.zeros(n_total // every + 1, dtype=[(c, np.float64) for c in COLUMNS])
+    act.set_inputs(f=fv)  # held; set again at every step under a schedule
+    # the transducers in the order of COLUMNS' *_meas fields, with their selected faults
+    order = ("CV", "X", "F", "PV", "P1", "P2", "T1", "Pz", "CVI", "Ps")
+    cv_t, x_t, f_t, pv_t, p1_t, p2_t, t1_t, pz_t, cvi_t, ps_t = (tr[n] for n in order)
+    fs = [nfsel(fv, tr[n].fault) for n in order]
+    sine_at = direct(mains_sine)  # one 50 Hz value per step for all ten (ProcTran.sample_sine)
+    rows = []
     F_mem = 0.0  # the Memory block: F of the previous step, 0 at t = 0
-    row = 0
     for k in range(n_total + 1):
         t = k * STEP
         if schedule is not None:
             fv = f0 + fsel(schedule.value(t), schedule.fault)
             T1, Pz, Xb = proc_f7(43.0, fv), proc_f16(600000.0, fv), proc_f18(fv)
+            act.set_inputs(f=fv)
+            fs = [nfsel(fv, tr[n].fault) for n in order]
+        sine = sine_at(float(t)) if noise else 0.0
         P1, P2 = pipes(F_mem, tank.h)
         cv = ctl.output()
-        cv_noisy = tr["CV"].measure(t, cv, fv)
-        act.set_inputs(CV=cv_noisy, P1=P1, P2=P2, T1=T1, Pz=Pz, f=fv)
+        cv_noisy = cv_t.sample_sine(sine, cv, fs[0])
+        act.set_inputs(CV=cv_noisy, P1=P1, P2=P2, T1=T1, Pz=Pz)
         y = act.outputs()
         Fv = float(y[K.O_FV])
         Fv3 = proc_bv(Xb, P1, P2, T1)
         F = Fv + Fv3
-        pv = tr["PV"].measure(t, tank.h, fv)
-        m = {"X": tr["X"].measure(t, y[K.O_XM], fv), "F": tr["F"].measure(t, F, fv),
-             "P1": tr["P1"].measure(t, P1, fv), "P2": tr["P2"].measure(t, P2, fv),
-             "T1": tr["T1"].measure(t, T1, fv), "Pz": tr["Pz"].measure(t, y[K.O_PZM], fv),
-             "CVI": tr["CVI"].measure(t, y[K.O_CVIM], fv),
-             "Ps": tr["Ps"].measure(t, y[K.O_PSM], fv)}
+        pv = pv_t.sample_sine(sine, tank.h, fs[3])
+        m = (x_t.sample_sine(sine, y[K.O_XM], fs[1]), f_t.sample_sine(sine, F, fs[2]), pv,
+             p1_t.sample_sine(sine, P1, fs[4]), p2_t.sample_sine(sine, P2, fs[5]),
+             t1_t.sample_sine(sine, T1, fs[6]), pz_t.sample_sine(sine, y[K.O_PZM], fs[7]),
+             cvi_t.sample_sine(sine, y[K.O_CVIM], fs[8]),
+             ps_t.sample_sine(sine, y[K.O_PSM], fs[9]))
         if k % every == 0:
-            r = out[row]
-            r["t"], r["SP"], r["CV"], r["CV_noisy"], r["PV_meas"] = t, sp, cv, cv_noisy, pv
-            for name, value in m.items():
-                r[f"{name}_meas"] = value
-            r["h"], r["F"], r["Fv"], r["Fv3"] = tank.h, F, Fv, Fv3
-            r["P1"], r["P2"], r["T1"], r["Pz"] = P1, P2, T1, Pz
-            r["control_error"] = 100.0 * (sp - pv)
-            row += 1
+            rows.append((t, sp, cv, cv_noisy, *m, tank.h, F, Fv, Fv3, P1, P2, T1, Pz,
+                         100.0 * (sp - pv)))
         if k == n_total:
             break
         act.do_step(1)
         tank.step(F, STEP)
         ctl.step(pv, STEP)
         F_mem = F
+    out = np.array(rows, dtype=[(c, np.float64) for c in COLUMNS])
     meta = {"example": "IV", "step_size": STEP, "noise": bool(noise), "t_stop": float(t_stop),
             "schedule": None if schedule is None else schedule.record(),
             "transducers": dict(TRANSDUCERS), "algebraic_loop": "Memory: P1, P2 use F(t-h)"}
-    return Result(out[:row], dict(COLUMNS), meta)
+    return Result(out, dict(COLUMNS), meta)
 
 
 def checks(data: np.ndarray) -> dict[str, float]:

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from ..model._jit import direct
 from ..model.faults import N_FAULTS, bypass_opening_f18, evaporation_f7, supply_drop_f16
 from ..model.noise import NOISE_GAIN, draw_normal, mains_sine, seed_state
 from ..model.transducer import tranducer
@@ -89,6 +90,10 @@ class ProcTran:
     [s]: a new white-noise value is drawn per call, as the Simulink block draws per sample.
     """
 
+    #: (draw_normal, mains_sine, tranducer) as :func:`dablib_fmi.model._jit.direct` callables,
+    #: resolved at the first instance (a sample calls them from Python)
+    _kernels: tuple | None = None
+
     def __init__(self, scale: float = 1.0, seed: int = DEFAULT_SEED, enabled: bool = True,
                  fault: int = 0) -> None:
         s = float(scale)
@@ -98,6 +103,8 @@ class ProcTran:
         self.fault = _check_selector(fault)
         self.enabled = bool(enabled)
         self._state = seed_state(seed)
+        if ProcTran._kernels is None:
+            ProcTran._kernels = (direct(draw_normal), direct(mains_sine), direct(tranducer))
 
     def measure(self, t: float, x: float, f=None) -> float:
         """Measurement in [0, 1] of the physical value ``x`` at time ``t`` [s]."""
@@ -106,9 +113,17 @@ class ProcTran:
     def sample(self, t: float, x: float, fs: float) -> float:
         """:meth:`measure` with the selected fault value ``fs`` = NFSel(f, fault) given: a
         host that holds f over several samples selects it once."""
-        noise = 0.0
-        if self.enabled:
-            z, self._state = draw_normal(self._state)
-            noise = z * NOISE_GAIN
-        sine = mains_sine(float(t)) if self.enabled else 0.0
-        return tranducer(float(x), self.inv_scale, fs, self.enabled, sine, noise)
+        draw, sine, tran = self._kernels
+        if not self.enabled:
+            return tran(float(x), self.inv_scale, fs, False, 0.0, 0.0)
+        z, self._state = draw(self._state)
+        return tran(float(x), self.inv_scale, fs, True, sine(float(t)), z * NOISE_GAIN)
+
+    def sample_sine(self, sine: float, x: float, fs: float) -> float:
+        """:meth:`sample` with the 50 Hz disturbance at the sample time given, ``sine`` =
+        ``mains_sine(t)`` (unused if disabled): a host that samples several transducers at
+        one time computes it once (:func:`dablib_fmi.sim.example4.run_example4`)."""
+        if not self.enabled:
+            return self._kernels[2](float(x), self.inv_scale, fs, False, 0.0, 0.0)
+        z, self._state = self._kernels[0](self._state)
+        return self._kernels[2](float(x), self.inv_scale, fs, True, sine, z * NOISE_GAIN)
