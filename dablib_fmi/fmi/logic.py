@@ -36,6 +36,7 @@ import os
 import re
 import sys
 import weakref
+from math import isfinite
 from typing import Any, ClassVar
 
 import numpy as np
@@ -111,12 +112,44 @@ def guarded(default):
 
 def accessors(kind: type, conv: type) -> tuple:
     """The get and set callbacks of one variable class ``kind`` (values converted by ``conv``):
-    ``get_real, set_real = accessors(Real, float)``; they never raise (SlaveLogic._get/_set)."""
+    ``get_real, set_real = accessors(Real, float)``; they never raise (SlaveLogic._get/_set).
+
+    Every communication step calls them once per connection, so the common case takes a
+    short path on tables of value references made once per instance
+    (:meth:`SlaveLogic._fast_tables`): a get of variables held in the values, a set of Real
+    inputs to finite floats.  Anything else (an unknown value reference, an output, a
+    parameter, a value that is not a finite float, FMI 3.0's ``time``) goes from there on
+    through :meth:`SlaveLogic._get`/:meth:`SlaveLogic._set`, with their checks and messages.
+    """
 
     def get(self, vrs: list[int]) -> list:
+        if type(vrs) is list:
+            try:
+                names = (self._tables.get(kind) or self._fast_tables(kind))[0]
+                v = self._v
+                return [conv(v[names[vr]]) for vr in vrs]
+            except Exception:  # noqa: BLE001 - the checked path below logs what is wrong
+                pass
         return self._get(kind, vrs, conv)
 
     def put(self, vrs: list[int], values: list) -> None:
+        i = 0
+        if type(vrs) is list and type(values) is list:
+            try:
+                inputs = (self._tables.get(kind) or self._fast_tables(kind))[1]
+                v = self._v
+                for vr, value in zip(vrs, values):
+                    name = inputs.get(vr)
+                    if name is None or type(value) is not float or not isfinite(value):
+                        break
+                    v[name] = value  # what the input's setter stores (float(value) is value)
+                    i += 1
+                else:
+                    return
+            except Exception:  # noqa: BLE001 - the checked path below logs what is wrong
+                pass
+            if i:
+                vrs, values = vrs[i:], values[i:]
         self._set(kind, vrs, values)
 
     return get, put
@@ -155,11 +188,16 @@ class SlaveLogic:
         #: ((solver step, communication step, its type), solver steps): the last step checked
         self._step_checked: tuple = (None, 0)
         self._v: dict[str, Any] = {v.name: v.start for v in self.spec.variables}
+        #: value reference -> variable of :attr:`spec` (the getter reads ``_v[name]``)
+        self._registered: dict[int, Var] = {}
+        self._tables: dict[type, tuple[dict[int, str], dict[int, str]]] = {}
         for v in self.spec.variables:
             if v.start is None:
                 self._v[v.name] = 0.0
             setter = None if v.causality == "output" else self._setter(v)
-            self.register_variable(self._variable(v, self._getter(v.name), setter))
+            var = self._variable(v, self._getter(v.name), setter)
+            self.register_variable(var)
+            self._registered[var.value_reference] = v
         self._outs = [(v.name, v.out) for v in self.spec.variables if v.out is not None]
         self._inputs = [v.name for v in self.spec.variables
                         if v.causality == "input" and not v.name.startswith("f[")]
@@ -189,6 +227,24 @@ class SlaveLogic:
 
     def _getter(self, name: str):
         return lambda: self._v[name]
+
+    def _fast_tables(self, kind: type) -> tuple[dict[int, str], dict[int, str]]:
+        """(value reference -> name of each variable of class ``kind`` that reads its value
+        from ``_v``, the same for the Real inputs among them, whose setter stores a finite
+        float as it is): the short paths of :func:`accessors`, made at the first call."""
+        tables = self._tables.get(kind)
+        if tables is None:
+            names: dict[int, str] = {}
+            inputs: dict[int, str] = {}
+            for vr, var in self.vars.items():
+                v = self._registered.get(vr)
+                if v is None or not isinstance(var, kind) or var.name != v.name:
+                    continue
+                names[vr] = v.name
+                if v.causality == "input" and v.type == "Real" and var.setter is not None:
+                    inputs[vr] = v.name
+            tables = self._tables[kind] = (names, inputs)
+        return tables
 
     def _setter(self, v: Var):
         conv = {"Real": float, "Integer": int, "Boolean": bool}[v.type]
@@ -386,27 +442,30 @@ class SlaveLogic:
         # A refused step changes nothing and the next valid step proceeds: it is logged with
         # the category REFUSED, which the native shim returns as fmi2Error without putting
         # the instance in error (the shim keeps the FMI error state, fmu_src/dablib_fmi_shim.c).
-        call = self.CALLS["do_step"]
         if self._terminated:
-            return self._refuse(f"{call} after {self.CALLS['terminate']}: the simulation has "
-                                f"ended (call {self.CALLS['reset']} to start again)")
+            return self._refuse(f"{self.CALLS['do_step']} after {self.CALLS['terminate']}: "
+                                f"the simulation has ended (call {self.CALLS['reset']} to start "
+                                "again)")
         clock = self._clock()
         if clock is None:
             if self._error:
                 self._fail(self._error)
                 return False
             # refused, not an error: a later initialisation proceeds (as FMI 2.0's shim does)
-            return self._refuse(f"{call} before a successful initialisation (call "
-                                f"{self.CALLS['exit_init']} first)")
+            return self._refuse(f"{self.CALLS['do_step']} before a successful initialisation "
+                                f"(call {self.CALLS['exit_init']} first)")
         h, now = clock
-        for name, value in (("currentCommunicationPoint", current_time),
-                            ("communicationStepSize", step_size)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                return self._refuse(f"{call}: {name} = {value!r} s must be a finite number")
+        if not (isinstance(current_time, (int, float)) and math.isfinite(current_time)):
+            return self._refuse(f"{self.CALLS['do_step']}: currentCommunicationPoint = "
+                                f"{current_time!r} s must be a finite number")
         key = (h, step_size, type(step_size))
-        if key == self._step_checked[0]:  # a fixed-step master repeats the same step
-            n = self._step_checked[1]
+        checked = self._step_checked
+        if key == checked[0]:  # a fixed-step master repeats the same step (a checked one:
+            n = checked[1]  # finite, of the same type)
         else:
+            if not (isinstance(step_size, (int, float)) and math.isfinite(step_size)):
+                return self._refuse(f"{self.CALLS['do_step']}: communicationStepSize = "
+                                    f"{step_size!r} s must be a finite number")
             try:
                 n = check_step(h, step_size, "communication step size")
                 if n > MAX_STEPS:

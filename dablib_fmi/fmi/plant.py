@@ -90,7 +90,10 @@ class _ProcTran(PlantModel):
         self.y = self.tran.sample(self.k * self.h, v["x"], self._held_fault(v))
 
     def _held_fault(self, v) -> float:
-        """NFSel of the fault inputs, which are held over a step: selected once per step."""
+        """NFSel of the fault inputs, which are held over a step: selected once per step
+        (NO FAULT, the selector 0, selects 0 without reading the inputs)."""
+        if not self.tran.fault:
+            return 0.0
         return nfsel([v[name] for name in _F], self.tran.fault)
 
     def outputs(self, v):
