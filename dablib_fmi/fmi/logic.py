@@ -373,8 +373,9 @@ class SlaveLogic:
         self._engine.set_inputs(f=[v[n] for n in self._faults], **kw)
 
     def _publish(self, y: np.ndarray) -> None:
+        values, v = y.tolist(), self._v  # Python floats, as float(y[i])
         for name, i in self._outs:
-            self._v[name] = float(y[i])
+            v[name] = values[i]
 
     # ---- the simulation behind the callbacks (PlantSlave and DGenSlave override these) ----
     def _create(self) -> None:
