@@ -1,5 +1,6 @@
 """Issue 12 classes 1, 2, 3, 6 through the real entry points: the Python API, the command line
-(subprocesses: exit code 2, the message, no traceback, no file left) and the workbench files.
+(exit code 2, the message, no traceback, no file left; in process, or in processes of their
+own where a real file system or a killed scheduler is the point) and the workbench files.
 
 The value parsers themselves are covered by generated cases in tests/test_parsers.py.
 """
@@ -27,12 +28,6 @@ REPO = Path(__file__).resolve().parents[1]
 SEED_RANGE = "must be an integer in 0..2147483647"
 
 
-def cli(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
-    """The command line in a process of its own (``python -m dablib_fmi``)."""
-    return subprocess.run([sys.executable, "-m", "dablib_fmi", *args], cwd=cwd,
-                          capture_output=True, text=True, timeout=timeout)
-
-
 def cli_in_process(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     """``cli.main(args)`` in this process, in ``cwd``: its exit code (argparse's SystemExit
     included), stdout and stderr.  The same code path as the console script without the ~1 s
@@ -55,8 +50,8 @@ def cli_in_process(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 def refused(cwd: Path, args: list[str], message: str) -> str:
     """Run the CLI in ``cwd`` (in process): exit 2, ``message`` in one stderr line, no
-    traceback, no file.  (The console script's own process: test_cli.py, and the tmpfs and
-    resume cases below.)"""
+    traceback, no file.  (The console script's own process: test_cli.py; the tmpfs cases
+    below run each command in a process of its own, forked from one driver.)"""
     before = sorted(p.name for p in cwd.iterdir())
     r = cli_in_process(*args, cwd=cwd)
     assert r.returncode == 2, (r.returncode, r.stderr)
@@ -273,16 +268,33 @@ def test_cli_hidden_sizes_leave_no_manifest_and_no_key(tmp_path, t_stop, message
 # private mount namespace (unshare -m; skipped where that is not permitted).
 # ============================================================================================
 
+#: Runs each command as ``python -m dablib_fmi ARGS`` would, in a process of its own: a fork of
+#: this driver, which has imported the command line once (one Python start and one kernel
+#: load for all the commands instead of one each).  The child's fds 1 and 2 are files, its
+#: exit status is the process's (SystemExit ends the child as it ends a ``python -m`` process).
 _DRIVER = r"""
-import json, os, subprocess, sys
+import json, os, runpy, sys, tempfile
 mnt, cmds = sys.argv[1], json.loads(sys.argv[2])
+import dablib_fmi.cli, dablib_fmi.model.kernel  # noqa: E401,F401 - loaded before the forks
 out = []
 for args in cmds:
-    r = subprocess.run([sys.executable, "-m", "dablib_fmi", *args], capture_output=True,
-                       text=True, cwd=mnt if os.access(mnt, os.W_OK) else "/")
+    with tempfile.TemporaryFile() as so, tempfile.TemporaryFile() as se:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:  # the command's own process
+            os.dup2(so.fileno(), 1)
+            os.dup2(se.fileno(), 2)
+            os.chdir(mnt if os.access(mnt, os.W_OK) else "/")
+            sys.argv = [sys.argv[0], *args]
+            runpy.run_module("dablib_fmi", run_name="__main__", alter_sys=True)
+            sys.exit(0)  # not reached: dablib_fmi/__main__.py exits
+        rc = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+        se.seek(0)
+        err = se.read().decode("utf-8", "replace")
     files = sorted(os.path.relpath(os.path.join(d, f), mnt)
                    for d, _, fs in os.walk(mnt) for f in fs)
-    out.append({"rc": r.returncode, "err": r.stderr, "files": files})
+    out.append({"rc": rc, "err": err, "files": files})
 print(json.dumps(out))
 """
 
@@ -428,8 +440,8 @@ def test_cli_dgen_fault_edges(tmp_path, fault):
 
 
 def test_cli_dgen_none_is_no_fault(tmp_path):
-    r = cli("dgen", "--fault", "NONE", "--mode", "abrupt-small", "--t-stop", "2", "--out",
-            "x.csv", cwd=tmp_path)
+    r = cli_in_process("dgen", "--fault", "NONE", "--mode", "abrupt-small", "--t-stop", "2",
+                       "--out", "x.csv", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "none-abrupt-small: 3 rows, t = 0..2 s" in r.stdout
 
@@ -567,6 +579,6 @@ def test_scheduler_lost_mid_run_exits_2_and_resumes(tmp_path):
             if p.poll() is None:
                 p.kill()
                 p.wait()
-    r = cli(*args, "--jobs", "1", cwd=tmp_path)  # resumed here, without the cluster
+    r = cli_in_process(*args, "--jobs", "1", cwd=tmp_path)  # resumed here, without the cluster
     assert r.returncode == 0, r.stderr
     assert f"{6 - len(done['runs'])} run(s) generated, {len(done['runs'])} skipped" in r.stdout
