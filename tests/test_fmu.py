@@ -488,7 +488,7 @@ def _env() -> dict:
 def test_docs_shell_commands_run(doc_dir):
     blocks = _doc_blocks("sh")
     assert blocks, "docs/fmu.md has no ```sh blocks"
-    for block in blocks:
+    for block in dict.fromkeys(blocks):  # a block repeated word for word (README) runs once
         if any(key in block for key in DOC_SH_NOT_RUN):
             continue  # listed in DOC_SH_NOT_RUN with the reason
         refused = block.startswith("! ")  # a command that must fail cleanly
@@ -514,15 +514,24 @@ def test_docs_have_python_blocks():
 @pytest.mark.slow
 @pytest.mark.parametrize("block", DOC_PYTHON_BLOCKS,
                          ids=[f"block{i}" for i in range(len(DOC_PYTHON_BLOCKS))])
-def test_docs_python_examples_run(doc_dir, block):
+def test_docs_python_examples_run(doc_dir, block, monkeypatch):
     """Every ```python block of docs/fmu.md and the README runs; a block that imports a
-    third-party importer skips, naming it, only where that importer is not installed."""
-    for importer in ("libcosimpy", "ecospy"):
-        if f"from {importer}" in block or f"import {importer}" in block:
-            _require_importer(importer)
-    proc = subprocess.run([sys.executable, "-c", block], cwd=doc_dir, env=_env(),
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, f"{block}\n{proc.stdout}\n{proc.stderr}"
+    third-party importer skips, naming it, only where that importer is not installed.
+
+    A block with a third-party importer (native co-simulation libraries) runs in a Python
+    process of its own; the others run here, as a script in ``doc_dir`` would: in a fresh
+    namespace, with ``doc_dir`` the working directory (no Python start and kernel load each)."""
+    importers = [i for i in ("libcosimpy", "ecospy") if f"from {i}" in block
+                 or f"import {i}" in block]
+    for importer in importers:
+        _require_importer(importer)
+    if importers:
+        proc = subprocess.run([sys.executable, "-c", block], cwd=doc_dir, env=_env(),
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, f"{block}\n{proc.stdout}\n{proc.stderr}"
+        return
+    monkeypatch.chdir(doc_dir)
+    exec(compile(block, "<docs/fmu.md or README.md block>", "exec"), {"__name__": "__main__"})
 
 
 @pytest.mark.slow
