@@ -36,6 +36,7 @@ Use: ``py = windows_python()`` (skips the calling test, naming what is missing);
 
 from __future__ import annotations
 
+import atexit
 import fcntl
 import hashlib
 import io
@@ -88,12 +89,36 @@ def wine_env(**extra: str) -> dict[str, str]:
 
 #: Seconds the wineserver of :func:`server` stays up after the last Windows process exits.
 LINGER = 30
+#: The holder (:func:`server`): makes the desktop, says so, then waits for the end of its stdin.
+_HOLD = ("import ctypes, sys\nctypes.windll.user32.GetDesktopWindow()\n"
+         "sys.stdout.write('up\\n')\nsys.stdout.flush()\nsys.stdin.read()\n")
+_holder: subprocess.Popen | None = None
+
+
+def _release_holder() -> None:
+    """End the holder (atexit): the end of its stdin; the server then lingers :data:`LINGER` s."""
+    if _holder is not None and _holder.poll() is None:
+        _holder.stdin.close()
+        try:
+            _holder.wait(timeout=10)
+        except subprocess.TimeoutExpired:  # it ends once Wine gets to it; nothing waits on it
+            pass
+
+
+atexit.register(_release_holder)
 
 
 def server() -> None:
     """A wineserver for :data:`PREFIX`, kept :data:`LINGER` s after its last process, with
-    Wine's services started by a process that has no pipe of ours (module doc, start-up).
-    Cheap where one is running (``wineserver -p`` then exits 2 at once)."""
+    Wine's services started by a process that has no pipe of ours (module doc, start-up), and
+    one Windows process of this test process, the holder, kept until it exits (its stdin ends),
+    which holds the desktop: without it each process that loads user32 (numba, pythoncom)
+    starts explorer.exe for a new desktop (about 0.2 s) and the caller reading its pipes then
+    waits for that explorer to end (about 1-1.5 s, every process).  Cheap where the holder is
+    up (nothing runs)."""
+    global _holder
+    if _holder is not None and _holder.poll() is None:
+        return
     exe = shutil.which("wineserver") or next(
         (p for p in ("/usr/lib/wine/wineserver64", "/usr/lib/wine/wineserver")
          if Path(p).exists()), None)
@@ -103,6 +128,10 @@ def server() -> None:
              "stderr": subprocess.DEVNULL, "env": wine_env()}
     if subprocess.run([exe, f"-p{LINGER}"], timeout=60, **quiet).returncode == 0:
         subprocess.run(["wine", PYTHON, "-c", "pass"], timeout=300, **quiet)
+    _holder = subprocess.Popen(["wine", PYTHON, "-c", _HOLD], stdin=subprocess.PIPE,
+                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                               env=wine_env())
+    _holder.stdout.readline()  # "up": the desktop is there (or "" if the holder died: no harm)
 
 
 def missing() -> str | None:
