@@ -437,11 +437,19 @@ np.save(sys.argv[1], _run_libcosim_here(sys.argv[2], float(sys.argv[3]), float(s
 
 
 def _run_libcosim_here(ssp: str, t_stop: float, step: float, noise: bool) -> np.ndarray:
+    """libcosim in this process; the :data:`SIGNALS` recorded by a time-series observer.
+
+    The observer watches those 11 variables only: a last-value observer would make libcosim
+    read every variable of every FMU after each step, and reading it from Python per step costs
+    a ctypes call per signal (together about a third of the run).  The samples are the values
+    after steps 1..n, at t = k*step [s]; their step numbers and times are checked."""
+    from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
 
     n = _times(t_stop, step)
-    ex = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=round(step * 1e9))
+    step_ns = round(step * 1e9)
+    ex = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=step_ns)
     index = {s.name.decode() if isinstance(s.name, bytes) else s.name: s.index
              for s in ex.slave_infos()}
     vrs: dict[str, dict[str, int]] = {}
@@ -452,14 +460,22 @@ def _run_libcosim_here(ssp: str, t_stop: float, step: float, noise: bool) -> np.
         for name, (model, _) in COMPONENTS.items():
             if model == "ProcTran":
                 ex.integer_initial_value(index[name], vrs[name]["EN"], 0)
-    obs = CosimObserver.create_last_value()
+    obs = CosimObserver.create_time_series(buffer_size=n + 1)
     ex.add_observer(observer=obs)
-    cols: dict[str, list[float]] = {k: [] for k in SIGNALS}
-    for _ in range(n):
-        ex.step()
-        for k, (c, v) in SIGNALS.items():
-            cols[k].append(obs.last_real_values(index[c], [vrs[c][v]])[0])
-    return _table(np.arange(1, n + 1) * step, {k: np.array(v) for k, v in cols.items()})
+    for c, v in SIGNALS.values():
+        if not obs.start_time_series(index[c], vrs[c][v], CosimVariableType.REAL):
+            raise RuntimeError(f"libcosim: cannot observe {c}.{v}")
+    if not ex.step(n):
+        raise RuntimeError(f"libcosim: the run of {ssp} stopped before t = {t_stop} s")
+    cols: dict[str, np.ndarray] = {}
+    for k, (c, v) in SIGNALS.items():
+        times, steps, values = obs.time_series_real_samples(index[c], vrs[c][v], from_step=1,
+                                                             sample_count=n)
+        if list(steps) != list(range(1, n + 1)) or any(
+                tp != k1 * step_ns for k1, tp in enumerate(times, start=1)):
+            raise RuntimeError(f"libcosim: {c}.{v} sampled at other steps than 1..{n}")
+        cols[k] = np.array(values, dtype=np.float64)
+    return _table(np.arange(1, n + 1) * step, cols)
 
 
 def run_libcosim(ssp: str | os.PathLike, t_stop: float = 150.0, step: float = COMM_STEP, *,
