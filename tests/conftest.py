@@ -391,9 +391,14 @@ def _run(cmd: list[str], timeout: float, cwd: Path) -> str | None:
     return f"{what} ...: exit {proc.returncode}\n{proc.stdout}{proc.stderr}"
 
 
-def make_venv(path: Path, *requirements: str, pip: bool = False) -> Path:
+def make_venv(path: Path, *requirements: str, pip: bool = False, pyc: bool = False) -> Path:
     """A new venv at ``path`` of this Python, holding only ``requirements`` (from the registry
     or the installer's cache) and, if ``pip``, pip; returns its python.
+
+    ``pyc``: write the packages' bytecode at install (uv ``--compile-bytecode``; pip always
+    does), for a venv that many processes start from: where ``PYTHONDONTWRITEBYTECODE`` is
+    set, each process would compile numpy, numba and fmpy again (about 1.6 s of CPU each,
+    against about 7 s once).
 
     With uv (the ``test`` extra, :func:`uv_binary`): ``uv venv`` and ``uv pip install``, which
     link the packages from uv's cache instead of unpacking every wheel again (the colleague's
@@ -408,8 +413,8 @@ def make_venv(path: Path, *requirements: str, pip: bool = False) -> Path:
         why = _run([uv, "venv", "-q", "--no-project", "--python", sys.executable,
                     *(["--seed"] if pip else []), str(path)], 300, path.parent)
         if why is None and requirements:
-            why = _run([uv, "pip", "install", "-q", "--python", str(py), *requirements],
-                       1200, path)
+            why = _run([uv, "pip", "install", "-q", *(["--compile-bytecode"] if pyc else []),
+                        "--python", str(py), *requirements], 1200, path)
         if why is None:
             return py
         warnings.warn(f"uv could not make the venv {path}, using pip: {why}", stacklevel=2)
@@ -430,7 +435,7 @@ def colleague_python(tmp_path_factory) -> Path:
     run it)."""
     require("fmpy")
     folder = shared_folder(tmp_path_factory, "colleague", lambda out: make_venv(
-        out / "venv", *installed_versions("numpy", "numba", "fmpy")))
+        out / "venv", *installed_versions("numpy", "numba", "fmpy"), pyc=True))
     return folder / "venv" / "bin" / "python"
 
 
