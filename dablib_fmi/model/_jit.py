@@ -19,6 +19,11 @@ Two fallbacks keep a working install working (issue 21 item 4, issue 18 item 6):
   the unwritable one holds (a warm read-only cache stays warm), with one RuntimeWarning
   naming the folder and ``NUMBA_CACHE_DIR`` (:func:`cache_warning`).  Without any writable
   folder the kernels compile uncached.
+
+Processes that need the same kernel at the same time on a cold cache (workbench ``--jobs``,
+Dask workers, FMUs in several processes) compile it once: each kernel and signature compiles
+under a file lock in the cache folder, and a process that waited loads the machine code the
+other saved (:func:`_serialise_compiles`; POSIX only).
 """
 
 from __future__ import annotations
@@ -209,6 +214,52 @@ def slp_vectorized(call):
         return call()
     finally:
         config.SLP_VECTORIZE = before
+
+
+try:
+    import fcntl
+except ImportError:  # Windows: kernels compile without the cross-process lock
+    fcntl = None
+
+#: Seconds a process waits for another's compile of the same kernel (then compiles itself).
+COMPILE_LOCK_WAIT_S = 600.0
+
+
+class _file_lock:
+    """An exclusive ``flock`` on ``path`` (created if missing) for a ``with`` block, waiting at
+    most :data:`COMPILE_LOCK_WAIT_S`; without a lock (a file that cannot be opened, a wait
+    that times out) the block runs anyway.  The kernel releases it if the holder dies."""
+
+    def __init__(self, path: str):
+        self.path = path
+        self.fd = -1
+
+    def __enter__(self):
+        import time
+
+        try:
+            self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError:
+            return self
+        deadline = time.monotonic() + COMPILE_LOCK_WAIT_S
+        while True:
+            try:
+                fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                return self
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    break
+                time.sleep(0.05)
+            except OSError:  # a file system without locks
+                break
+        os.close(self.fd)
+        self.fd = -1
+        return self
+
+    def __exit__(self, *exc):
+        if self.fd >= 0:
+            os.close(self.fd)  # releases the lock
+            self.fd = -1
 
 
 def _private_api() -> str | None:
@@ -408,9 +459,13 @@ if JIT and FALLBACK is None:
             """The ``numba.njit`` dispatcher for calls from Python (created on first use)."""
             if self._dispatcher is None:
                 options = self._options
-                if options.get("cache") and not _cacheable():
+                cached = bool(options.get("cache")) and _cacheable()
+                if options.get("cache") and not cached:
                     options = dict(options, cache=False)  # no writable folder at all
-                self._dispatcher = numba.njit(**options)(self.py_func)
+                d = numba.njit(**options)(self.py_func)
+                if cached:
+                    _serialise_compiles(d, self.__module__ + "." + self.__qualname__)
+                self._dispatcher = d
             return self._dispatcher
 
         def __call__(self, *args, **kwargs):
@@ -433,6 +488,34 @@ if JIT and FALLBACK is None:
 
         def __repr__(self):
             return f"<dablib_fmi kernel {self.__module__}.{self.__qualname__}>"
+
+    def _serialise_compiles(d, name: str) -> None:
+        """Make the numba dispatcher ``d`` (of the kernel ``name``) compile each signature under
+        an exclusive file lock in the cache folder, one per kernel and signature
+        (``.<name>-<hash>.lock``): processes that need the same machine code at the same time
+        (workbench ``--jobs``, Dask workers, FMUs in several processes, on a cold cache) compile
+        it once; the others wait for it and load it from the cache (numba looks there first,
+        under the lock).  A process waits at most :data:`COMPILE_LOCK_WAIT_S`, then compiles
+        anyway.  Not where ``fcntl`` is missing (Windows), nor for a compile nested in
+        another (numba's compiler lock already held: never wait on a file while holding it)."""
+        from numba.core import compiler_lock
+
+        held = getattr(compiler_lock.global_compiler_lock, "is_locked", None)
+        if fcntl is None or held is None:
+            return
+        compile_sig = d.compile
+        folder = cache_folder()
+
+        def compile(sig):
+            if sig in d.overloads or held():
+                return compile_sig(sig)
+            import hashlib
+
+            key = hashlib.sha256(str(sig).encode()).hexdigest()[:16]
+            with _file_lock(os.path.join(folder, f".{name}-{key}.lock")):
+                return compile_sig(sig)
+
+        d.compile = compile
 
     def njit(*args, specialise: bool = False, **kwargs):
         """``numba.njit`` with ``cache=True`` and strict IEEE semantics, as a :class:`Kernel`.
