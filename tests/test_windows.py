@@ -19,6 +19,7 @@ import os
 import shutil
 import subprocess
 import time
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -371,12 +372,22 @@ def win_hosts(tmp_path_factory) -> dict[int, Path]:
 
 
 def _native(host: Path, folder: Path, n: int, vr_out: int, **env: str):
+    """The C host under Wine.  Once in a full CI run (1 of its 4 cases, 1548 tests on 2 busy
+    cores; 44 of 44 passed alone and beside a busy core) wine exited 1 with no output at all
+    (the host writes unbuffered since): such a silent start is run once more, with a warning
+    in the test summary; a run that printed anything counts as it is."""
     var = "FMI2_HOST_LOGGING" if host.stem.startswith("fmi2") else "FMI3_HOST_LOGGING"
-    wine.server()
-    return subprocess.run(["wine", str(host), wine.winpath(folder), "ACT", str(n), str(vr_out)],
-                          stdin=subprocess.DEVNULL, capture_output=True, text=True,
-                          encoding="utf-8", errors="replace", timeout=900,
-                          env=wine.wine_env(**{var: "1"}, **env))
+    for attempt in (1, 2):
+        wine.server()
+        proc = subprocess.run(["wine", str(host), wine.winpath(folder), "ACT", str(n),
+                               str(vr_out)], stdin=subprocess.DEVNULL, capture_output=True,
+                              text=True, encoding="utf-8", errors="replace", timeout=900,
+                              env=wine.wine_env(**{var: "1"}, **env))
+        if proc.returncode == 0 or proc.stdout or proc.stderr or attempt == 2:
+            return proc
+        warnings.warn(f"wine {host.name} exited {proc.returncode} with no output; run again",
+                      stacklevel=2)
+    return proc
 
 
 def _values(out: str) -> list[float]:

@@ -58,6 +58,7 @@ static void read_token(const char *dir, char *out, size_t n)
 
 int main(int argc, char **argv)
 {
+    setvbuf(stdout, NULL, _IONBF, 0); /* a host that dies still shows how far it got */
     if (argc < 5) { fprintf(stderr, "usage: %s DIR ID N VR_OUT [VR_INT32 VALUE]\n", argv[0]); return 2; }
     argv = host_argv(argc, argv);
     char path[8300], abs[8192], resources[8300], token[256];
