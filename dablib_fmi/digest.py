@@ -92,7 +92,7 @@ def _relative_imports(source: bytes, rel: str) -> tuple[tuple[int, str, tuple[st
     about 1/50 of the time of ``ast.walk`` over the parsed module, which every process that
     imports the model pays once (the numba cache key).  The same imports as that walk,
     except that text inside a string which reads as a relative import statement on a line of
-    its own counts too (more sources, never fewer); tests/test_layout.py checks that both
+    its own counts too (more sources, never fewer); tests/test_import_scan.py checks that both
     agree on every source of the package and of the FMU, and on generated layouts."""
     found: list[tuple[int, str, tuple[str, ...]]] = []
     for m in _FROM_DOT.finditer(source):

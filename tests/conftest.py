@@ -459,6 +459,14 @@ COLD_START_FMUS = ("ACT", "ExtAct", "ProcAct", "DGen")
 COLD_START_STEPS = 2
 
 
+def value_reference(folder: Path, name: str) -> int:
+    """The value reference of the variable ``name`` in the modelDescription.xml of the
+    unpacked FMU ``folder`` (0 if it has none), read as text (no importer needed)."""
+    text = (folder / "modelDescription.xml").read_text(encoding="utf-8")
+    m = re.search(rf'name="{re.escape(name)}" valueReference="(\d+)"', text)
+    return int(m.group(1)) if m else 0
+
+
 class ColdStart:
     """What :func:`cold_start` did and saw.  Tests only read it.
 
@@ -503,12 +511,10 @@ def cold_start(tmp_path_factory, fmus, colleague_python) -> ColdStart:
             folder = out / f"{name} unpacked ä %"
             with zipfile.ZipFile(fmus[name]) as zf:
                 zf.extractall(folder)
-            text = (folder / "modelDescription.xml").read_text(encoding="utf-8")
-            vr = re.search(r'name="F" valueReference="(\d+)"', text)
             t0 = time.perf_counter()
             proc = subprocess.run(["env", "-i", *[f"{k}={v}" for k, v in env.items()],
                                    str(host), str(folder), name, str(COLD_START_STEPS),
-                                   vr.group(1) if vr else "0"],
+                                   str(value_reference(folder, "F"))],
                                   capture_output=True, text=True, timeout=900)
             runs[name] = {"returncode": proc.returncode, "stdout": proc.stdout,
                           "stderr": proc.stderr, "wall": time.perf_counter() - t0}

@@ -37,7 +37,7 @@ import pytest
 
 fmpy = pytest.importorskip("fmpy")
 
-from conftest import COLD_START_STEPS, native_host  # noqa: E402
+from conftest import COLD_START_STEPS, native_host, value_reference  # noqa: E402
 from test_fmu_native import _libpython  # noqa: E402
 from test_fmu_portable import _core_act_default_F  # noqa: E402
 
@@ -73,16 +73,9 @@ def unpacked(fmu_files, tmp_path_factory) -> dict[str, dict[str, Path]]:
     return out
 
 
-def _vr(folder: Path, name: str) -> int:
-    """The value reference of the variable ``name`` (0 if the FMU has none)."""
-    text = (folder / "modelDescription.xml").read_text(encoding="utf-8")
-    m = re.search(rf'name="{re.escape(name)}" valueReference="(\d+)"', text)
-    return int(m.group(1)) if m else 0
-
-
 def _host(hosts, v: str, folder: Path, model: str, n: int, env: dict,
           timeout: float = 600) -> subprocess.CompletedProcess:
-    vr = _vr(folder, "F")
+    vr = value_reference(folder, "F")
     env = {LOGGING[v]: "1", **env}
     return subprocess.run(["env", "-i", *[f"{k}={val}" for k, val in env.items()],
                            str(hosts[v]), str(folder), model, str(n), str(vr)],

@@ -377,16 +377,19 @@ def _native(host: Path, folder: Path, n: int, vr_out: int, **env: str):
     (the host writes unbuffered since): such a silent start is run once more, with a warning
     in the test summary; a run that printed anything counts as it is."""
     var = "FMI2_HOST_LOGGING" if host.stem.startswith("fmi2") else "FMI3_HOST_LOGGING"
-    for attempt in (1, 2):
+
+    def run() -> subprocess.CompletedProcess:
         wine.server()
-        proc = subprocess.run(["wine", str(host), wine.winpath(folder), "ACT", str(n),
+        return subprocess.run(["wine", str(host), wine.winpath(folder), "ACT", str(n),
                                str(vr_out)], stdin=subprocess.DEVNULL, capture_output=True,
                               text=True, encoding="utf-8", errors="replace", timeout=900,
                               env=wine.wine_env(**{var: "1"}, **env))
-        if proc.returncode == 0 or proc.stdout or proc.stderr or attempt == 2:
-            return proc
+
+    proc = run()
+    if proc.returncode != 0 and not proc.stdout and not proc.stderr:
         warnings.warn(f"wine {host.name} exited {proc.returncode} with no output; run again",
                       stacklevel=2)
+        proc = run()
     return proc
 
 
