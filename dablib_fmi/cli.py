@@ -19,7 +19,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .lifecycle import INTERRUPTED, exit_interrupted
+from .lifecycle import INTERRUPTED, exit_interrupted, install_sigint, interrupted
 
 __all__ = ["main"]
 
@@ -185,13 +185,20 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dablib-fmi`` console script; returns the exit code."""
     command = "?"
     try:  # Ctrl-C at any moment, also while the modules are still being imported: exit 130
-        from . import lifecycle
+        try:
+            from . import lifecycle
 
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        command = args.command
-        lifecycle.install_sigterm()
-        return args.func(args)
+            if argv is None:  # the process's command line: a Ctrl-C is remembered
+                install_sigint()
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            command = args.command
+            lifecycle.install_sigterm()
+            return args.func(args)
+        except BaseException as exc:  # a Ctrl-C that a library turned into another error
+            if interrupted() and not isinstance(exc, KeyboardInterrupt):
+                raise KeyboardInterrupt from exc
+            raise
     except ValueError as exc:  # one line, whatever the message (a library's may hold several)
         print(f"dablib-fmi {command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2

@@ -35,7 +35,7 @@ __all__ = ["Terminated", "LockedError", "install_sigterm", "terminating", "init_
            "register_temp", "unregister_temp", "fmu_tmp_prefix", "sweep_stale_fmu_dirs",
            "part_prefix", "sweep_stale_parts", "pid_alive", "dir_lock", "check_unlocked",
            "file_lock", "check_file_unlocked",
-           "LOCK_NAME", "EXIT_TERMINATED"]
+           "LOCK_NAME", "EXIT_TERMINATED", "install_sigint", "interrupted"]
 
 EXIT_TERMINATED = 128 + signal.SIGTERM  # 143
 LOCK_NAME = ".lock"
@@ -66,6 +66,31 @@ def _raise_terminated(signum, frame) -> None:
         return  # a second SIGTERM must not interrupt the clean-up of the first
     _terminating.set()
     raise Terminated()
+
+
+_interrupted = threading.Event()
+
+
+def interrupted() -> bool:
+    """True once SIGINT was received after :func:`install_sigint`: an extension module may
+    have turned the KeyboardInterrupt into another exception (numpy's C code, interrupted
+    while it imports ``datetime``, raises ImportError)."""
+    return _interrupted.is_set()
+
+
+def _raise_interrupt(signum, frame) -> None:
+    _interrupted.set()
+    raise KeyboardInterrupt
+
+
+def install_sigint() -> None:
+    """SIGINT -> KeyboardInterrupt as Python's own handler, and remembered (:func:`interrupted`,
+    cleared here).  Only in the main thread and over Python's default handler (a host that
+    set its own, or ignores SIGINT, keeps it)."""
+    _interrupted.clear()
+    if threading.current_thread() is threading.main_thread() and signal.getsignal(
+            signal.SIGINT) in (signal.default_int_handler, _raise_interrupt):
+        signal.signal(signal.SIGINT, _raise_interrupt)
 
 
 def install_sigterm() -> None:

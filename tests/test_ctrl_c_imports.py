@@ -63,3 +63,36 @@ def test_ctrl_c_at_each_import_exits_130_with_one_line(index):
     assert proc.returncode == 130, (chosen, proc.returncode, proc.stderr)
     assert proc.stderr.strip() == INTERRUPTED, (chosen, proc.stderr)
     assert proc.stdout == ""
+
+
+#: A real SIGINT at the first import of ``datetime``, which numpy's C code makes while numpy is
+#: being imported (argv[2] records whether numpy was): numpy turns the KeyboardInterrupt into
+#: an ImportError ("PyCapsule_Import could not import module datetime").
+_SIGNAL_IN_NUMPY = """
+import os, runpy, signal, sys
+record = sys.argv.pop(1)
+class Trip:
+    tripped = False
+    def find_spec(self, name, path=None, spec_target=None):
+        if name == "datetime" and not Trip.tripped:
+            Trip.tripped = True
+            with open(record, "w") as fh:
+                fh.write(str("numpy" in sys.modules))
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+sys.meta_path.insert(0, Trip())
+sys.argv[0] = "dablib-fmi"
+runpy.run_module("dablib_fmi", run_name="__main__", alter_sys=True)
+"""
+
+
+def test_ctrl_c_that_numpy_turns_into_an_import_error_exits_130(tmp_path):
+    """Seen in CI: a Ctrl-C 0.05 s after start landed in numpy's import and ended the command
+    with numpy's ImportError traceback and exit 1.  Any error after a SIGINT is the interrupt."""
+    record = tmp_path / "numpy-was-importing"
+    proc = subprocess.run([sys.executable, "-c", _SIGNAL_IN_NUMPY, str(record), "dgen",
+                           "--help"], capture_output=True, text=True, timeout=120)
+    assert record.read_text() == "True"  # the signal landed inside numpy's import
+    assert proc.returncode == 130, (proc.returncode, proc.stderr)
+    assert proc.stderr.strip() == INTERRUPTED, proc.stderr
+    assert proc.stdout == ""
