@@ -11,6 +11,9 @@
   ``~/.cache``.
 * Markers (declared in pyproject.toml, ``--strict-markers``): ``fmu`` is added here to every
   test that uses ``fmu_dist``; ``workbench`` and ``slow`` are set in the test files.
+* A test run started with SIGINT ignored (a shell's background job, ``nohup``) still starts its
+  processes with SIGINT as a terminal gives it (:func:`pytest_configure`): the Ctrl-C tests
+  send them real SIGINTs.
 * :func:`native_host`: the C test host tests/data/fmi2_host.c, compiled (skip without ``cc``).
 * Spec helpers: :func:`spec` (a number as the spec prints it), :data:`STROKE`, the Example V
   grid :data:`EXV_K`, :data:`EXV_T`, :data:`EXV_FS` and :func:`pulse` (PI-spec §6.1).
@@ -26,6 +29,7 @@ import importlib.util
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -138,6 +142,16 @@ def require_tool(name: str, what: str = "") -> str:
 def require_cc() -> str:
     """The C compiler of the FMU build and the test hosts (``$CC``, default ``cc``), or skip."""
     return require_tool(os.environ.get("CC", "cc"), "no C compiler")
+
+
+def pytest_configure(config) -> None:
+    """A run started as a shell's background job (or under ``nohup``) inherits SIGINT ignored,
+    and every process a test starts would inherit that too: Python then installs no
+    KeyboardInterrupt handler and the Ctrl-C tests' SIGINTs are lost (they saw exit 0).  With a
+    handler here, exec resets SIGINT to its default in those processes, as a terminal's
+    foreground job has it (tests/test_cli.py runs the suite's check with SIGINT ignored)."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def pytest_runtest_setup(item) -> None:

@@ -78,10 +78,34 @@ _MAIN = ("import sys\nfrom dablib_fmi.cli import build_parser, main\nbuild_parse
          "print('READY', flush=True)\nsys.exit(main(sys.argv[1:]))")
 
 
-def _sigint_default() -> None:
-    """In the child before exec: SIGINT as a terminal gives it.  A shell's background job
-    inherits SIGINT ignored, and Python then installs no KeyboardInterrupt handler."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+_PROBE_SIGINT = ("import signal\n"
+                 "print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)")
+
+
+def test_a_process_a_test_starts_gets_sigint_as_from_a_terminal():
+    """The Ctrl-C tests' processes install Python's KeyboardInterrupt handler (conftest
+    ``pytest_configure``), whatever the disposition the test run itself was started with."""
+    out = subprocess.run([sys.executable, "-c", _PROBE_SIGINT], capture_output=True, text=True,
+                         check=True, timeout=60).stdout
+    assert out.strip() == "True"
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def test_a_run_started_as_a_background_job_still_sends_real_sigints(tmp_path):
+    """The test above in a pytest started with SIGINT ignored, as a shell's background job is
+    (``cmd &``; seen: the Ctrl-C tests got exit 0, their SIGINTs ignored)."""
+    probe = subprocess.run([sys.executable, "-c", _PROBE_SIGINT], capture_output=True,
+                           text=True, check=True, timeout=60, preexec_fn=_ignore_sigint)
+    assert probe.stdout.strip() == "False"  # the case: a child of such a run ignores SIGINT
+    name = "test_a_process_a_test_starts_gets_sigint_as_from_a_terminal"
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           "-p", "no:xdist", f"{__file__}::{name}"],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path,
+                          preexec_fn=_ignore_sigint)
+    assert proc.returncode == 0 and "1 passed" in proc.stdout, proc.stdout + proc.stderr
 
 
 def test_exit_1_when_a_step_fails_real_process(tmp_path):
@@ -104,8 +128,7 @@ def test_exit_130_on_sigint_real_process(tmp_path):
     out = tmp_path / "f2.csv"
     p = subprocess.Popen([sys.executable, "-c", _MAIN, "dgen", "--fault", "f2", "--mode",
                           "incipient", "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         preexec_fn=_sigint_default)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert p.stdout.readline().strip() == "READY"
         time.sleep(1.0)  # inside the run (which takes > 20 s)
