@@ -104,7 +104,46 @@ static int version_of(const char *v, char *out, size_t n, int *minor)
     return 1;
 }
 
-/* The libpython `lib` (found `how`) is a CPython >= 3.10: else libpy.error says so */
+#if !defined(_WIN32)
+/* PEP 540 for the embedded interpreter.  A python3 started in the C or POSIX locale (env -i,
+ * a service, a minimal container) turns on its UTF-8 mode; the interpreter that pythonfmu's
+ * Py_Initialize() starts does not (CPython's compat configuration), so it decodes every
+ * non-ASCII path (HOME, the kernel cache, a venv) to surrogates, on which numba's compile
+ * failed (UnicodeEncodeError) and pythonfmu's log crashed the host (a NULL from its UTF-8
+ * encode).  Pre-initialised here with CPython's own rule instead (utf8_mode -1: on in the C or
+ * POSIX locale; PYTHONUTF8 obeyed), without coercing the host's locale (PEP 538 off).  Not for
+ * a Python already running, nor where the library's defaults do not read as PyPreConfig of
+ * 3.8 ... 3.13 (the buffer is larger than the struct: a longer one is never overrun). */
+static void preinit_utf8_mode(lib_t lib)
+{
+    /* PyPreConfig (POSIX): _config_init, parse_argv, isolated, use_environment,
+     * configure_locale, coerce_c_locale, coerce_c_locale_warn, utf8_mode, dev_mode, allocator */
+    enum { CONFIG_INIT, PARSE_ARGV, ISOLATED, USE_ENV, CONF_LOCALE, COERCE, COERCE_WARN, UTF8,
+           DEV_MODE, ALLOCATOR };
+    static const int python_defaults[] = {2, 1, 0, 1, 1, -1, -1, -1, -1, 0};
+    struct status { int type; const char *func; const char *err_msg; int exitcode; };
+    int (*is_init)(void);
+    void (*init)(int *);
+    struct status (*pre)(const int *);
+    *(void **)(&is_init) = plat_sym(lib, "Py_IsInitialized");
+    *(void **)(&init) = plat_sym(lib, "PyPreConfig_InitPythonConfig");
+    *(void **)(&pre) = plat_sym(lib, "Py_PreInitialize");
+    if (!is_init || !init || !pre || is_init()) return;
+    int c[64];
+    memset(c, 0, sizeof c);
+    init(c);
+    if (memcmp(c, python_defaults, sizeof python_defaults) != 0) return;
+    c[PARSE_ARGV] = 0;
+    c[COERCE] = 0;
+    c[COERCE_WARN] = 0;
+    pre(c);
+}
+#else
+static void preinit_utf8_mode(lib_t lib) { (void)lib; } /* Windows: UTF-8 paths (PEP 529) */
+#endif
+
+/* The libpython `lib` (found `how`) is a CPython >= 3.10: else libpy.error says so.  A CPython
+ * that is not running yet is pre-initialised (preinit_utf8_mode). */
 static int check_libpython(lib_t lib, const char *how)
 {
     const char *(*get)(void);
@@ -126,6 +165,7 @@ static int check_libpython(lib_t lib, const char *how)
                  PLAT_LIBNAME, PY_MIN_MINOR, PLAT_PYTHON);
         return 0;
     }
+    preinit_utf8_mode(lib);
     return 1;
 }
 

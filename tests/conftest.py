@@ -499,6 +499,13 @@ class ColdStart:
         return self.home / ".cache" / "dablib-fmi" / "numba"
 
 
+#: The cold start's HOME: non-ASCII, as a colleague's may be.  Under ``env -i`` (the C locale)
+#: an interpreter that Py_Initialize starts decoded it to surrogates, and numba's compile of the
+#: FMU's model copy there failed (UnicodeEncodeError) until the shim pre-initialised it in UTF-8
+#: mode (fmu_src/dablib_fmi_shim_common.h ``preinit_utf8_mode``).
+COLD_HOME = "home ä"
+
+
 @pytest.fixture(scope="session")
 def cold_start(tmp_path_factory, fmus, colleague_python) -> ColdStart:
     """A real cold start, once per test run (:func:`shared_folder`), for several tests to
@@ -516,7 +523,7 @@ def cold_start(tmp_path_factory, fmus, colleague_python) -> ColdStart:
 
     def make(out: Path) -> None:
         host = native_host(out)
-        home = out / "home"
+        home = out / COLD_HOME
         home.mkdir()
         env = {"PATH": f"{colleague_python.parent}:/usr/bin:/bin", "HOME": str(home),
                "HOST_STRICT": "1", "FMI2_HOST_LOGGING": "1", "NUMBA_DEBUG_CACHE": "1"}
@@ -537,6 +544,6 @@ def cold_start(tmp_path_factory, fmus, colleague_python) -> ColdStart:
 
     out = shared_folder(tmp_path_factory, "cold-start", make)
     saved = json.loads((out / "cold_start.json").read_text(encoding="utf-8"))
-    return ColdStart(home=out / "home", python=Path(saved["python"]), env=saved["env"],
+    return ColdStart(home=out / COLD_HOME, python=Path(saved["python"]), env=saved["env"],
                      fmus={n: out / f"{n} unpacked ä %" for n in COLD_START_FMUS},
                      runs=saved["runs"])

@@ -318,7 +318,7 @@ def test_parent_watch_thread_alone_ends_the_worker_and_removes_its_folder(tmp_pa
          "c.wait()"], env={**os.environ, "TMPDIR": str(tmp_path)},
         stdout=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        pid_s, folder = middle.stdout.readline().split()
+        pid_s, folder = middle.stdout.readline().rstrip("\n").split(" ", 1)  # TMPDIR: spaces
         pid = int(pid_s)
         assert Path(folder).is_dir() and lifecycle.pid_alive(pid)
         os.kill(middle.pid, signal.SIGKILL)

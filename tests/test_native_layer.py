@@ -37,7 +37,7 @@ import pytest
 
 fmpy = pytest.importorskip("fmpy")
 
-from conftest import COLD_START_STEPS, native_host, value_reference  # noqa: E402
+from conftest import COLD_HOME, COLD_START_STEPS, native_host, value_reference  # noqa: E402
 from test_fmu_native import _libpython  # noqa: E402
 from test_fmu_portable import _core_act_default_F  # noqa: E402
 
@@ -109,7 +109,9 @@ def test_strict_host_runs_every_fmu_from_a_cold_cache(hosts, unpacked, fmu_files
         assert tuple(cold.runs) == NAMES
         procs = [(name, cold.runs[name]) for name in NAMES]
     else:
-        env = {"PATH": f"{VENV_BIN}:/usr/bin:/bin", "HOME": str(tmp_path), "HOST_STRICT": "1"}
+        home = tmp_path / COLD_HOME  # non-ASCII, as the FMI 2.0 cold start's
+        home.mkdir()
+        env = {"PATH": f"{VENV_BIN}:/usr/bin:/bin", "HOME": str(home), "HOST_STRICT": "1"}
         procs = []
         for name in NAMES:
             proc = _host(hosts, v, unpacked[v][name], name, COLD_START_STEPS, env)
@@ -158,7 +160,7 @@ def venv_without_numba(tmp_path_factory) -> Path:
     """A venv whose site-packages has this venv's numpy and no numba (bin/python3)."""
     import numpy
 
-    root = tmp_path_factory.mktemp("nonumba") / "venv"
+    root = tmp_path_factory.mktemp("nonumba") / "venv ä"  # its path in the FMU's messages
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(root)], check=True)
     site = next((root / "lib").glob("python3*/site-packages"))
     (site / "numpy").symlink_to(Path(numpy.__file__).parent)

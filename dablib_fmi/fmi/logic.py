@@ -52,7 +52,7 @@ from ..version import __version__
 from .variables import BUILD_INFO, FMUS, Var
 
 __all__ = ["SlaveLogic", "DGenLogic", "INTERPRETED_SLOWDOWN", "MAX_STEPS", "REFUSED",
-           "STATE_FORMAT", "FMI2_CALLS", "FMI3_CALLS", "accessors", "guarded"]
+           "STATE_FORMAT", "FMI2_CALLS", "FMI3_CALLS", "accessors", "guarded", "printable"]
 
 #: Log category of a refused call (state unchanged); the native shim reports it as
 #: fmi2Error with the category logStatusError and keeps the instance usable.
@@ -90,6 +90,20 @@ def _range_text(v: Var) -> str:
     lo = "-inf" if v.min is None else f"{v.min!r}"
     hi = "inf" if v.max is None else f"{v.max!r}"
     return f"{lo}..{hi}"
+
+
+def printable(text: str) -> str:
+    """``text`` as valid UTF-8 text: surrogate-escaped bytes (``os.fsdecode`` of a name) read as
+    UTF-8, with U+FFFD for what is not UTF-8 and for any other lone surrogate; text that is
+    valid already is returned as it is."""
+    try:
+        text.encode("utf-8")
+        return text
+    except UnicodeEncodeError:
+        raw = b"".join(bytes([ord(c) - 0xDC00]) if "\udc80" <= c <= "\udcff"  # an escaped byte
+                       else "\ufffd".encode() if "\ud800" <= c <= "\udfff"  # another surrogate
+                       else c.encode() for c in text)
+        return raw.decode("utf-8", "replace")
 
 
 def guarded(default):
@@ -337,6 +351,14 @@ class SlaveLogic:
             return ""
         m = re.search(rf'\s{attribute}="([^"]*)"', head)
         return m.group(1) if m else ""
+
+    def log(self, msg: str, *args: Any, **kwargs: Any) -> None:
+        """The FMI library's log, with ``msg`` made encodable as UTF-8: a path decoded with
+        surrogates (a byte that is not UTF-8 in a folder name; any non-ASCII byte where the
+        interpreter's file system encoding is ASCII) made pythonfmu's strict encode return
+        NULL, which crashed the host (FMI 2.0) or failed the call (FMI 3.0).  Such bytes are
+        shown as U+FFFD, valid text is passed unchanged."""
+        super().log(printable(msg), *args, **kwargs)
 
     def _fail(self, message: str) -> None:
         """Log ``message`` with status Error (fmi2Error, fmi3Error) and remember it (the FMU
