@@ -10,6 +10,7 @@ Class 5 (the Python slave logic, dablib_fmi/fmi/logic.py, and the FMU host, fmi/
 * every non-finite value as the communication point and as the step size is refused by
   fmi2DoStep and fmi3DoStep, and the next valid step equals an untouched run;
 * every non-finite value on every Real input of every FMU is refused at set, naming the input;
+* FMI 2.0 and 3.0: every setter after terminate refused (the value kept), then Reset runs;
 * FMI 3.0: doStep before initialisation, during initialisation and after terminate refused;
   the instance recovers (initialises and steps as a fresh one), as FMI 2.0's does;
 * a ``--fmu`` file that is not an FMU (16 kinds) gives one line, exit 2, no output and no
@@ -361,6 +362,66 @@ def test_fmi3_step_after_terminate_refused_then_reset_runs(fmi3_dist, tmp_path):
             with pytest.raises(FMICallException, match="fmi3DoStep failed with status 3"):
                 r.s.doStep(t, 1.0)
             assert "fmi3DoStep after fmi3Terminate: the simulation has ended" in r.log[-1]
+        r.s.reset()
+        r.init()
+        got = r.run(0.0, 2)
+    finally:
+        r.close()
+    assert _bits(got) == _bits(want)
+
+
+# ---- setters after terminate (FMI 2.0 §4.2.4, FMI 3.0 §4.2: none in state Terminated) ----
+def _settable(md) -> list:
+    """Every variable a host may set: not an output, not FMI 3.0's independent ``time``."""
+    return [v for v in md.modelVariables if v.causality not in ("output", "independent")]
+
+
+def _other(value):
+    """A value other than ``value``, of its type (the refused set must not be a no-op)."""
+    if isinstance(value, bool):
+        return not value
+    return value + 1
+
+
+def _assert_setters_refused(fmu, md, log: list, prefix: str) -> None:
+    """Each settable variable, set after terminate: status 3 (Error) with the one message
+    naming the function and the variable, and its value unchanged."""
+    for v in _settable(md):
+        get, put = getattr(fmu, f"get{v.type}"), getattr(fmu, f"set{v.type}")
+        before = list(get([v.valueReference]))
+        with pytest.raises(FMICallException, match=f"{prefix}Set{v.type} failed with status 3"):
+            put([v.valueReference], [_other(before[0])])
+        assert (f"{prefix}Set{v.type} of {v.name} after {prefix}Terminate: the simulation has "
+                f"ended (call {prefix}Reset to start again)") in log[-1], (v.name, log[-3:])
+        assert list(get([v.valueReference])) == before, v.name
+
+
+@pytest.mark.parametrize("name", ["ACT", "ExtAct", "ProcAct", "DGen", "ProcBV", "ProcTran",
+                                  "ProcFaults", "Tank", "Pipes", "FGen", "Controller"])
+def test_fmi2_setters_after_terminate_refused_then_reset_runs(fmus, name):
+    md = read_model_description(str(fmus[name]))
+    refs = _outputs(md)
+    want = None
+    with FmuSession(fmus[name]) as s:
+        _init2(s)
+        want = _run2(s, refs, 0.0, 2)
+        s.fmu.terminate()
+        assert _settable(md)
+        _assert_setters_refused(s.fmu, md, s.log, "fmi2")
+        s.fmu.reset()
+        _init2(s)
+        got = _run2(s, refs, 0.0, 2)
+    assert _bits(got) == _bits(want)
+
+
+@pytest.mark.parametrize("name", ["ACT", "ExtAct", "ProcAct", "DGen"])
+def test_fmi3_setters_after_terminate_refused_then_reset_runs(fmi3_dist, tmp_path, name):
+    r = Fmi3(fmi3_dist / f"{name}.fmu", tmp_path)
+    try:
+        r.init()
+        want = r.run(0.0, 2)
+        r.s.terminate()
+        _assert_setters_refused(r.s, r.md, r.log, "fmi3")
         r.s.reset()
         r.init()
         got = r.run(0.0, 2)

@@ -63,10 +63,10 @@ MAX_STEPS = 2**31 - 1
 #: The FMI 2.0 / FMI 3.0 functions named in log messages (SlaveLogic.CALLS).
 FMI2_CALLS = {"reset": "fmi2Reset", "do_step": "fmi2DoStep", "set_state": "fmi2SetFMUstate",
               "deserialize": "fmi2DeSerializeFMUstate", "terminate": "fmi2Terminate",
-              "exit_init": "fmi2ExitInitializationMode"}
+              "exit_init": "fmi2ExitInitializationMode", "set": "fmi2Set{}"}
 FMI3_CALLS = {"reset": "fmi3Reset", "do_step": "fmi3DoStep", "set_state": "fmi3SetFMUState",
               "deserialize": "fmi3DeserializeFMUState", "terminate": "fmi3Terminate",
-              "exit_init": "fmi3ExitInitializationMode"}
+              "exit_init": "fmi3ExitInitializationMode", "set": "fmi3Set{}"}
 #: Format tag of the serialised FMU states (fmi2SerializeFMUstate).
 STATE_FORMAT = "dablib-fmi FMU state 1"
 #: The top-level name of this copy of the package (``_dablib_fmi_<digest>`` inside an FMU).
@@ -148,7 +148,7 @@ def accessors(kind: type, conv: type) -> tuple:
 
     def put(self, vrs: list[int], values: list) -> None:
         i = 0
-        if type(vrs) is list and type(values) is list:
+        if type(vrs) is list and type(values) is list and not self._terminated:
             try:
                 inputs = (self._tables.get(kind) or self._fast_tables(kind))[1]
                 v = self._v
@@ -449,8 +449,9 @@ class SlaveLogic:
 
     @guarded(None)
     def terminate(self) -> None:
-        """fmi2Terminate / fmi3Terminate: the simulation has ended; later steps are refused
-        until Reset (FMI 3.0 §4.2.5; the FMI 2.0 shim refuses them too)."""
+        """fmi2Terminate / fmi3Terminate: the simulation has ended; later steps and setters
+        are refused until Reset (FMI 3.0 §4.2.5; the FMI 2.0 shim refuses steps too); the
+        getters still read the last values."""
         self._terminated = True
 
     def _refuse(self, message: str) -> bool:
@@ -519,6 +520,12 @@ class SlaveLogic:
 
     @guarded(None)
     def _set(self, kind: type, vrs: list[int], values: list) -> None:
+        if self._terminated:  # FMI 2.0 §4.2.4, FMI 3.0 §4.2: no setter in state Terminated
+            names = [v.name if (v := self.vars.get(vr)) is not None else str(vr) for vr in vrs]
+            self._refuse(f"{self.CALLS['set'].format(kind.__name__)} of {', '.join(names)} "
+                         f"after {self.CALLS['terminate']}: the simulation has ended (call "
+                         f"{self.CALLS['reset']} to start again)")
+            return
         for vr, value in zip(vrs, values):
             var = self.vars.get(vr)
             if not isinstance(var, kind):
