@@ -12,33 +12,36 @@ from __future__ import annotations
 
 import os
 
-from hypothesis import given
-from hypothesis import strategies as st
+from conftest import missing, require
 
 from dablib_fmi.fmi.logic import SlaveLogic, printable
 
+if missing("hypothesis") is None:  # the generated cases (the test extra)
+    from hypothesis import given
+    from hypothesis import strategies as st
 
-@given(st.text())
-def test_valid_text_is_passed_unchanged(text):
-    assert printable(text) is text
+    @given(st.text())
+    def test_valid_text_is_passed_unchanged(text):
+        assert printable(text) is text
 
+    @given(st.binary())
+    def test_a_decoded_file_name_becomes_its_utf8_reading(raw):
+        """os.fsdecode of any bytes (surrogateescape): the bytes read as UTF-8, U+FFFD for
+        what is not, and always encodable."""
+        name = raw.decode("utf-8", "surrogateescape")  # what os.fsdecode gives in UTF-8 mode
+        got = printable(name)
+        assert got == raw.decode("utf-8", "replace")
+        got.encode("utf-8")  # no UnicodeEncodeError
 
-@given(st.binary())
-def test_a_decoded_file_name_becomes_its_utf8_reading(raw):
-    """os.fsdecode of any bytes (surrogateescape): the bytes read as UTF-8, U+FFFD for what
-    is not, and always encodable."""
-    name = raw.decode("utf-8", "surrogateescape")  # what os.fsdecode gives in UTF-8 mode
-    got = printable(name)
-    assert got == raw.decode("utf-8", "replace")
-    got.encode("utf-8")  # no UnicodeEncodeError
-
-
-@given(st.text(st.characters(min_codepoint=0, max_codepoint=0x10FFFF, categories=None,
-                             exclude_categories=())))
-def test_any_text_with_surrogates_becomes_encodable(text):
-    got = printable(text)
-    got.encode("utf-8")
-    assert len(got) <= len(text)
+    @given(st.text(st.characters(min_codepoint=0, max_codepoint=0x10FFFF, categories=None,
+                                 exclude_categories=())))
+    def test_any_text_with_surrogates_becomes_encodable(text):
+        got = printable(text)
+        got.encode("utf-8")
+        assert len(got) <= len(text)
+else:
+    def test_generated_cases():
+        require("hypothesis")  # skips, naming it
 
 
 def test_the_named_cases():
