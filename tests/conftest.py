@@ -14,6 +14,7 @@
 * A test run started with SIGINT ignored (a shell's background job, ``nohup``) still starts its
   processes with SIGINT as a terminal gives it (:func:`pytest_configure`): the Ctrl-C tests
   send them real SIGINTs.
+* :func:`require_mount_namespace`: the tmpfs tests' private mount namespace (root or not).
 * :func:`native_host`: the C test host tests/data/fmi2_host.c, compiled (skip without ``cc``).
 * Spec helpers: :func:`spec` (a number as the spec prints it), :data:`STROKE`, the Example V
   grid :data:`EXV_K`, :data:`EXV_T`, :data:`EXV_FS` and :func:`pulse` (PI-spec §6.1).
@@ -137,6 +138,33 @@ def require_tool(name: str, what: str = "") -> str:
         pytest.skip(f"{what + ': ' if what else ''}the program {name!r} is not on PATH",
                     allow_module_level=True)
     return path
+
+
+@functools.cache
+def _mount_namespace() -> tuple[list[str] | None, str]:
+    """The unshare(1) command that gives a private mount namespace here, or None and why."""
+    unshare = shutil.which("unshare")
+    if unshare is None:
+        return None, "the program 'unshare' is not on PATH"
+    why = ""
+    # root: a mount namespace; another user: one inside a user namespace (mapped to root there)
+    for cmd in ([unshare, "-m"], [unshare, "-r", "-m"]):
+        r = subprocess.run([*cmd, "true"], capture_output=True, text=True, timeout=60)
+        if r.returncode == 0:
+            return cmd, ""
+        why = why or r.stderr.strip()
+    return None, f"no private mount namespace here (unshare -m, unshare -r -m): {why}"
+
+
+def require_mount_namespace() -> list[str]:
+    """The command prefix of a private mount namespace (tmpfs tests), or skip naming why: as
+    root ``unshare -m``, as another user ``unshare -r -m`` where user namespaces are allowed
+    (there a tmpfs cannot be remounted read-only, but a bind mount of it can).  Seen: as a
+    user, the five tmpfs tests failed with "unshare failed: Operation not permitted"."""
+    cmd, why = _mount_namespace()
+    if cmd is None:
+        pytest.skip(why)
+    return cmd
 
 
 def require_cc() -> str:

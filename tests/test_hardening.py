@@ -11,7 +11,6 @@ import contextlib
 import io
 import json
 import os
-import shutil
 import socket
 import subprocess
 import sys
@@ -19,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import holding_worker_tasks, require
+from conftest import holding_worker_tasks, require, require_mount_namespace
 
 from dablib_fmi import Engine, FaultSchedule, Inputs, act, dgen
 from dablib_fmi.sim.engine import channel_seeds
@@ -265,7 +264,7 @@ def test_cli_hidden_sizes_leave_no_manifest_and_no_key(tmp_path, t_stop, message
 # ============================================================================================
 # Class 3: operating-system errors: checked before simulating; any OSError -> exit 2, one line
 # naming the path and the reason.  Real read-only and full file systems: a tmpfs mounted in a
-# private mount namespace (unshare -m; skipped where that is not permitted).
+# private mount namespace (conftest.require_mount_namespace; skipped where none is allowed).
 # ============================================================================================
 
 #: Runs each command as ``python -m dablib_fmi ARGS`` would, in a process of its own: a fork of
@@ -301,14 +300,13 @@ print(json.dumps(out))
 
 def in_tmpfs(tmp_path: Path, options: str, cmds: list[list[str]]) -> list[dict]:
     """Run CLI commands with a fresh tmpfs (mount ``options``) at tmp_path/mnt (as $MNT)."""
-    if shutil.which("unshare") is None:
-        pytest.skip("unshare(1) is not available")
+    namespace = require_mount_namespace()
     mnt = tmp_path / "mnt"
     mnt.mkdir()
     driver = tmp_path / "driver.py"
     driver.write_text(_DRIVER)
     cmds = [[a.replace("$MNT", str(mnt)) for a in c] for c in cmds]
-    r = subprocess.run(["unshare", "-m", "sh", "-c",
+    r = subprocess.run([*namespace, "sh", "-c",
                         'mount -t tmpfs -o "$1" tmpfs "$2" && exec "$3" "$4" "$2" "$5"', "sh",
                         options, str(mnt), sys.executable, str(driver), json.dumps(cmds)],
                        capture_output=True, text=True, timeout=600)

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DATA
+from conftest import DATA, require_mount_namespace
 
 from dablib_fmi.model import _jit
 
@@ -199,7 +199,8 @@ _RO = r"""
 set -e
 mount -t tmpfs -o size=64m tmpfs "$1"
 cp -r "$2"/. "$1"/ 2>/dev/null || true
-mount -o remount,ro "$1"
+mount --bind "$1" "$1"
+mount -o remount,bind,ro "$1"
 shift 2
 exec "$@"
 """
@@ -207,13 +208,12 @@ exec "$@"
 
 def _in_read_only(tmp_path: Path, seed: Path | None, cmd: list[str], env: dict) -> str:
     """Run ``cmd`` with a read-only tmpfs at tmp_path/ro holding a copy of ``seed``."""
-    if shutil.which("unshare") is None:
-        pytest.skip("unshare(1) is not available")
+    namespace = require_mount_namespace()
     ro = tmp_path / "ro"
     ro.mkdir()
     empty = tmp_path / "empty"
     empty.mkdir()
-    r = subprocess.run(["unshare", "-m", "sh", "-c", _RO, "sh", str(ro), str(seed or empty),
+    r = subprocess.run([*namespace, "sh", "-c", _RO, "sh", str(ro), str(seed or empty),
                         *cmd], capture_output=True, text=True, timeout=600,
                        env={**os.environ, **env})
     if r.returncode != 0 and "mount" in r.stderr:
