@@ -15,10 +15,11 @@ import os
 import subprocess
 import sys
 from importlib.metadata import version
+from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO, make_venv, require
+from conftest import REPO, make_venv, require, uv_binary
 from packaging.requirements import Requirement
 from packaging.version import Version
 
@@ -80,17 +81,49 @@ print(np.__version__, numba.__version__)
 """
 
 
+def _uv_compile(uv: str, requirements: list[str], tmp: Path, lowest: bool) -> tuple[dict, str]:
+    """({name: version} that uv resolves for this Python from wheels only, why not or "")."""
+    proc = subprocess.run([uv, "pip", "compile", "-", "-q", "--no-build", "--no-header",
+                           "--no-annotate", "--python", sys.executable,
+                           *(["--resolution", "lowest-direct"] if lowest else [])],
+                          input="\n".join(requirements) + "\n", capture_output=True, text=True,
+                          timeout=600, cwd=tmp)
+    if proc.returncode != 0:
+        return {}, proc.stderr.strip()
+    pins = [Requirement(x) for x in proc.stdout.splitlines() if "==" in x]
+    return {r.name: str(r.specifier)[2:] for r in pins}, ""
+
+
+def _lowest_pins(ranges: dict[str, str], tmp: Path) -> list[str]:
+    """The lowest admitted numpy and numba that have a wheel for this Python: the floors, except
+    where a floor has none here (numpy 1.26.4 has none for CPython 3.13, whose lowest is 2.1.0:
+    forced, it was built from source for minutes).  Checked: a package off its floor is off it
+    only because uv finds no wheel of the floor for this Python."""
+    floors = {n: _floor(s) for n, s in ranges.items()}
+    uv = uv_binary()
+    if uv is None:  # pip has no lowest resolution: the floors
+        return [f"{n}=={v}" for n, v in floors.items()]
+    lowest, why = _uv_compile(uv, [n + s for n, s in ranges.items()], tmp, lowest=True)
+    assert not why, why
+    for name, floor in floors.items():
+        if Version(lowest[name]) != Version(floor):
+            _, why = _uv_compile(uv, [f"{name}=={floor}"], tmp, lowest=False)
+            assert "has no usable wheels" in why, (name, lowest[name], floor, why)
+    return [f"{n}=={lowest[n]}" for n in floors]
+
+
 @pytest.mark.integration
 @pytest.mark.slow
 def test_lowest_admitted_versions_reproduce_the_reference(tmp_path):
-    """A fresh venv with the floor of requirements.txt (numpy, numba from the registry), the
-    checkout on PYTHONPATH and an empty numba cache: the kernels compile, and DGen f2
-    abrupt-large (ode4, 0 ... 1000 s) equals its reference file in every bit."""
+    """A fresh venv with the floor of requirements.txt (numpy, numba from the registry; where a
+    floor has no wheel for this Python, the lowest admitted version that has one), the checkout
+    on PYTHONPATH and an empty numba cache: the kernels compile, and DGen f2 abrupt-large (ode4,
+    0 ... 1000 s) equals its reference file in every bit."""
     from test_dgen_reference import HEADER, REF_DIR, _name, assert_bits_equal, read_reference
 
     from dablib_fmi.fmi.build import REQUIREMENTS
 
-    pins = [f"{n}=={_floor(s)}" for n, s in _ranges(REQUIREMENTS.splitlines()).items()]
+    pins = _lowest_pins(_ranges(REQUIREMENTS.splitlines()), tmp_path)
     py = make_venv(tmp_path / "venv", *pins)
     env = {k: v for k, v in os.environ.items()
            if not k.startswith(("PYTHON", "NUMBA", "DABLIB_FMI_JIT"))}
