@@ -28,6 +28,12 @@ pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
 # 4 runs of 30 000 s (~10 s of simulation each even on a fast idle machine; 3000-s runs took
 # ~0.7 s there, which a test's own start-up of further CLI processes could outlast): every test
 # that starts them kills them early, so their length costs nothing
+#: How long an orphaned worker may take to notice its parent's death and end (PDEATHSIG or the
+#: getppid() watcher; well under a second when the machine is idle): a bound for a hang, not a
+#: speed figure.  Seen once in CI while the machine ran slowly: 15 s passed before the FMU pool's
+#: two workers were gone (not reproduced in three runs beside two busy loops: 8-11 s in all).
+ORPHAN_GONE_S = 60
+
 LONG = ["--faults", "4", "--modes", "incipient", "--t-stop", "30000", "--runs", "4",
         "--no-reference", "--engine", "core", "--no-progress"]
 
@@ -233,7 +239,8 @@ def test_fmu_pool_worker_killed_with_its_parent_removes_its_folder(cli, tmp_path
     kids = descendants(proc.pid)
     os.kill(proc.pid, signal.SIGKILL)  # the parent cannot clean up; the workers must
     proc.wait(timeout=30)
-    wait_for(lambda: not any(lifecycle.pid_alive(k) for k in kids), 15, "workers exiting")
+    wait_for(lambda: not any(lifecycle.pid_alive(k) for k in kids), ORPHAN_GONE_S,
+             "workers exiting")
     assert list(cli.tmp.glob("dablib_fmi_fmu_*")) == []
 
 
@@ -323,7 +330,8 @@ def test_parent_watch_thread_alone_ends_the_worker_and_removes_its_folder(tmp_pa
         assert Path(folder).is_dir() and lifecycle.pid_alive(pid)
         os.kill(middle.pid, signal.SIGKILL)
         middle.wait(timeout=10)
-        wait_for(lambda: not lifecycle.pid_alive(pid), 10, "the orphaned worker exiting")
+        wait_for(lambda: not lifecycle.pid_alive(pid), ORPHAN_GONE_S,
+                 "the orphaned worker exiting")
         assert not Path(folder).exists()
     finally:
         try:
