@@ -351,25 +351,6 @@ def test_fmi3_step_before_initialisation_does_not_poison(fmi3_dist, tmp_path, wh
     assert _bits(got) == _bits(want)
 
 
-def test_fmi3_step_after_terminate_refused_then_reset_runs(fmi3_dist, tmp_path):
-    want = _fresh3(fmi3_dist, "ACT", tmp_path)
-    r = Fmi3(fmi3_dist / "ACT.fmu", tmp_path)
-    try:
-        r.init()
-        r.run(0.0, 2)
-        r.s.terminate()
-        for t in (2.0, 0.0, 5.0):
-            with pytest.raises(FMICallException, match="fmi3DoStep failed with status 3"):
-                r.s.doStep(t, 1.0)
-            assert "fmi3DoStep after fmi3Terminate: the simulation has ended" in r.log[-1]
-        r.s.reset()
-        r.init()
-        got = r.run(0.0, 2)
-    finally:
-        r.close()
-    assert _bits(got) == _bits(want)
-
-
 # ---- setters after terminate (FMI 2.0 §4.2.4, FMI 3.0 §4.2: none in state Terminated) ----
 def _settable(md) -> list:
     """Every variable a host may set: not an output, not FMI 3.0's independent ``time``."""
@@ -401,7 +382,6 @@ def _assert_setters_refused(fmu, md, log: list, prefix: str) -> None:
 def test_fmi2_setters_after_terminate_refused_then_reset_runs(fmus, name):
     md = read_model_description(str(fmus[name]))
     refs = _outputs(md)
-    want = None
     with FmuSession(fmus[name]) as s:
         _init2(s)
         want = _run2(s, refs, 0.0, 2)
@@ -415,12 +395,17 @@ def test_fmi2_setters_after_terminate_refused_then_reset_runs(fmus, name):
 
 
 @pytest.mark.parametrize("name", ["ACT", "ExtAct", "ProcAct", "DGen"])
-def test_fmi3_setters_after_terminate_refused_then_reset_runs(fmi3_dist, tmp_path, name):
+def test_fmi3_steps_and_setters_after_terminate_refused_then_reset_runs(fmi3_dist, tmp_path,
+                                                                         name):
     r = Fmi3(fmi3_dist / f"{name}.fmu", tmp_path)
     try:
         r.init()
         want = r.run(0.0, 2)
         r.s.terminate()
+        for t in (2.0, 0.0, 5.0):
+            with pytest.raises(FMICallException, match="fmi3DoStep failed with status 3"):
+                r.s.doStep(t, 1.0)
+            assert "fmi3DoStep after fmi3Terminate: the simulation has ended" in r.log[-1]
         _assert_setters_refused(r.s, r.md, r.log, "fmi3")
         r.s.reset()
         r.init()

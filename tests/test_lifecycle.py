@@ -25,15 +25,15 @@ from dablib_fmi.workbench.manifest import load_manifest
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="signals, /proc and flock as on Linux")
 
-# 4 runs of 30 000 s (~10 s of simulation each even on a fast idle machine; 3000-s runs took
-# ~0.7 s there, which a test's own start-up of further CLI processes could outlast): every test
-# that starts them kills them early, so their length costs nothing
 #: How long an orphaned worker may take to notice its parent's death and end (PDEATHSIG or the
 #: getppid() watcher; well under a second when the machine is idle): a bound for a hang, not a
 #: speed figure.  Seen once in CI while the machine ran slowly: 15 s passed before the FMU pool's
 #: two workers were gone (not reproduced in three runs beside two busy loops: 8-11 s in all).
 ORPHAN_GONE_S = 60
 
+# 4 runs of 30 000 s (~10 s of simulation each even on a fast idle machine; 3000-s runs took
+# ~0.7 s there, which a test's own start-up of further CLI processes could outlast): every test
+# that starts them kills them early, so their length costs nothing
 LONG = ["--faults", "4", "--modes", "incipient", "--t-stop", "30000", "--runs", "4",
         "--no-reference", "--engine", "core", "--no-progress"]
 

@@ -91,7 +91,7 @@ def _uv_compile(uv: str, requirements: list[str], tmp: Path, lowest: bool) -> tu
     if proc.returncode != 0:
         return {}, proc.stderr.strip()
     pins = [Requirement(x) for x in proc.stdout.splitlines() if "==" in x]
-    return {r.name: str(r.specifier)[2:] for r in pins}, ""
+    return {r.name: next(iter(r.specifier)).version for r in pins}, ""
 
 
 def _lowest_pins(ranges: dict[str, str], tmp: Path) -> list[str]:
